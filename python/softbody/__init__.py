@@ -1,0 +1,29 @@
+"""softbody: a 2D mass-spring cloth engine with a Rust CPU engine and a CUDA GPU engine."""
+
+from __future__ import annotations
+
+from .backends import available_backends
+from .config import PIN_MODES, Config
+from .errors import (
+    BackendUnavailableError,
+    ConfigError,
+    SimulationDiverged,
+    SoftbodyError,
+    StateError,
+)
+from .simulation import Simulation
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PIN_MODES",
+    "BackendUnavailableError",
+    "Config",
+    "ConfigError",
+    "SimulationDiverged",
+    "Simulation",
+    "SoftbodyError",
+    "StateError",
+    "available_backends",
+    "__version__",
+]

@@ -1,0 +1,35 @@
+"""What every engine offers the Simulation facade (and nothing else calls)."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class Engine(Protocol):
+    """One running grid on one device.
+
+    Arrays passed in are already validated by the facade: float32 (rows, cols, 2)
+    C-contiguous positions/velocities, bool (rows, cols) pins, int64 (k,) point
+    indices with float32 (k, 2) forces. Arrays returned are fresh host copies.
+    """
+
+    name: str
+    threads: int | None  # worker threads, or None where it has no meaning
+
+    def positions(self) -> np.ndarray: ...
+
+    def velocities(self) -> np.ndarray: ...
+
+    def set_state(self, positions: np.ndarray, velocities: np.ndarray) -> None: ...
+
+    def set_pinned(self, pinned: np.ndarray) -> None: ...
+
+    def set_forces(self, indices: np.ndarray, forces: np.ndarray) -> None: ...
+
+    def step(
+        self, n: int, first_step: int, gravity_enabled: bool, external_magnitude: float
+    ) -> int:
+        """Run up to n steps; return how many completed before any divergence."""
+        ...

@@ -1,0 +1,60 @@
+"""The CPU backend: the Rust engine in softbody._core."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import Config
+
+
+class CpuEngine:
+    name = "cpu"
+
+    def __init__(
+        self,
+        cfg: Config,
+        threads: int | None,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        pinned: np.ndarray,
+    ) -> None:
+        from .. import _core
+
+        self._core = _core.Engine(
+            cfg.rows,
+            cfg.cols,
+            cfg.spring_coeff,
+            cfg.rest_length,
+            cfg.damping_coeff,
+            cfg.mass,
+            cfg.gravity,
+            cfg.dt,
+            cfg.seed,
+            threads,
+        )
+        self._core.set_state(positions, velocities)
+        self._core.set_pinned(pinned)
+
+    @property
+    def threads(self) -> int:
+        return self._core.threads
+
+    def positions(self) -> np.ndarray:
+        return self._core.positions()
+
+    def velocities(self) -> np.ndarray:
+        return self._core.velocities()
+
+    def set_state(self, positions: np.ndarray, velocities: np.ndarray) -> None:
+        self._core.set_state(positions, velocities)
+
+    def set_pinned(self, pinned: np.ndarray) -> None:
+        self._core.set_pinned(pinned)
+
+    def set_forces(self, indices: np.ndarray, forces: np.ndarray) -> None:
+        self._core.set_forces(indices, forces)
+
+    def step(
+        self, n: int, first_step: int, gravity_enabled: bool, external_magnitude: float
+    ) -> int:
+        return self._core.step(n, first_step, gravity_enabled, external_magnitude)

@@ -1,0 +1,35 @@
+"""Initial grid geometry and pin masks, shared by every backend."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+
+
+def rest_positions(cfg: Config) -> np.ndarray:
+    """Point (r, c) at x = c*spacing, y = -r*spacing, as float32 (rows, cols, 2)."""
+    pos = np.empty((cfg.rows, cfg.cols, 2), dtype=np.float32)
+    pos[:, :, 0] = (np.arange(cfg.cols, dtype=np.float64) * cfg.spacing)[None, :]
+    pos[:, :, 1] = (-np.arange(cfg.rows, dtype=np.float64) * cfg.spacing)[:, None]
+    return pos
+
+
+def pin_mask(rows: int, cols: int, mode: str) -> np.ndarray:
+    """The pinned points of a pin mode: 'corners', 'top' or 'none'."""
+    mask = np.zeros((rows, cols), dtype=bool)
+    if mode == "corners":
+        mask[0, 0] = mask[0, cols - 1] = True
+    elif mode == "top":
+        mask[0, :] = True
+    elif mode != "none":
+        raise ValueError(f"unknown pin mode {mode!r}")
+    return mask
+
+
+def spring_pairs(rows: int, cols: int) -> np.ndarray:
+    """Index pairs (k, 2) of every structural spring, horizontal first, for drawing."""
+    idx = np.arange(rows * cols, dtype=np.uint32).reshape(rows, cols)
+    horizontal = np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1)
+    vertical = np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], axis=1)
+    return np.concatenate([horizontal, vertical])
