@@ -1,0 +1,46 @@
+//! The engine's one error type.
+
+use std::fmt;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum CoreError {
+    /// A parameter outside its allowed range.
+    InvalidParam {
+        field: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
+    /// An array whose length does not match the grid.
+    ShapeMismatch {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    /// A point index outside the grid.
+    IndexOutOfRange { index: usize, points: usize },
+}
+
+impl fmt::Display for CoreError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CoreError::InvalidParam {
+                field,
+                value,
+                allowed,
+            } => write!(f, "{field}={value} is not allowed: expected {allowed}"),
+            CoreError::ShapeMismatch {
+                what,
+                expected,
+                got,
+            } => write!(f, "{what} has {got} elements, expected {expected}"),
+            CoreError::IndexOutOfRange { index, points } => {
+                write!(
+                    f,
+                    "point index {index} is outside the grid of {points} points"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for CoreError {}

@@ -1,0 +1,23 @@
+//! softbody: a 2D mass-spring cloth engine (the CPU engine of the `softbody` package).
+//!
+//! The physics modules know nothing of Python; `python` (behind the `python` feature)
+//! is the only module that touches pyo3.
+
+pub mod engine;
+pub mod error;
+pub mod params;
+pub mod rng;
+pub mod step;
+
+#[cfg(feature = "python")]
+mod python;
+
+#[cfg(test)]
+mod tests;
+
+pub use engine::{Engine, StepControls};
+pub use error::CoreError;
+pub use params::Params;
+
+/// The CUDA kernel source, embedded so that every wheel carries it.
+pub const CUDA_SOURCE: &str = include_str!("../cuda/softbody.cu");

@@ -1,0 +1,197 @@
+//! The pyo3 bindings: conversions only, physics lives in the other modules.
+//!
+//! Arguments are validated by the Python facade first; what reaches here is checked
+//! again for shape (a mismatch is a `ValueError`, never a panic).
+
+use glam::Vec2;
+use numpy::{
+    PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::engine::{Engine, StepControls};
+use crate::error::CoreError;
+use crate::params::Params;
+
+impl From<CoreError> for PyErr {
+    fn from(e: CoreError) -> PyErr {
+        PyValueError::new_err(e.to_string())
+    }
+}
+
+/// The CPU engine of one grid (driven by `softbody.Simulation`).
+#[pyclass(name = "Engine", module = "softbody._core")]
+struct PyEngine {
+    engine: Engine,
+}
+
+fn as_vec2(
+    what: &'static str,
+    a: &PyReadonlyArray3<'_, f32>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Vec<Vec2>> {
+    let shape = a.shape();
+    if shape != [rows, cols, 2] {
+        return Err(PyValueError::new_err(format!(
+            "{what} must have shape ({rows}, {cols}, 2), got {shape:?}"
+        )));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{what} must be C-contiguous")))?;
+    Ok(flat
+        .chunks_exact(2)
+        .map(|p| Vec2::new(p[0], p[1]))
+        .collect())
+}
+
+fn to_array<'py>(
+    py: Python<'py>,
+    points: &[Vec2],
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray3<f32>>> {
+    let flat: Vec<f32> = points.iter().flat_map(|p| [p.x, p.y]).collect();
+    PyArray1::from_vec(py, flat).reshape([rows, cols, 2])
+}
+
+#[pymethods]
+impl PyEngine {
+    #[new]
+    #[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        rows: usize,
+        cols: usize,
+        spring_coeff: f32,
+        rest_length: f32,
+        damping_coeff: f32,
+        mass: f32,
+        gravity: f32,
+        dt: f32,
+        seed: u64,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let params = Params {
+            rows,
+            cols,
+            spring_coeff,
+            rest_length,
+            damping_coeff,
+            mass,
+            gravity,
+            dt,
+            seed,
+        };
+        Ok(PyEngine {
+            engine: Engine::new(params, threads)?,
+        })
+    }
+
+    #[getter]
+    fn threads(&self) -> usize {
+        self.engine.threads()
+    }
+
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let p = self.engine.params();
+        to_array(py, self.engine.positions(), p.rows, p.cols)
+    }
+
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let p = self.engine.params();
+        to_array(py, &self.engine.velocities(), p.rows, p.cols)
+    }
+
+    fn set_state(
+        &mut self,
+        positions: PyReadonlyArray3<'_, f32>,
+        velocities: PyReadonlyArray3<'_, f32>,
+    ) -> PyResult<()> {
+        let p = *self.engine.params();
+        let pos = as_vec2("positions", &positions, p.rows, p.cols)?;
+        let vel = as_vec2("velocities", &velocities, p.rows, p.cols)?;
+        Ok(self.engine.set_state(&pos, &vel)?)
+    }
+
+    fn set_pinned(&mut self, pinned: PyReadonlyArray2<'_, bool>) -> PyResult<()> {
+        let mask: Vec<bool> = pinned.as_array().iter().copied().collect();
+        let p = *self.engine.params();
+        if pinned.shape() != [p.rows, p.cols] {
+            return Err(PyValueError::new_err(format!(
+                "pinned must have shape ({}, {}), got {:?}",
+                p.rows,
+                p.cols,
+                pinned.shape()
+            )));
+        }
+        Ok(self.engine.set_pinned(&mask)?)
+    }
+
+    fn set_forces(
+        &mut self,
+        indices: PyReadonlyArray1<'_, i64>,
+        forces: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<()> {
+        let idx = indices
+            .as_array()
+            .iter()
+            .map(|&i| {
+                usize::try_from(i)
+                    .map_err(|_| PyValueError::new_err(format!("point index {i} is negative")))
+            })
+            .collect::<PyResult<Vec<usize>>>()?;
+        let f = forces.as_array();
+        if f.ncols() != 2 {
+            return Err(PyValueError::new_err("forces must have shape (k, 2)"));
+        }
+        let f: Vec<Vec2> = f
+            .rows()
+            .into_iter()
+            .map(|r| Vec2::new(r[0], r[1]))
+            .collect();
+        Ok(self.engine.set_forces(&idx, &f)?)
+    }
+
+    /// Runs up to n steps with the GIL released; returns how many completed.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        n: u64,
+        first_step: u64,
+        gravity_enabled: bool,
+        external_magnitude: f32,
+    ) -> u64 {
+        let controls = StepControls {
+            first_step,
+            gravity_enabled,
+            external_magnitude,
+        };
+        let engine = &mut self.engine;
+        py.detach(|| engine.step(n, controls))
+    }
+}
+
+/// The CUDA kernel source shipped inside this module.
+#[pyfunction]
+fn cuda_source() -> &'static str {
+    crate::CUDA_SOURCE
+}
+
+/// Which vector instruction set the step runs with.
+#[pyfunction]
+fn simd_level() -> String {
+    crate::engine::simd_level_name().to_string()
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEngine>()?;
+    m.add_function(wrap_pyfunction!(cuda_source, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
