@@ -41,9 +41,7 @@ class Config:
         _check_int("rows", self.rows, 1, MAX_SIDE)
         _check_int("cols", self.cols, 1, MAX_SIDE)
         if self.rows * self.cols > MAX_POINTS:
-            raise ConfigError(
-                "rows*cols", self.rows * self.cols, f"at most {MAX_POINTS} points"
-            )
+            raise ConfigError("rows*cols", self.rows * self.cols, f"at most {MAX_POINTS} points")
         _check_real("spacing", self.spacing, 0.0, 1e6, low_open=True)
         if self.rest_length is None:
             object.__setattr__(self, "rest_length", float(self.spacing))
@@ -59,8 +57,16 @@ class Config:
         if self.pin not in PIN_MODES:
             raise ConfigError("pin", self.pin, f"one of {', '.join(PIN_MODES)}")
         _check_int("seed", self.seed, 0, U64_MAX)
-        for name in ("spacing", "rest_length", "spring_coeff", "damping_coeff",
-                     "mass", "gravity", "external_magnitude", "dt"):
+        for name in (
+            "spacing",
+            "rest_length",
+            "spring_coeff",
+            "damping_coeff",
+            "mass",
+            "gravity",
+            "external_magnitude",
+            "dt",
+        ):
             object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("rows", "cols", "seed"):
             object.__setattr__(self, name, int(getattr(self, name)))
@@ -98,9 +104,7 @@ def _check_int(name: str, value: object, low: int, high: int) -> None:
         raise ConfigError(name, value, f"an integer in [{low}, {high}]")
 
 
-def _check_real(
-    name: str, value: object, low: float, high: float, low_open: bool = False
-) -> None:
+def _check_real(name: str, value: object, low: float, high: float, low_open: bool = False) -> None:
     bracket = "(" if low_open else "["
     allowed = f"a finite number in {bracket}{low:g}, {high:g}]"
     if isinstance(value, bool):

@@ -118,7 +118,11 @@ class Simulation:
     def set_state(self, positions, velocities=None) -> None:
         """Replace positions (and velocities, default zero) with float32 arrays."""
         pos = self._state_array("positions", positions)
-        vel = np.zeros_like(pos) if velocities is None else self._state_array("velocities", velocities)
+        vel = (
+            np.zeros_like(pos)
+            if velocities is None
+            else self._state_array("velocities", velocities)
+        )
         self._engine.set_state(pos, vel)
 
     def set_pinned(self, pinned) -> None:
@@ -126,8 +130,7 @@ class Simulation:
         mask = np.asarray(pinned)
         if mask.dtype != np.bool_ or mask.shape != self.shape:
             raise StateError(
-                f"pinned must be a bool array of shape {self.shape}, "
-                f"got {mask.dtype} {mask.shape}"
+                f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
             )
         self._pinned = np.ascontiguousarray(mask).copy()
         self._engine.set_pinned(self._pinned)
@@ -178,7 +181,11 @@ class Simulation:
     # --- running ----------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance n steps of dt without returning to Python in between."""
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= n <= MAX_STEPS_PER_CALL:
+        if (
+            isinstance(n, bool)
+            or not isinstance(n, (int, np.integer))
+            or not 0 <= n <= MAX_STEPS_PER_CALL
+        ):
             raise ConfigError("n", n, f"an integer in [0, {MAX_STEPS_PER_CALL}]")
         n = int(n)
         if n == 0:
@@ -250,8 +257,17 @@ class Simulation:
             external_magnitude=src._external_magnitude,
         )
 
-    def _restore(self, *, positions, velocities, pinned, forces, step_count,
-                 gravity_enabled, external_magnitude) -> None:
+    def _restore(
+        self,
+        *,
+        positions,
+        velocities,
+        pinned,
+        forces,
+        step_count,
+        gravity_enabled,
+        external_magnitude,
+    ) -> None:
         self.set_state(positions, velocities)
         self.set_pinned(pinned)
         self._forces = self._state_array("forces", forces).copy()
