@@ -1,0 +1,40 @@
+"""Type stubs of the native CPU engine (rust/python.rs)."""
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class Engine:
+    """The Rust engine of one grid; driven by softbody.Simulation."""
+
+    def __init__(
+        self,
+        rows: int,
+        cols: int,
+        spring_coeff: float,
+        rest_length: float,
+        damping_coeff: float,
+        mass: float,
+        gravity: float,
+        dt: float,
+        seed: int,
+        threads: int | None = None,
+    ) -> None: ...
+    @property
+    def threads(self) -> int: ...
+    def positions(self) -> npt.NDArray[np.float32]: ...
+    def velocities(self) -> npt.NDArray[np.float32]: ...
+    def set_state(
+        self, positions: npt.NDArray[np.float32], velocities: npt.NDArray[np.float32]
+    ) -> None: ...
+    def set_pinned(self, pinned: npt.NDArray[np.bool_]) -> None: ...
+    def set_forces(
+        self, indices: npt.NDArray[np.int64], forces: npt.NDArray[np.float32]
+    ) -> None: ...
+    def step(
+        self, n: int, first_step: int, gravity_enabled: bool, external_magnitude: float
+    ) -> int: ...
+
+def cuda_source() -> str: ...
+def simd_level() -> str: ...

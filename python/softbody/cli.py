@@ -1,0 +1,117 @@
+"""The `softbody` command: info, a headless demo, and the viewer's and harness's commands."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    from .errors import SoftbodyError
+
+    try:
+        return int(args.func(args) or 0)
+    except SoftbodyError as exc:
+        print(f"softbody: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="softbody", description="2D mass-spring cloth simulation (Rust CPU and CUDA GPU)."
+    )
+    sub = parser.add_subparsers(metavar="COMMAND")
+    info = sub.add_parser("info", help="backends, cores and versions")
+    info.set_defaults(func=cmd_info)
+    demo = sub.add_parser("demo", help="run a hanging cloth headless and report what it did")
+    demo.add_argument("--rows", type=int, default=32)
+    demo.add_argument("--cols", type=int, default=32)
+    demo.add_argument("--seconds", type=float, default=30.0, help="simulated seconds")
+    demo.add_argument("--backend", default="cpu")
+    demo.add_argument("--threads", type=int, default=None)
+    demo.set_defaults(func=cmd_demo)
+    # The viewer and the harness add their own commands; they import Qt/matplotlib lazily.
+    for module in ("softbody.viewer.cli", "softbody.bench.cli"):
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as exc:  # a part that is not installed leaves the rest working
+            print(f"softbody: {module} unavailable: {exc}", file=sys.stderr)
+            continue
+        mod.register(sub)
+    return parser
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from . import __version__, available_backends
+    from .backends import cuda
+
+    print(f"softbody {__version__}")
+    print(f"python   {platform.python_version()} ({sys.executable})")
+    print(f"numpy    {np.__version__}")
+    print(f"platform {platform.platform()}")
+    print(f"cpu      {_cpu_model()}, {os.cpu_count()} logical cores")
+    try:
+        from . import _core
+
+        print(f"engine   Rust {_core.__version__}, vector instructions: {_core.simd_level()}")
+    except ImportError as exc:
+        print(f"engine   not loaded: {exc}")
+    print(f"backends {', '.join(available_backends()) or 'none'}")
+    reason = cuda.unavailable_reason()
+    if reason is not None:
+        print(f"cuda     unavailable: {reason}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from . import Config, Simulation
+
+    cfg = Config(rows=args.rows, cols=args.cols)
+    sim = Simulation(cfg, backend=args.backend, threads=args.threads)
+    steps = int(round(args.seconds / cfg.dt))
+    print(
+        f"Hanging cloth {cfg.rows}x{cfg.cols}, pinned at its top corners, on {sim.backend} "
+        f"({sim.threads} threads), dt = {cfg.dt} s: {steps} steps = {args.seconds:g} s simulated"
+    )
+    top = float(sim.positions[..., 1].max())
+    start = time.perf_counter()
+    for block in range(10):
+        sim.step(steps // 10)
+        pos, vel = sim.positions, sim.velocities
+        speed = float(np.sqrt((vel.astype(np.float64) ** 2).sum(-1)).max())
+        print(
+            f"  t = {sim.time:6.2f} s   lowest point y = {pos[..., 1].min():8.3f} m   "
+            f"sag below the pins = {top - pos[..., 1].min():7.3f} m   fastest point {speed:7.3f} m/s"
+        )
+    wall = time.perf_counter() - start
+    rate = cfg.points * sim.step_count / wall
+    print(f"{sim.step_count} steps in {wall:.2f} s wall: {rate / 1e6:.1f} M point-steps/s")
+    return 0
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The test command: set-up, lint, Rust tests, CUDA compile check, pytest (viewer under Xvfb).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ "$(id -u)" = 0 ] && [ -x scripts/ci_viewer_deps.sh ]; then
+    scripts/ci_viewer_deps.sh
+fi
+scripts/setup.sh "dev,viewer,bench"
+. .venv/bin/activate
+
+echo "== lint"
+cargo fmt --all -- --check
+cargo clippy --release --all-targets -- -D warnings
+cargo clippy --release --features python -- -D warnings
+ruff check python tests benches scripts
+ruff format --check python tests benches scripts
+
+echo "== cargo test"
+cargo test --release
+
+echo "== CUDA source compiles (NVRTC, sm_90)"
+if [ -f scripts/check_cuda_compile.py ]; then
+    python scripts/check_cuda_compile.py
+fi
+
+echo "== pytest"
+if command -v xvfb-run >/dev/null && [ -z "${DISPLAY:-}" ]; then
+    xvfb-run -a -s "-screen 0 1280x1024x24" python -m pytest -ra "$@"
+else
+    python -m pytest -ra "$@"
+fi
