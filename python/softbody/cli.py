@@ -88,7 +88,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     )
     top = float(sim.positions[..., 1].max())
     start = time.perf_counter()
-    for block in range(10):
+    for _ in range(10):
         sim.step(steps // 10)
         pos, vel = sim.positions, sim.velocities
         speed = float(np.sqrt((vel.astype(np.float64) ** 2).sum(-1)).max())
