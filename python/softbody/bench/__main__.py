@@ -1,0 +1,9 @@
+"""``python -m softbody.bench SWEEP ...``: the ``softbody bench`` commands, standalone."""
+
+from __future__ import annotations
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
