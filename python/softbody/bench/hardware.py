@@ -204,6 +204,16 @@ def _git_revision() -> dict[str, object] | None:
     return {"commit": rev, "dirty": bool(dirty)}
 
 
+def _engine_info() -> dict[str, object] | None:
+    """The native engine's own version and the vector instructions it was built for."""
+    try:
+        from .. import _core
+    except ImportError:
+        return None
+    simd = getattr(_core, "simd_level", None)
+    return {"version": getattr(_core, "__version__", None), "simd": simd() if simd else None}
+
+
 def software_info() -> dict[str, object]:
     import softbody
 
@@ -214,6 +224,7 @@ def software_info() -> dict[str, object]:
         "numpy": np.__version__,
         "softbody": softbody.__version__,
         "backends": softbody.available_backends(),
+        "engine": _engine_info(),
         "rustc": _command_version("rustc", "--version"),
         "cupy": cupy_version,
         "os": f"{platform.system()} {platform.release()}",

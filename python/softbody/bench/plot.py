@@ -41,14 +41,8 @@ def _xy(recs: list[dict], field: str = "point_steps_per_s"):
 def _rate_line(ax, recs: list[dict], label: str, **style) -> None:
     """point-steps/s against points, with the min-max spread as error bars."""
     x, y = _xy(recs)
-    lo = [
-        r["point_steps_per_s"] - r.get("point_steps_per_s_min", r["point_steps_per_s"])
-        for r in recs
-    ]
-    hi = [
-        r.get("point_steps_per_s_max", r["point_steps_per_s"]) - r["point_steps_per_s"]
-        for r in recs
-    ]
+    lo = [max(0.0, rate - r.get("point_steps_per_s_min", rate)) for r, rate in zip(recs, y)]
+    hi = [max(0.0, r.get("point_steps_per_s_max", rate) - rate) for r, rate in zip(recs, y)]
     ax.errorbar(x, y, yerr=[lo, hi], label=label, marker="o", ms=4, capsize=2, **style)
 
 

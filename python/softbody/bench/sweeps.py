@@ -208,6 +208,7 @@ def cpu_sweep(
     min_repeat_s: float = measure.MIN_REPEAT_S,
     warmup_s: float = measure.WARMUP_S,
     bandwidth: bool = True,
+    copy_bytes: int = hardware.COPY_BYTES,
     cores: int | None = None,
     label: str | None = None,
     progress: bool = True,
@@ -226,7 +227,7 @@ def cpu_sweep(
         label,
     )
     if bandwidth:
-        doc["bandwidth"]["host_copy"] = hardware.host_bandwidth(cores)
+        doc["bandwidth"]["host_copy"] = hardware.host_bandwidth(cores, copy_bytes)
     points = [(s, t) for s in sizes for t in thread_list]
     bar = _progress(points, "bench cpu", progress)
     for (rows, cols), nthreads in bar:
@@ -265,6 +266,7 @@ def gpu_sweep(
     min_repeat_s: float = measure.MIN_REPEAT_S,
     warmup_s: float = measure.WARMUP_S,
     bandwidth: bool = True,
+    copy_bytes: int = hardware.GPU_COPY_BYTES,
     label: str | None = None,
     progress: bool = True,
     machine: dict | None = None,
@@ -280,7 +282,7 @@ def gpu_sweep(
         "gpu", _parameters(base, opts, sizes=sizes), machine or hardware.describe_machine(), label
     )
     if bandwidth:
-        doc["bandwidth"]["device_copy"] = hardware.gpu_copy_bandwidth()
+        doc["bandwidth"]["device_copy"] = hardware.gpu_copy_bandwidth(copy_bytes)
     bar = _progress(sizes, "bench gpu", progress)
     for rows, cols in bar:
         try:
