@@ -14,6 +14,7 @@ cargo clippy --release --all-targets -- -D warnings
 cargo clippy --release --features python -- -D warnings
 ruff check python tests benches scripts
 ruff format --check python tests benches scripts
+python -m mypy.stubtest softbody._core
 
 echo "== cargo test"
 cargo test --release

@@ -1,15 +1,20 @@
 """Type stubs of the native CPU engine (rust/python.rs)."""
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
+__all__ = ["Engine", "__version__", "cuda_source", "simd_level"]
+
 __version__: str
 
+@final
 class Engine:
     """The Rust engine of one grid; driven by softbody.Simulation."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         rows: int,
         cols: int,
         spring_coeff: float,
@@ -20,7 +25,7 @@ class Engine:
         dt: float,
         seed: int,
         threads: int | None = None,
-    ) -> None: ...
+    ) -> Engine: ...
     @property
     def threads(self) -> int: ...
     def positions(self) -> npt.NDArray[np.float32]: ...
