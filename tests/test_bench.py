@@ -382,7 +382,7 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     assert sorted(report.update_document(all_docs, doc)) == sorted(names)
     text = doc.read_text()
     assert "kept line" in text and "left alone" in text and "\nold\n" not in text
-    assert "| 8² |" in text and "figures/cpu-test.png" in text
+    assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
     assert "the GPU is faster than the best CPU run" in text
     assert report.update_document(all_docs, doc) and doc.read_text() == text  # idempotent
 

@@ -38,12 +38,19 @@ def _xy(recs: list[dict], field: str = "point_steps_per_s"):
     return [r["points"] for r in recs], [r[field] for r in recs]
 
 
+def _spread(rec: dict) -> tuple[float, float]:
+    """Distances from the median rate down to the slowest and up to the fastest repeat."""
+    rate = rec["point_steps_per_s"]
+    slow = rec.get("point_steps_per_s_min") or rate
+    fast = rec.get("point_steps_per_s_max") or rate
+    return max(0.0, rate - slow), max(0.0, fast - rate)
+
+
 def _rate_line(ax, recs: list[dict], label: str, **style) -> None:
     """point-steps/s against points, with the min-max spread as error bars."""
     x, y = _xy(recs)
-    lo = [max(0.0, rate - r.get("point_steps_per_s_min", rate)) for r, rate in zip(recs, y)]
-    hi = [max(0.0, r.get("point_steps_per_s_max", rate) - rate) for r, rate in zip(recs, y)]
-    ax.errorbar(x, y, yerr=[lo, hi], label=label, marker="o", ms=4, capsize=2, **style)
+    yerr = list(zip(*map(_spread, recs), strict=True))
+    ax.errorbar(x, y, yerr=yerr, label=label, marker="o", ms=4, capsize=2, **style)
 
 
 def _bound(ax, gbps: float | None, label: str, colour: str) -> None:

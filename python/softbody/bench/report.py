@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from . import results as R
@@ -24,6 +25,10 @@ def _m(rate: float | None) -> str:
 
 def _size(rec: dict) -> str:
     return f"{rec['rows']}²" if rec["rows"] == rec["cols"] else f"{rec['rows']}x{rec['cols']}"
+
+
+def _threads(n: int | None) -> str:
+    return f"{n} thread" + ("" if n == 1 else "s")
 
 
 def _gb(x: float | None) -> str:
@@ -80,7 +85,7 @@ def block_machines(docs: list[dict]) -> str:
         "host copy GB/s (1 thread / best)",
         "GPU copy GB/s",
     ]
-    return _table(head, rows)
+    return _table(head, rows) if rows else "_No results yet._"
 
 
 def block_cpu(docs: list[dict]) -> str:
@@ -101,7 +106,7 @@ def block_cpu(docs: list[dict]) -> str:
         ]
         parts.append(
             f"`{label}`, million point-steps/s (median of {doc['parameters'].get('repeats')} repeats):\n\n"
-            + _table(["grid"] + [f"{t} threads" for t in threads], rows)
+            + _table(["grid"] + [_threads(t) for t in threads], rows)
         )
     return "\n\n".join(parts) or "_No CPU results yet._"
 
@@ -135,44 +140,51 @@ def block_engines(docs: list[dict]) -> str:
     return "\n\n".join(parts) or "_No engine results yet._"
 
 
+def _frame_s(rec: dict | None) -> float | None:
+    return rec["median_s"] / rec["frames"] if rec else None
+
+
+def _graphics_index(doc: dict) -> dict[tuple, dict]:
+    return {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
+
+
+def _extra_ms(index: dict, key: tuple, mode: str) -> float | None:
+    """Milliseconds a frame in ``mode`` takes beyond the same frame without drawing."""
+    base, other = _frame_s(index.get((*key, "physics"))), _frame_s(index.get((*key, mode)))
+    return (other - base) * 1e3 if base is not None and other is not None else None
+
+
+def _draw_share(index: dict, key: tuple) -> float | None:
+    """The fraction of a drawn frame that goes to drawing."""
+    extra, drawn = _extra_ms(index, key, "draw"), _frame_s(index.get((*key, "draw")))
+    return extra / (drawn * 1e3) if extra is not None and drawn else None
+
+
 def block_graphics(docs: list[dict]) -> str:
     parts = []
     for label in R.labels(docs):
         doc = R.document(docs, "graphics", label)
         if doc is None or not doc["records"]:
             continue
-        modes = [
-            m
-            for m in ("physics", "readback", "draw")
-            if any(r["mode"] == m for r in doc["records"])
-        ]
-        keys = sorted({(r["backend"], r["points"], r["substeps"]) for r in doc["records"]})
-        index = {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
+        index = _graphics_index(doc)
+        modes = [m for m in ("physics", "readback", "draw") if any(k[3] == m for k in index)]
         rows = []
-        for backend, points, substeps in keys:
-            recs = [index.get((backend, points, substeps, m)) for m in modes]
+        for key in sorted({k[:3] for k in index}):
+            recs = [index.get((*key, m)) for m in modes]
             first = next(r for r in recs if r)
-            row = [backend, _size(first), str(substeps)]
-            row += [f"{r['fps']:,.0f}" if r else "–" for r in recs]
-            phys, draw = (
-                index.get((backend, points, substeps, "physics")),
-                index.get((backend, points, substeps, "draw")),
+            extra = [_extra_ms(index, key, m) for m in ("readback", "draw")]
+            share = _draw_share(index, key)
+            rows.append(
+                [key[0], _size(first), str(key[2])]
+                + [f"{r['fps']:,.0f}" if r else "–" for r in recs]
+                + ["–" if x is None else f"{x:,.3f}" for x in extra]
+                + ["–" if share is None else f"{100 * share:.0f}%"]
             )
-            cost = (
-                (draw["median_s"] / draw["frames"] - phys["median_s"] / phys["frames"])
-                if phys and draw
-                else None
-            )
-            row.append("–" if cost is None else f"{cost * 1e3:,.2f}")
-            rows.append(row)
-        head = (
-            ["backend", "grid", "steps/frame"]
-            + [f"{m} frames/s" for m in modes]
-            + ["drawing ms/frame"]
-        )
+        head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
+        head += ["readback ms/frame", "drawing ms/frame", "drawing share"]
         skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
         parts.append(
-            f"`{label}`:\n\n"
+            f"`{label}` (ms/frame: time beyond the same frame without drawing):\n\n"
             + _table(head, rows)
             + (f"\n\nNot measured: {skipped}" if skipped else "")
         )
@@ -195,7 +207,7 @@ def block_limits(docs: list[dict]) -> str:
             rows.append(
                 [
                     f"`{label}`",
-                    f"{kind} ({rec.get('threads')} threads)" if kind == "cpu" else kind,
+                    f"{kind} ({_threads(rec.get('threads'))})" if kind == "cpu" else kind,
                     _size(rec),
                     _gb(rec["effective_gbps"]),
                     _gb(limit),
@@ -250,7 +262,8 @@ def block_findings(docs: list[dict]) -> str:
                     x = _ratio_at(by_t[cores], by_t[1], p)
                     if x:
                         lines.append(
-                            f"`{label}`: {cores} threads vs 1 at {_size(by_t[1][p])}: {x:.1f}x."
+                            f"`{label}`: cores ({_threads(cores)}) vs 1 thread at {_size(by_t[1][p])}: "
+                            f"{x:.1f}x."
                         )
         if gpu and gpu["records"] and cpu and cpu["records"]:
             best = _by_points(R.best_per_size(cpu["records"]))
@@ -278,24 +291,38 @@ def block_findings(docs: list[dict]) -> str:
                     f"`{label}`: the CPU engine is {min(ratios):.1f}x to {max(ratios):.1f}x as fast as "
                     "the NumPy baseline."
                 )
+        graphics = R.document(docs, "graphics", label)
+        if graphics and graphics["records"]:
+            index = _graphics_index(graphics)
+            for backend in sorted({k[0] for k in index}):
+                points = max(k[1] for k in index if k[0] == backend)
+                shares = [
+                    (k[2], _draw_share(index, k))
+                    for k in sorted({k[:3] for k in index})
+                    if k[:2] == (backend, points)
+                ]
+                text = ", ".join(f"{100 * x:.0f}% at {n} steps/frame" for n, x in shares if x)
+                if text:
+                    size = _size(next(r for k, r in index.items() if k[:2] == (backend, points)))
+                    lines.append(f"`{label}`: drawing {size} on {backend} takes {text}.")
     return "\n".join(f"- {line}" for line in lines) or "_No results yet._"
 
 
-def block_figures(docs: list[dict], figures: str = "figures") -> str:
-    lines = []
-    for label in R.labels(docs):
-        for kind, stem, title in (
-            ("cpu", "cpu", "CPU engine: time per step and throughput per thread count"),
-            (None, "engines", "GPU vs CPU vs NumPy"),
-            ("graphics", "graphics", "With and without drawing"),
-        ):
-            has = (
-                R.document(docs, kind, label) is not None
-                if kind
-                else any(R.document(docs, k, label) for k in ("cpu", "gpu"))
-            )
-            if has:
-                lines.append(f"![{title}, {label}]({figures}/{stem}-{label}.png)")
+FIGURES = {
+    "cpu": ("CPU engine: time per step and throughput per thread count", ("cpu",)),
+    "engines": ("GPU vs CPU vs NumPy", ("cpu", "gpu")),
+    "graphics": ("With and without drawing", ("graphics",)),
+}
+
+
+def block_figure(stem: str, docs: list[dict], figures: str = "figures") -> str:
+    """Links to figure ``stem`` of every machine that has the results it is drawn from."""
+    title, kinds = FIGURES[stem]
+    lines = [
+        f"![{title}, {label}]({figures}/{stem}-{label}.png)"
+        for label in R.labels(docs)
+        if any(R.document(docs, k, label) for k in kinds)
+    ]
     return "\n\n".join(lines) or "_No figures yet._"
 
 
@@ -306,7 +333,7 @@ BLOCKS: dict[str, Callable[[list[dict]], str]] = {
     "graphics": block_graphics,
     "limits": block_limits,
     "findings": block_findings,
-    "figures": block_figures,
+    **{f"figures-{stem}": partial(block_figure, stem) for stem in FIGURES},
 }
 
 
