@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""Compile cuda/softbody.cu with NVRTC for sm_90 in every mode; no GPU needed.
+
+Uses PyPI's ``cuda-bindings`` and ``nvidia-cuda-nvrtc-cu12`` (the ``dev`` extra), the
+same options and kernel instantiations as the engine (softbody.backends.cuda_loader).
+Exits non-zero on any compiler error or warning, printing NVRTC's log.
+
+    python scripts/check_cuda_compile.py [--arch sm_90]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _loader():
+    try:
+        from softbody.backends import cuda_loader
+    except ImportError:
+        sys.path.insert(0, str(REPO / "python"))
+        from softbody.backends import cuda_loader
+    return cuda_loader
+
+
+def _check(result):
+    err, *rest = result
+    return err, (rest[0] if len(rest) == 1 else rest)
+
+
+def compile_mode(mode: str, arch: str = "sm_90") -> tuple[bool, str, dict[str, str]]:
+    """Compile one mode: (ok, NVRTC log, {name expression: lowered name})."""
+    from cuda.bindings import nvrtc
+
+    loader = _loader()
+    source = loader.read_source().encode()
+    names = loader.kernel_names()
+    err, prog = _check(nvrtc.nvrtcCreateProgram(source, loader.SOURCE_NAME.encode(), 0, [], []))
+    if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
+        return False, f"nvrtcCreateProgram: {err}", {}
+    try:
+        for name in names:
+            (err,) = nvrtc.nvrtcAddNameExpression(prog, name.encode())
+            if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
+                return False, f"nvrtcAddNameExpression({name}): {err}", {}
+        options = [f"--gpu-architecture={arch}", *loader.COMPILE_OPTIONS[mode]]
+        (status,) = nvrtc.nvrtcCompileProgram(prog, len(options), [o.encode() for o in options])
+        _, size = _check(nvrtc.nvrtcGetProgramLogSize(prog))
+        buf = b" " * size
+        nvrtc.nvrtcGetProgramLog(prog, buf)
+        log = buf.decode(errors="replace").rstrip("\x00").strip()
+        ok = status == nvrtc.nvrtcResult.NVRTC_SUCCESS
+        lowered = {}
+        if ok:
+            for name in names:
+                err, low = _check(nvrtc.nvrtcGetLoweredName(prog, name.encode()))
+                if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
+                    return False, f"{log}\nnvrtcGetLoweredName({name}): {err}", {}
+                lowered[name] = low.decode() if isinstance(low, bytes) else str(low)
+        return ok, log, lowered
+    finally:
+        nvrtc.nvrtcDestroyProgram(prog)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arch", default="sm_90", help="GPU architecture (default sm_90)")
+    args = parser.parse_args(argv)
+    from cuda.bindings import nvrtc
+
+    _, major, minor = nvrtc.nvrtcVersion()
+    print(f"NVRTC {major}.{minor}, target {args.arch}")
+    failed = False
+    for mode in _loader().MODES:
+        t0 = time.perf_counter()
+        ok, log, lowered = compile_mode(mode, args.arch)
+        took = time.perf_counter() - t0
+        warned = bool(log) and "warning" in log.lower()
+        verdict = "ok" if ok and not log else ("WARNINGS" if ok and warned else "FAILED")
+        if ok and log and not warned:
+            verdict = "FAILED (unexpected compiler output)"
+        print(f"{mode:>6}: {verdict}, {len(lowered)} kernels, {took:.1f} s")
+        if log:
+            print(log)
+        failed |= verdict != "ok"
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

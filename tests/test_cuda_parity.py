@@ -1,0 +1,228 @@
+"""The CUDA engine against the CPU engine (bit for bit) and a float64 reference (fast mode).
+
+Everything goes through the Simulation API. GPU tests carry the ``gpu`` mark and skip,
+with the reason, where CuPy or a CUDA device is missing; the plan tests at the end need
+neither and run everywhere.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import softbody
+from reference import Reference
+from softbody.backends import cuda, cuda_loader
+
+REASON = cuda.unavailable_reason()
+needs_cuda = pytest.mark.skipif(REASON is not None, reason=f"CUDA backend unavailable: {REASON}")
+
+GRIDS = [(1, 1), (1, 64), (37, 53), (256, 256), (1000, 1000)]
+#: steps_per_pass of the parity-mode CUDA engines compared with the CPU in each run.
+SHAPES = (1, *sorted(cuda_loader.FUSED_TILES))
+
+
+def cuda_sim(cfg: softbody.Config, **options) -> softbody.Simulation:
+    sim = softbody.Simulation(cfg, backend="cuda")
+    if options:
+        sim.engine.configure(**options)
+    return sim
+
+
+def assert_same_bits(expected: np.ndarray, got: np.ndarray, what: str) -> None:
+    assert got.dtype == expected.dtype == np.float32 and got.shape == expected.shape
+    diff = np.abs(got.astype(np.float64) - expected.astype(np.float64))
+    differ = expected.view(np.uint32) != got.view(np.uint32)
+    if differ.any():
+        first = np.argwhere(differ)[0]
+        raise AssertionError(
+            f"{what}: {int(differ.sum())} values differ in their bits, max |diff| "
+            f"{np.nanmax(diff) if np.isfinite(diff).any() else 'nan'}, first at {tuple(first)}: "
+            f"cpu {expected[tuple(first)]!r} cuda {got[tuple(first)]!r}"
+        )
+    assert np.nanmax(diff, initial=0.0) == 0.0
+
+
+def compare(cpu: softbody.Simulation, gpus: dict, when: str) -> None:
+    pos, vel = cpu.positions, cpu.velocities
+    for label, sim in gpus.items():
+        assert sim.step_count == cpu.step_count
+        assert_same_bits(pos, sim.positions, f"positions {label} {when}")
+        assert_same_bits(vel, sim.velocities, f"velocities {label} {when}")
+
+
+@pytest.mark.gpu
+@needs_cuda
+@pytest.mark.parametrize("pin", softbody.PIN_MODES)
+@pytest.mark.parametrize("rows,cols", GRIDS, ids=[f"{r}x{c}" for r, c in GRIDS])
+def test_parity_with_cpu_2000_steps(rows, cols, pin):
+    cfg = softbody.Config(rows=rows, cols=cols, pin=pin, external_magnitude=0.002, seed=11)
+    cpu = softbody.Simulation(cfg, backend="cpu")
+    gpus = {f"steps_per_pass={k}": cuda_sim(cfg, steps_per_pass=k) for k in SHAPES}
+    sims = [cpu, *gpus.values()]
+    compare(cpu, gpus, "at the start")
+
+    def run(n: int, when: str) -> None:
+        for sim in sims:
+            sim.step(n)
+        compare(cpu, gpus, when)
+
+    run(300, "after 300 steps (external force, gravity on)")
+    for sim in sims:
+        sim.gravity_enabled = False
+    run(203, "after gravity was switched off")
+    r, c = rows // 2, cols // 3
+    for sim in sims:
+        sim.apply_force(r, c, 0.05, -0.03)
+    run(250, "with a user force")
+    for sim in sims:
+        sim.clear_forces()
+    run(247, "after the user force was removed")
+    rng = np.random.default_rng(rows * 7919 + cols)
+    pos = (cpu.positions + rng.normal(0, 0.01, (rows, cols, 2))).astype(np.float32)
+    vel = rng.normal(0, 0.1, (rows, cols, 2)).astype(np.float32)
+    for sim in sims:
+        sim.set_state(pos, vel)
+        sim.gravity_enabled = True
+    compare(cpu, gpus, "after set_state")
+    run(1, "one step after set_state (velocity mode)")
+    run(499, "after set_state and gravity back on")
+    all_pinned = cpu.pinned.all()
+    for sim in sims:
+        sim.pin(rows - 1, cols - 1)
+    run(500, "after pinning a corner")
+    assert cpu.step_count == 2000
+    moved = np.abs(cpu.positions - softbody.Simulation(cfg).positions).max()
+    assert moved > 0.0 or all_pinned
+
+
+@pytest.mark.gpu
+@needs_cuda
+@pytest.mark.parametrize("pre_steps", [0, 1, 3])
+def test_divergence_is_reported_at_the_same_step(pre_steps):
+    cfg = softbody.Config(rows=24, cols=31, spring_coeff=2000.0, dt=0.1, seed=2)
+    cpu = softbody.Simulation(cfg, backend="cpu")
+    gpus = {f"steps_per_pass={k}": cuda_sim(cfg, steps_per_pass=k) for k in SHAPES}
+    gpus["fast"] = cuda_sim(cfg, mode="fast", steps_per_pass=4)
+    sims = {"cpu": cpu, **gpus}
+    for sim in sims.values():
+        sim.step(pre_steps)
+    failed = {}
+    for label, sim in sims.items():
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(1000)
+        failed[label] = info.value.step
+        assert sim.step_count == info.value.step
+    assert failed["cpu"] > pre_steps + 2, failed  # diverged in the big call, not at once
+    parity = {k: v for k, v in failed.items() if k != "fast"}
+    assert set(parity.values()) == {failed["cpu"]}, failed
+    compare(cpu, {k: gpus[k] for k in parity if k != "cpu"}, "after divergence")
+    assert np.isfinite(gpus["fast"].positions).all()
+    # The state was kept: the same step fails again, and nothing moved.
+    for label, sim in sims.items():
+        before = sim.positions
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(5)
+        assert info.value.step == failed[label]
+        assert_same_bits(before, sim.positions, f"{label} after a second failure")
+
+
+@pytest.mark.gpu
+@needs_cuda
+def test_divergence_in_velocity_mode():
+    cfg = softbody.Config(rows=8, cols=9)
+    sims = {"cpu": softbody.Simulation(cfg, backend="cpu"), "cuda": cuda_sim(cfg)}
+    vel = np.full((8, 9, 2), 3e38, dtype=np.float32)
+    for sim in sims.values():
+        sim.step(3)
+        sim.set_state(sim.positions, vel)
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(10)
+        assert info.value.step == 3
+    compare(sims["cpu"], {"cuda": sims["cuda"]}, "after a failed velocity-mode step")
+
+
+#: Fast mode against the float64 reference: largest position error allowed after 500
+#: steps on a 64x64 grid of 1 m springs (positions up to ~90 m). Float32 parity mode
+#: lands near 1e-5 m here; the user force alone moves its point ~1e-1 m, the random
+#: force ~1e-3 m, so this bound still catches any missing or wrong term.
+FAST_TOLERANCE_M = 5e-4
+
+
+@pytest.mark.gpu
+@needs_cuda
+@pytest.mark.parametrize("mode,steps_per_pass", [("parity", 1)] + [("fast", k) for k in SHAPES])
+def test_fast_mode_within_tolerance_of_float64(mode, steps_per_pass, record_property):
+    cfg = softbody.Config(rows=64, cols=64, external_magnitude=0.002, seed=7)
+    sim = cuda_sim(cfg, mode=mode, steps_per_pass=steps_per_pass)
+    ref = Reference(cfg, pinned=sim.pinned)
+    phases = [(100, None), (150, "force"), (50, "gravity off"), (200, "clear")]
+    for n, action in phases:
+        sim.step(n)
+        ref.step(n)
+        if action == "force":
+            sim.apply_force(40, 30, 0.05, 0.02)
+            ref.forces[40, 30] = [0.05, 0.02]
+        elif action == "gravity off":
+            sim.gravity_enabled = ref.gravity_enabled = False
+        elif action == "clear":
+            sim.clear_forces()
+            ref.forces[:] = 0
+    err = np.abs(sim.positions.astype(np.float64) - ref.p).max()
+    record_property("max_position_error_m", float(err))
+    print(f"{mode} mode, steps_per_pass={steps_per_pass}: max |x - x_float64| = {err:.3e} m")
+    assert err < FAST_TOLERANCE_M, err
+    assert np.abs(ref.p - Reference(cfg).p).max() > 1.0  # the run did something
+
+
+@pytest.mark.gpu
+@needs_cuda
+def test_device_arrays_and_host_copies():
+    cfg = softbody.Config(rows=5, cols=7)
+    sim = cuda_sim(cfg)
+    sim.step(10)
+    eng = sim.engine
+    assert eng.device_positions.shape == (5, 7, 2)
+    assert eng.device_positions.dtype == np.float32
+    np.testing.assert_array_equal(eng.device_positions.get(), sim.positions)
+    np.testing.assert_array_equal(eng.device_velocities.get(), sim.velocities)
+    host = sim.positions
+    host[:] = 0  # a copy: the simulation is untouched
+    assert np.abs(sim.positions).max() > 0
+    with pytest.raises(softbody.ConfigError):
+        eng.configure(steps_per_pass=3)
+    with pytest.raises(softbody.ConfigError):
+        eng.configure(mode="turbo")
+
+
+# --- no GPU needed -----------------------------------------------------------------------
+def test_cuda_listed_only_when_usable():
+    assert ("cuda" in softbody.available_backends()) == (REASON is None)
+    if REASON is not None:
+        with pytest.raises(softbody.BackendUnavailableError, match="cuda"):
+            softbody.Simulation(softbody.Config(rows=2, cols=2), backend="cuda")
+
+
+@pytest.mark.parametrize("k", SHAPES)
+@pytest.mark.parametrize("velocity_first", [False, True])
+@pytest.mark.parametrize("n", [1, 2, 5, 9, 17])
+def test_plan_covers_every_step_once(n, velocity_first, k):
+    buffers = 4 if k > 1 else 3
+    ops, end = cuda.plan_ops(n, velocity_first, (0, 1), k, buffers)
+    assert sum(op.steps for op in ops) == n
+    assert [op.offset for op in ops] == list(np.cumsum([0] + [op.steps for op in ops])[:-1])
+    prev, cur = 0, 1
+    for op in ops:
+        assert (op.prev, op.cur) == (prev, cur)
+        assert not set(op.out) & {op.prev, op.cur}  # never written while read
+        assert (op.kind == "vstep") == (velocity_first and op.offset == 0)
+        prev, cur = (cur, op.out[0]) if op.steps == 1 else op.out
+    assert end == (prev, cur)
+
+
+def test_first_divergence_reads_the_status_word():
+    ops, _ = cuda.plan_ops(11, True, (0, 1), 4, 4)
+    status = np.zeros(cuda.STATUS_WORDS, dtype=np.int32)
+    assert cuda.first_divergence(ops, status) is None
+    status[0] = 2  # op 1: fused steps 1..4
+    status[1 + 3] = status[1 + 2] = 1
+    assert cuda.first_divergence(ops, status) == (1, 2)
