@@ -7,7 +7,8 @@
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
 #
 # Environment: SESSION_TESTS=0 skips the tests, SESSION_BENCH=0 the benchmark,
-# BENCH_ARGS passes options to benches/gpu_bench.py, PYTEST_ARGS to pytest.
+# BENCH_ARGS passes options to benches/gpu_bench.py, PYTEST_ARGS to pytest;
+# TEST_TIMEOUT and BENCH_TIMEOUT (seconds, default 300) bound each part.
 set -uo pipefail
 OUT=${OUT:-$PWD/out}
 mkdir -p "$OUT"
@@ -46,12 +47,12 @@ for mode in cuda_loader.MODES:
 PY
 
 if [ "${SESSION_TESTS:-1}" != 0 ]; then
-  python3 -m pytest -q -rs -p no:cacheprovider tests/test_cuda_parity.py \
+  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rs -p no:cacheprovider tests/test_cuda_parity.py \
     --junitxml="$OUT/pytest_gpu.xml" ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
 if [ "${SESSION_BENCH:-1}" != 0 ]; then
-  python3 benches/gpu_bench.py --out "$OUT/gpu_bench.json" ${BENCH_ARGS:-} 2>&1 | tee "$OUT/gpu_bench.log"
+  timeout "${BENCH_TIMEOUT:-300}" python3 benches/gpu_bench.py --out "$OUT/gpu_bench.json" ${BENCH_ARGS:-} 2>&1 | tee "$OUT/gpu_bench.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
 exit $rc
