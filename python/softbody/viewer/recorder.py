@@ -1,0 +1,119 @@
+"""Frames to video files: MP4 (H.264 through imageio-ffmpeg) or GIF, chosen by extension."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
+MP4_QUALITY = 8  # imageio-ffmpeg's 0..10 scale
+
+
+class RecordingError(ValueError):
+    """A bad recording request (file type, size, frame rate)."""
+
+
+def check_video_path(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in VIDEO_SUFFIXES:
+        raise RecordingError(
+            f"out={str(p)!r}: the file type is chosen by its extension, one of "
+            f"{', '.join(VIDEO_SUFFIXES)}"
+        )
+    return p
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'960x720' -> (960, 720); both even (H.264's yuv420p needs it) and 16..8192."""
+    try:
+        w_text, h_text = text.lower().split("x")
+        w, h = int(w_text), int(h_text)
+    except ValueError:
+        raise RecordingError(f"size={text!r}: expected WIDTHxHEIGHT, e.g. 960x720") from None
+    for name, v in (("width", w), ("height", h)):
+        if not 16 <= v <= 8192 or v % 2:
+            raise RecordingError(f"size={text!r}: {name} must be an even number in [16, 8192]")
+    return w, h
+
+
+class VideoWriter:
+    """Appends equally sized RGB uint8 frames (h, w, 3) to an MP4 or GIF file.
+
+    The first frame fixes the size unless one is given; later frames of another size
+    are an error (the caller scales them). Frames are written as they come, so long
+    recordings do not collect in memory.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float, size: tuple[int, int] | None = None):
+        import imageio.v2 as imageio
+
+        self.path = check_video_path(path)
+        if not (0 < float(fps) <= 240):
+            raise RecordingError(f"fps={fps!r}: expected a frame rate in (0, 240]")
+        self.fps = float(fps)
+        self.size = size
+        self.frames = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.suffix.lower() == ".gif":
+            self._writer = imageio.get_writer(
+                self.path, mode="I", duration=1000.0 / self.fps, loop=0
+            )
+        else:
+            self._writer = imageio.get_writer(
+                self.path,
+                format="FFMPEG",
+                mode="I",
+                fps=self.fps,
+                codec="libx264",
+                quality=MP4_QUALITY,
+                pixelformat="yuv420p",
+                macro_block_size=1,
+                ffmpeg_log_level="error",
+            )
+
+    def add(self, frame: np.ndarray) -> None:
+        if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
+            raise RecordingError(
+                f"a frame must be uint8 (h, w, 3), got {frame.dtype} {frame.shape}"
+            )
+        h, w = frame.shape[:2]
+        if self.size is None:
+            if self.path.suffix.lower() == ".mp4" and (w % 2 or h % 2):
+                raise RecordingError(f"an MP4 frame needs even width and height, got {w}x{h}")
+            self.size = (w, h)
+        if (w, h) != self.size:
+            raise RecordingError(
+                f"frame {self.frames} is {w}x{h}, the video is {self.size[0]}x{self.size[1]}"
+            )
+        self._writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def qimage_to_rgb(image, size: tuple[int, int] | None = None) -> np.ndarray:
+    """A QImage as a fresh uint8 (h, w, 3) array, scaled to size=(w, h) when given."""
+    from PySide6 import QtCore, QtGui
+
+    if size is not None and (image.width(), image.height()) != tuple(size):
+        image = image.scaled(
+            size[0],
+            size[1],
+            QtCore.Qt.AspectRatioMode.IgnoreAspectRatio,
+            QtCore.Qt.TransformationMode.SmoothTransformation,
+        )
+    image = image.convertToFormat(QtGui.QImage.Format.Format_RGB888)
+    w, h, stride = image.width(), image.height(), image.bytesPerLine()
+    buf = np.frombuffer(image.constBits(), dtype=np.uint8, count=stride * h)
+    return buf.reshape(h, stride)[:, : 3 * w].reshape(h, w, 3).copy()
