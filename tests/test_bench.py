@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from softbody.bench.baseline_numpy import NumpyCloth
 from softbody.errors import BackendUnavailableError
 
 FAST = {"repeats": 2, "min_repeat_s": 0.002, "warmup_s": 0.0, "progress": False}
+FAST_ARGV = ["--repeats", "2", "--min-repeat-s", "0.002", "--warmup-s", "0"]
 RECORD_FIELDS = {
     "backend",
     "rows",
@@ -235,6 +238,42 @@ def test_graphics_sweep_without_viewer_records_why(monkeypatch, machine):
     assert "backend nonesuch" in reasons
 
 
+@pytest.mark.viewer
+def test_graphics_sweep_draws_with_the_viewer(tmp_path):
+    """The real offscreen path, in a fresh process (Qt state is per process)."""
+    argv = [
+        sys.executable,
+        "-m",
+        "softbody.bench",
+        "graphics",
+        "--sizes",
+        "6,8x5",
+        "--backends",
+        "cpu",
+        "--substeps",
+        "2",
+        "--modes",
+        "physics,draw",
+        "--viewport",
+        "64,64",
+        "--label",
+        "draw",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        *FAST_ARGV,
+    ]
+    run = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    doc = R.read(tmp_path / "graphics-draw.json")
+    why = {s["what"]: s["reason"] for s in doc["skipped"]}
+    if "mode draw" in why:
+        pytest.skip(why["mode draw"])
+    assert "Error while drawing" not in run.stdout + run.stderr
+    drawn = [r for r in doc["records"] if r["mode"] == "draw"]
+    assert len(drawn) == 2 and all(r["gl_renderer"] for r in drawn)
+
+
 # --- the NumPy baseline ---------------------------------------------------------------
 BASELINE_CASES = [
     softbody.Config(rows=9, cols=7),
@@ -394,12 +433,7 @@ def test_cli_bench_commands(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))
     fast = [
-        "--repeats",
-        "2",
-        "--min-repeat-s",
-        "0.002",
-        "--warmup-s",
-        "0",
+        *FAST_ARGV,
         "--quiet",
         "--label",
         "cli",

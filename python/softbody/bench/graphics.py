@@ -10,28 +10,81 @@ import importlib
 import os
 from collections.abc import Callable
 
-# Names, in order of preference, under which softbody.viewer may offer its offscreen path:
+# A name under which softbody.viewer may offer its own offscreen path:
 # ``factory(sim, width=..., height=...)`` -> an object whose ``render()`` draws the
 # simulation's current state as one frame and returns once the frame is finished.
+# Without it, the viewer's window is driven as its video recorder drives it.
 RENDERER_NAMES = ("OffscreenRenderer", "offscreen_renderer")
 
 
+class ViewerFrameRenderer:
+    """One frame as the viewer's recorder makes it, without a window on screen.
+
+    ``render()`` puts the simulation's positions into the viewer's GL items (springs as
+    lines, coloured by strain) and paints them into the window's framebuffer, which is
+    read back (``grabFramebuffer``: ``width * height * 4`` bytes), so the frame is
+    finished when it returns.
+    """
+
+    def __init__(self, sim, width: int, height: int) -> None:
+        from softbody.viewer import environment
+        from softbody.viewer.controller import Controller
+        from softbody.viewer.window import ViewerWindow
+
+        self._app = environment.application()
+        self.gl_renderer = environment.check_opengl().renderer
+        self._win = ViewerWindow(Controller(sim), gl_renderer=self.gl_renderer)
+        self._win.resize(width, height)
+        self._win.fit_to_rest()
+
+    def render(self) -> None:
+        self._win.sync_scene()
+        self._win.render_frame()
+        self._app.processEvents()
+
+    def close(self) -> None:
+        self._win.close()
+        self._win.deleteLater()
+        self._app.processEvents()
+
+
+def _share_gl_contexts() -> None:
+    """Let every window's GL context share objects, before the QApplication exists.
+
+    pyqtgraph compiles each shader program once per process; without sharing, the
+    second window of a sweep would draw with a program from the first one's context.
+    """
+    from PySide6 import QtCore, QtWidgets
+
+    if QtWidgets.QApplication.instance() is None:
+        QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
+
+
 def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
-    """(factory, None) when the viewer offers an offscreen path, else (None, reason)."""
-    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    """(factory, None) when the viewer can draw offscreen here, else (None, reason).
+
+    Without a display, Qt's ``offscreen`` platform is tried (set before Qt loads).
+    """
+    if not any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")):
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
     try:
         viewer = importlib.import_module("softbody.viewer")
-    except Exception as exc:  # noqa: BLE001 - ImportError, or Qt failing as it loads
+        for name in RENDERER_NAMES:
+            factory = getattr(viewer, name, None)
+            if factory is not None:
+                return factory, None
+        environment = importlib.import_module("softbody.viewer.environment")
+        environment.check_environment()
+        _share_gl_contexts()
+        environment.application()
+        environment.check_opengl()
+        importlib.import_module("softbody.viewer.window")
+    except Exception as exc:  # noqa: BLE001 - ImportError, no display, no OpenGL: all say why
         return None, (
-            f"the viewer did not import ({type(exc).__name__}: {exc}); "
-            "install it with pip install 'softbody[viewer]'"
+            f"the viewer cannot draw here ({type(exc).__name__}: {exc}); it needs "
+            "pip install 'softbody[viewer]' and OpenGL on a display or under xvfb-run"
         )
-    for name in RENDERER_NAMES:
-        factory = getattr(viewer, name, None)
-        if factory is not None:
-            return factory, None
-    return None, f"softbody.viewer offers no offscreen render path (none of {RENDERER_NAMES})"
+    return ViewerFrameRenderer, None
 
 
 def close_renderer(renderer) -> None:

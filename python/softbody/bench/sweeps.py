@@ -7,6 +7,7 @@ through its own class with the same methods); nothing here imports a backend.
 from __future__ import annotations
 
 import gc
+import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
 
@@ -406,6 +407,7 @@ def graphics_sweep(
             doc["skipped"].append({"what": "mode draw", "reason": reason})
             print(f"bench graphics: not drawing: {reason}", file=sys.stderr)
     doc["parameters"]["modes"] = modes
+    doc["parameters"]["qt_platform"] = os.environ.get("QT_QPA_PLATFORM")
     points = [(b, s, k, m) for b in backend_list for s in sizes for k in substeps for m in modes]
     bar = _progress(points, "bench graphics", progress)
     for backend, (rows, cols), k, mode in bar:
@@ -421,6 +423,8 @@ def graphics_sweep(
             rec = point_record(
                 rows, cols, timing, backend=backend, threads=sim.threads, mode=mode, substeps=k
             )
+            if renderer is not None:
+                rec["gl_renderer"] = getattr(renderer, "gl_renderer", None)
         except Exception as exc:  # noqa: BLE001 - a GL or Qt failure skips the point, not the run
             _skip(doc, bar, what, exc)
             continue
