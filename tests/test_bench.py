@@ -381,20 +381,69 @@ def test_foreign_gpu_json_is_converted(tmp_path):
 def fake_gpu_doc(cpu_doc: dict) -> dict:
     doc = json.loads(json.dumps(cpu_doc))
     doc["kind"] = "gpu"
+    doc["hardware"]["gpu"] = {"name": "Fake GPU 80GB", "driver": "1.0"}
     doc["bandwidth"] = {"device_copy": {"gbps": 1000.0}}
     for rec in doc["records"]:
-        rec["backend"], rec["threads"] = "cuda", None
+        rec["backend"], rec["threads"], rec["engine_mode"] = "cuda", None, "parity"
         for key in ("point_steps_per_s", "point_steps_per_s_min", "point_steps_per_s_max"):
             rec[key] *= 10
     return doc
 
 
+def gpu_bench_json(card: str = "Fake GPU 80GB") -> dict:
+    """What benches/gpu_bench.py writes, cut down to the fields the converter reads."""
+
+    def stat(x):
+        return {"median": x, "min": 0.9 * x, "max": 1.1 * x, "iqr": 0.1 * x, "n": 5}
+
+    results = [
+        {
+            "mode": mode,
+            "steps_per_pass": k,
+            "rows": n,
+            "cols": n,
+            "steps_per_call": 96,
+            "seconds_per_call_event": stat(n * n * 96 / rate),
+            "us_per_step_event": n * n / rate * 1e6,
+            "point_steps_per_s": stat(rate),
+            "min_bytes_per_point_step": 24 if k == 1 else 33 / k,
+        }
+        for n in (8, 64)
+        for mode, k, rate in (("parity", 1, 1e9 * n), ("fast", 4, 3e9 * n))
+    ]
+    return {
+        "date": "2025-01-01T00:00:00+00:00",
+        "hardware": {"card": card, "driver": "1.0"},
+        "copy_bandwidth": {"bytes": 1 << 30, "GBps": stat(2000.0)},
+        "results": results,
+        "failures": [],
+    }
+
+
+def test_gpu_bench_json_is_converted_and_labelled(tmp_path, cpu_doc):
+    R.write(fake_gpu_doc(cpu_doc), tmp_path)
+    (tmp_path / "gpu_bench_Fake.json").write_text(json.dumps(gpu_bench_json()))
+    (tmp_path / "gpu_bench_Other.json").write_text(json.dumps(gpu_bench_json("Other GPU")))
+    docs = {(d["kind"], d["label"]): d for d in R.load_all([tmp_path])}
+    bench = docs["gpu_bench", "test"]  # adopted from the sweep run on the same GPU
+    assert ("gpu_bench", "other-gpu") in docs
+    assert R.device_copy_gbps(bench) == 2000.0
+    best = R.best_per_size(bench["records"])
+    assert [r["backend"] for r in best] == ["cuda fast x4", "cuda fast x4"]
+    assert best[1]["point_steps_per_s"] == pytest.approx(3e9 * 64)
+    assert best[1]["step_s"] == pytest.approx(64 * 64 / (3e9 * 64))
+
+
 @pytest.fixture
 def all_docs(cpu_doc, baseline_doc, graphics_doc, tmp_path, machine):
+    results = tmp_path / "results"
     root = tmp_path / "criterion"
     write_criterion(root, 8, 2, 1e4)
     crit = foreign.criterion_document(root, machine=machine, label="test")
-    return [cpu_doc, fake_gpu_doc(cpu_doc), baseline_doc, graphics_doc, crit]
+    for doc in (cpu_doc, fake_gpu_doc(cpu_doc), baseline_doc, graphics_doc, crit):
+        R.write(doc, results)
+    (results / "gpu_bench_Fake.json").write_text(json.dumps(gpu_bench_json()))
+    return R.load_all([results])
 
 
 def test_plots_are_written(tmp_path, all_docs):
@@ -423,6 +472,7 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     assert "kept line" in text and "left alone" in text and "\nold\n" not in text
     assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
     assert "the GPU is faster than the best CPU run" in text
+    assert "GPU fastest variant" in text and "(fast x4)" in text
     assert report.update_document(all_docs, doc) and doc.read_text() == text  # idempotent
 
 

@@ -3,8 +3,11 @@
 - criterion (``cargo bench --bench step``) leaves ``target/criterion/<group>/<size>/
   <threads>/new/{benchmark,estimates}.json``; :func:`criterion_document` summarises
   them (run it on the machine that ran the bench: it stamps this machine's hardware).
-- benches/gpu_bench.py writes its own JSON; :func:`convert` maps it when it has a list
-  of per-size entries with ``rows``/``cols`` and a time or rate per step.
+- benches/gpu_bench.py writes its own JSON (every engine variant, mode x steps per
+  pass, per size); :func:`convert` maps it to a ``gpu_bench`` document, and any other
+  JSON with a list of per-size entries (``rows``/``cols`` and a time or rate per step)
+  to a ``gpu`` document. Such files name no machine label; :func:`adopt_labels` gives
+  them the label of the sweep documents measured on the same GPU.
 """
 
 from __future__ import annotations
@@ -133,10 +136,90 @@ def _record(entry: dict) -> dict | None:
     return rec
 
 
+def _stat(value, key: str = "median"):
+    return value.get(key) if isinstance(value, dict) else value
+
+
+def _from_gpu_bench(raw: dict, path: Path) -> dict | None:
+    """benches/gpu_bench.py output: results with mode, steps_per_pass, point_steps_per_s."""
+    entries = raw.get("results")
+    if not isinstance(entries, list) or not entries or "steps_per_pass" not in entries[0]:
+        return None
+    hw = raw.get("hardware") or {}
+    recs = []
+    for e in entries:
+        rows, cols = e["rows"], e["cols"]
+        rate = e["point_steps_per_s"]
+        call = e.get("seconds_per_call_event") or {}
+        recs.append(
+            {
+                "backend": f"cuda {e['mode']} x{e['steps_per_pass']}",
+                "mode": e["mode"],
+                "steps_per_pass": e["steps_per_pass"],
+                "threads": None,
+                "rows": rows,
+                "cols": cols,
+                "points": rows * cols,
+                "steps": e.get("steps_per_call"),
+                "repeats": _stat(call, "n"),
+                "median_s": _stat(call),
+                "min_s": _stat(call, "min"),
+                "max_s": _stat(call, "max"),
+                "step_s": e["us_per_step_event"] * 1e-6,
+                "point_steps_per_s": _stat(rate),
+                "point_steps_per_s_min": _stat(rate, "min"),
+                "point_steps_per_s_max": _stat(rate, "max"),
+                "effective_gbps": _stat(rate) * BYTES_PER_POINT_STEP / 1e9,
+                "min_bytes_per_point_step": e.get("min_bytes_per_point_step"),
+            }
+        )
+    copy = _stat((raw.get("copy_bandwidth") or {}).get("GBps"))
+    gpu = {"name": hw.get("card"), "driver": hw.get("driver")}
+    gpu.update({k: hw[k] for k in ("compute_capability", "multiprocessors") if k in hw})
+    software = {k: hw.get(k) for k in ("python", "cupy", "cuda_runtime", "nvrtc")}
+    return {
+        "schema": SCHEMA,
+        "kind": "gpu_bench",
+        "label": raw.get("label"),
+        "timestamp": raw.get("date"),
+        "hardware": {"cpu": None, "gpu": gpu},
+        "software": software,
+        "parameters": {"timing": raw.get("timing"), "bytes_model": raw.get("bytes_model")},
+        "bandwidth": {"device_copy": {"gbps": copy}} if copy else {},
+        "records": recs,
+        "skipped": [
+            {"what": str(f), "reason": "gpu_bench failure"} for f in raw.get("failures", [])
+        ],
+        "source": str(path),
+    }
+
+
+def adopt_labels(docs: list[dict]) -> None:
+    """Give each unlabelled document the label of the sweeps run on the same GPU."""
+    from .hardware import gpu_slug
+
+    by_gpu: dict[str, set[str]] = {}
+    for doc in docs:
+        name = ((doc.get("hardware") or {}).get("gpu") or {}).get("name")
+        if doc.get("label") and name:
+            by_gpu.setdefault(name, set()).add(doc["label"])
+    for doc in docs:
+        if doc.get("label"):
+            continue
+        name = ((doc.get("hardware") or {}).get("gpu") or {}).get("name") or "unknown-gpu"
+        labels = by_gpu.get(name, set())
+        doc["label"] = labels.pop() if len(labels) == 1 else gpu_slug(name)
+
+
 def convert(raw: object, path: Path) -> dict | None:
-    """A document from foreign JSON with per-size entries, or None if it has none."""
+    """A document from foreign JSON, or None if it holds nothing this harness reads."""
     if not isinstance(raw, dict) or raw.get("schema") == SCHEMA:
         return None
+    return _from_gpu_bench(raw, path) or _from_entries(raw, path)
+
+
+def _from_entries(raw: dict, path: Path) -> dict | None:
+    """Any JSON with a list of per-size entries (rows, cols, a step time or rate)."""
     entries = _entries(raw)
     if entries is None:
         return None
@@ -144,12 +227,12 @@ def convert(raw: object, path: Path) -> dict | None:
     if not recs:
         return None
     hardware = raw.get("hardware") or {"gpu": raw.get("gpu") or raw.get("device")}
-    label = raw.get("label") or path.stem
+    label = raw.get("label")
     kind = raw.get("kind") if raw.get("kind") in ("cpu", "gpu") else "gpu"
     return {
         "schema": SCHEMA,
         "kind": kind,
-        "label": str(label),
+        "label": str(label) if label else None,
         "timestamp": raw.get("timestamp"),
         "hardware": hardware,
         "software": raw.get("software", {}),

@@ -238,12 +238,16 @@ def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", text).strip("-")
 
 
+def gpu_slug(name: str) -> str:
+    """``NVIDIA H100 80GB HBM3`` -> ``h100-80gb``."""
+    return "-".join(_slug(name).removeprefix("nvidia-").split("-")[:2])
+
+
 def machine_label(cpu: dict[str, object], gpu: dict[str, object] | None) -> str:
-    """A hostname-free name for a machine, e.g. ``intel-xeon-2c`` or ``...-16c-h100``."""
+    """A hostname-free name for a machine, e.g. ``intel-xeon-2c`` or ``...-16c-h100-80gb``."""
     label = f"{_slug(str(cpu['model']))}-{cpu['available_cpus']}c"
     if gpu:
-        name = _slug(str(gpu.get("name", "gpu"))).removeprefix("nvidia-")
-        label += "-" + "-".join(name.split("-")[:2])
+        label += "-" + gpu_slug(str(gpu.get("name", "gpu")))
     return label
 
 

@@ -128,7 +128,8 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     cpu = R.document(docs, "cpu", label)
     gpu = R.document(docs, "gpu", label)
     base = R.document(docs, "baseline", label)
-    if not any(d and d["records"] for d in (cpu, gpu)):
+    variants = R.document(docs, "gpu_bench", label)
+    if not any(d and d["records"] for d in (cpu, gpu, variants)):
         return None
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -139,18 +140,24 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
             _rate_line(
                 ax, sorted(one, key=lambda r: r["points"]), "CPU (Rust), 1 thread", color="C9"
             )
-        _bound(ax, R.host_copy_gbps(cpu), "CPU copy-bandwidth bound", "C0")
+        _bound(ax, R.host_copy_gbps(cpu), "CPU copy-bandwidth bound (24 B/point-step)", "C0")
     if gpu and gpu["records"]:
-        for backend, recs in _by(gpu["records"], "backend").items():
-            _rate_line(ax, recs, f"GPU ({backend})", color="C3")
-        _bound(ax, R.device_copy_gbps(gpu), "GPU copy-bandwidth bound", "C3")
+        recs = R.best_per_size(gpu["records"])
+        mode = recs[0].get("engine_mode")
+        _rate_line(ax, recs, "GPU (CUDA" + (f", {mode} mode)" if mode else ")"), color="C3")
+    if variants and variants["records"]:
+        best = R.best_per_size(variants["records"])
+        _rate_line(ax, best, "GPU, fastest variant (benches/gpu_bench.py)", color="C1", ls="--")
+    if gpu or variants:
+        gbps = R.device_copy_gbps(gpu) or R.device_copy_gbps(variants)
+        _bound(ax, gbps, "GPU copy-bandwidth bound (24 B/point-step)", "C3")
     if base and base["records"]:
         _rate_line(
             ax, sorted(base["records"], key=lambda r: r["points"]), "NumPy baseline", color="C7"
         )
     ax.set_ylabel("point-steps per second")
-    doc = cpu or gpu
-    every = [r for d in (cpu, gpu, base) if d for r in d["records"]]
+    doc = cpu or gpu or variants
+    every = [r for d in (cpu, gpu, base, variants) if d for r in d["records"]]
     return _finish(
         fig, (ax,), f"GPU vs CPU vs NumPy, {_machine(doc)}", out_dir / f"engines-{label}.png", every
     )

@@ -50,6 +50,10 @@ def _times(a: dict | None, b: dict | None) -> str:
     return f"{a['point_steps_per_s'] / b['point_steps_per_s']:,.1f}x" if a and b else "–"
 
 
+def _records(doc: dict | None) -> list[dict]:
+    return doc["records"] if doc else []
+
+
 def _by_points(recs: list[dict]) -> dict[int, dict]:
     return {r["points"]: r for r in recs}
 
@@ -114,28 +118,27 @@ def block_cpu(docs: list[dict]) -> str:
 def block_engines(docs: list[dict]) -> str:
     parts = []
     for label in R.labels(docs):
-        cpu, gpu, base = (R.document(docs, k, label) for k in ("cpu", "gpu", "baseline"))
-        best = _by_points(R.best_per_size(cpu["records"])) if cpu else {}
-        g = _by_points(gpu["records"]) if gpu else {}
-        b = _by_points(base["records"]) if base else {}
-        points = sorted(set(best) | set(g) | set(b))
-        if not points or not (best or g):
+        cpu_doc, gpu_doc, base_doc, var_doc = (
+            R.document(docs, k, label) for k in ("cpu", "gpu", "baseline", "gpu_bench")
+        )
+        cpu = _by_points(R.best_per_size(_records(cpu_doc)))
+        gpu = _by_points(_records(gpu_doc))
+        base = _by_points(_records(base_doc))
+        variants = _by_points(R.best_per_size(_records(var_doc)))
+        if not (cpu or gpu or variants):
             continue
         rows = []
-        for p in points:
-            c, gr, br = best.get(p), g.get(p), b.get(p)
-            rec = c or gr or br
-            rows.append(
-                [
-                    _size(rec),
-                    _m(_rate(c)) + (f" ({c['threads']})" if c else ""),
-                    _m(_rate(gr)),
-                    _m(_rate(br)),
-                    _times(gr, c),
-                    _times(c, br),
-                ]
-            )
-        head = ["grid", "CPU best (threads)", "GPU", "NumPy", "GPU / CPU", "CPU / NumPy"]
+        for p in sorted(set(cpu) | set(gpu) | set(base) | set(variants)):
+            c, g, b, v = cpu.get(p), gpu.get(p), base.get(p), variants.get(p)
+            row = [_size(c or g or b or v), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
+            row += [_m(_rate(g))]
+            if variants:
+                row += [_m(_rate(v)) + (f" ({v['backend'].removeprefix('cuda ')})" if v else "")]
+            row += [_m(_rate(b)), _times(g or v, c), _times(c, b)]
+            rows.append(row)
+        head = ["grid", "CPU best (threads)", "GPU"]
+        head += ["GPU fastest variant"] if variants else []
+        head += ["NumPy", "GPU / CPU", "CPU / NumPy"]
         parts.append(f"`{label}`, million point-steps/s:\n\n" + _table(head, rows))
     return "\n\n".join(parts) or "_No engine results yet._"
 
@@ -191,10 +194,22 @@ def block_graphics(docs: list[dict]) -> str:
     return "\n\n".join(parts) or "_No graphics results yet._"
 
 
+def _engine_name(kind: str, rec: dict) -> str:
+    if kind == "cpu":
+        return f"CPU ({_threads(rec.get('threads'))})"
+    if kind == "gpu":
+        return "GPU" + (f" ({rec['engine_mode']} mode)" if rec.get("engine_mode") else "")
+    return f"GPU, fastest variant ({rec['backend']})"
+
+
 def block_limits(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        for kind, bound in (("cpu", R.host_copy_gbps), ("gpu", R.device_copy_gbps)):
+        for kind, bound in (
+            ("cpu", R.host_copy_gbps),
+            ("gpu", R.device_copy_gbps),
+            ("gpu_bench", R.device_copy_gbps),
+        ):
             doc = R.document(docs, kind, label)
             if doc is None or not doc["records"]:
                 continue
@@ -204,21 +219,25 @@ def block_limits(docs: list[dict]) -> str:
                 key=lambda r: r["point_steps_per_s"],
             )
             limit = bound(doc)
+            moved = rec.get("min_bytes_per_point_step") or R.BYTES_PER_POINT_STEP
+            gbps = rec["point_steps_per_s"] * moved / 1e9
             rows.append(
                 [
                     f"`{label}`",
-                    f"{kind} ({_threads(rec.get('threads'))})" if kind == "cpu" else kind,
+                    _engine_name(kind, rec),
                     _size(rec),
-                    _gb(rec["effective_gbps"]),
+                    f"{moved:.3g}",
+                    _gb(gbps),
                     _gb(limit),
-                    f"{100 * rec['effective_gbps'] / limit:.0f}%" if limit else "–",
+                    f"{100 * gbps / limit:.0f}%" if limit else "–",
                 ]
             )
     head = [
         "machine",
         "engine",
         "largest grid",
-        "effective GB/s (24 B/point-step)",
+        "bytes/point-step",
+        "effective GB/s",
         "copy GB/s",
         "of copy",
     ]

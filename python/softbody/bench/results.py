@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 SCHEMA = "softbody-bench/1"
-KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion")
+KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion", "gpu_bench")
 RESULTS_DIR = Path("benches/results")
 BYTES_PER_POINT_STEP = 24  # read prev + cur, write next: 3 x float2 (DESIGN.md "Measuring")
 
@@ -118,9 +118,10 @@ def load_all(paths: Iterable[str | Path] = (RESULTS_DIR,)) -> list[dict]:
     """Every result document in the given files and folders (``*.json``), sorted.
 
     Foreign JSON that a converter understands (benches/gpu_bench.py output) is
-    converted; anything else is skipped with a warning.
+    converted and labelled after the sweeps run on the same GPU; anything else is
+    skipped with a warning.
     """
-    from .foreign import convert
+    from .foreign import adopt_labels, convert
 
     files: list[Path] = []
     for p in map(Path, paths):
@@ -140,6 +141,7 @@ def load_all(paths: Iterable[str | Path] = (RESULTS_DIR,)) -> list[dict]:
             _warn(f"skipping {f}: not a result document this harness understands")
         else:
             docs.append(converted)
+    adopt_labels(docs)
     return sorted(docs, key=lambda d: (d["label"], KINDS.index(d["kind"])))
 
 

@@ -289,7 +289,16 @@ def gpu_sweep(
         try:
             sim = Simulation(base.replace(rows=rows, cols=cols), backend="cuda")
             timing = time_simulation(sim, opts)
-            rec = point_record(rows, cols, timing, backend="cuda", threads=sim.threads)
+            rec = point_record(
+                rows,
+                cols,
+                timing,
+                backend="cuda",
+                threads=sim.threads,
+                # what the default engine runs (read only; set through benches/gpu_bench.py)
+                engine_mode=getattr(sim.engine, "mode", None),
+                steps_per_pass=getattr(sim.engine, "steps_per_pass", None),
+            )
         except (MemoryError, RuntimeError, ValueError) as exc:  # CuPy's OOM is a MemoryError
             _skip(doc, bar, f"cuda {rows}x{cols}", exc)
             continue
