@@ -87,10 +87,13 @@ def check_environment() -> None:
 def application():
     """The one QApplication (created on first use), after check_environment()."""
     check_environment()
-    from PySide6 import QtWidgets
+    from PySide6 import QtCore, QtWidgets
 
     app = QtWidgets.QApplication.instance()
     if app is None:
+        # pyqtgraph caches its shader programs per class, not per context: every
+        # window must share one GL context group for a second window to draw
+        QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
         app = QtWidgets.QApplication(sys.argv[:1])
         app.setApplicationName("softbody")
     return app
