@@ -45,6 +45,9 @@ CSV_FIELDS = (
     "effective_gbps",
     "fps",
     "resets",
+    "engine_mode",
+    "steps_per_pass",
+    "gl_renderer",
     "times_s",
 )
 

@@ -23,7 +23,7 @@ DEFAULT_CPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 
 DEFAULT_GPU_SIZES: tuple[Size, ...] = tuple(
     (n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192)
 )
-DEFAULT_BASELINE_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048))
+DEFAULT_BASELINE_SIZES: tuple[Size, ...] = DEFAULT_CPU_SIZES
 DEFAULT_GRAPHICS_SIZES: tuple[Size, ...] = ((64, 64), (256, 256), (1024, 1024))
 DEFAULT_SUBSTEPS: tuple[int, ...] = (1, 10)
 DEFAULT_THREADS = ("1", "1x", "2x", "4x")  # 1, cores, 2 x cores, 4 x cores
