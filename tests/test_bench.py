@@ -166,6 +166,20 @@ def test_cpu_sweep_default_threads_are_core_multiples(machine):
     assert [r["threads"] for r in doc["records"]] == [1, 3, 6, 12]
 
 
+def test_a_failing_point_is_skipped_with_its_reason(monkeypatch, machine):
+    real = sweeps.time_simulation
+
+    def fail_big(sim, opts):
+        if sim.shape == (6, 10):
+            raise MemoryError("out of memory (test)")
+        return real(sim, opts)
+
+    monkeypatch.setattr(sweeps, "time_simulation", fail_big)
+    doc = sweeps.baseline_sweep([(8, 8), (6, 10)], machine=machine, **FAST)
+    assert [(r["rows"], r["cols"]) for r in doc["records"]] == [(8, 8)]
+    assert doc["skipped"] == [{"what": "numpy 6x10", "reason": "MemoryError: out of memory (test)"}]
+
+
 def test_baseline_sweep_records(baseline_doc):
     check_document(baseline_doc, "baseline")
     assert all(r["backend"] == "numpy" and r["threads"] == 1 for r in baseline_doc["records"])

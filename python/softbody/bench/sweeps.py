@@ -10,6 +10,7 @@ import gc
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from functools import partial
 
 from .. import Config, Simulation, available_backends
 from ..errors import BackendUnavailableError
@@ -161,10 +162,6 @@ class _Plain(_Quiet):
         print(f"{self._desc} {self._i}/{len(self._items)}: {text}", file=sys.stderr)
 
 
-def _rate(rec: dict) -> str:
-    return f"{rec['rows']}x{rec['cols']} {rec['point_steps_per_s'] / 1e6:,.1f} Mpt-steps/s"
-
-
 def _skip(doc: dict, bar, what: str, exc: BaseException) -> None:
     reason = f"{type(exc).__name__}: {exc}"
     doc["skipped"].append({"what": what, "reason": reason})
@@ -191,6 +188,46 @@ def _parameters(config: Config, timing_opts: dict, **extra) -> dict:
         "bytes_per_point_step": BYTES_PER_POINT_STEP,
         **extra,
     }
+
+
+def _time_points(doc: dict, desc: str, progress: bool, opts: dict, points: list) -> None:
+    """Time each point ``(what, (rows, cols), make_sim, describe)`` into ``doc``.
+
+    ``describe(sim)`` gives the record's identifying fields; a point that fails (out of
+    memory, diverging past its resets, a backend error) is skipped with its reason.
+    """
+    bar = _progress(points, desc, progress)
+    for what, (rows, cols), make_sim, describe in bar:
+        sim = None
+        try:
+            sim = make_sim()
+            timing = time_simulation(sim, opts)
+            rec = point_record(rows, cols, timing, **describe(sim), threads=sim.threads)
+        except (MemoryError, RuntimeError, ValueError) as exc:  # CuPy's OOM is a MemoryError
+            _skip(doc, bar, what, exc)
+            continue
+        finally:
+            sim = None
+            _free()
+        doc["records"].append(rec)
+        bar.set_postfix_str(f"{what}: {rec['point_steps_per_s'] / 1e6:,.1f} Mpt-steps/s")
+
+
+def _cpu_fields(sim) -> dict:
+    return {"backend": "cpu"}
+
+
+def _cuda_fields(sim) -> dict:
+    # what the default engine runs (read only; benches/gpu_bench.py sweeps the variants)
+    return {
+        "backend": "cuda",
+        "engine_mode": getattr(sim.engine, "mode", None),
+        "steps_per_pass": getattr(sim.engine, "steps_per_pass", None),
+    }
+
+
+def _baseline_fields(sim) -> dict:
+    return {"backend": "numpy"}
 
 
 def _free() -> None:
@@ -229,21 +266,17 @@ def cpu_sweep(
     )
     if bandwidth:
         doc["bandwidth"]["host_copy"] = hardware.host_bandwidth(cores, copy_bytes)
-    points = [(s, t) for s in sizes for t in thread_list]
-    bar = _progress(points, "bench cpu", progress)
-    for (rows, cols), nthreads in bar:
-        try:
-            sim = Simulation(base.replace(rows=rows, cols=cols), backend="cpu", threads=nthreads)
-            timing = time_simulation(sim, opts)
-            rec = point_record(rows, cols, timing, backend="cpu", threads=sim.threads)
-        except (MemoryError, RuntimeError, ValueError) as exc:
-            _skip(doc, bar, f"cpu {rows}x{cols} threads={nthreads}", exc)
-            continue
-        finally:
-            sim = None
-            _free()
-        doc["records"].append(rec)
-        bar.set_postfix_str(f"{_rate(rec)} ({nthreads} threads)")
+    points = [
+        (
+            f"cpu {rows}x{cols} threads={t}",
+            (rows, cols),
+            partial(Simulation, base.replace(rows=rows, cols=cols), backend="cpu", threads=t),
+            _cpu_fields,
+        )
+        for rows, cols in sizes
+        for t in thread_list
+    ]
+    _time_points(doc, "bench cpu", progress, opts, points)
     return doc
 
 
@@ -284,29 +317,16 @@ def gpu_sweep(
     )
     if bandwidth:
         doc["bandwidth"]["device_copy"] = hardware.gpu_copy_bandwidth(copy_bytes)
-    bar = _progress(sizes, "bench gpu", progress)
-    for rows, cols in bar:
-        try:
-            sim = Simulation(base.replace(rows=rows, cols=cols), backend="cuda")
-            timing = time_simulation(sim, opts)
-            rec = point_record(
-                rows,
-                cols,
-                timing,
-                backend="cuda",
-                threads=sim.threads,
-                # what the default engine runs (read only; set through benches/gpu_bench.py)
-                engine_mode=getattr(sim.engine, "mode", None),
-                steps_per_pass=getattr(sim.engine, "steps_per_pass", None),
-            )
-        except (MemoryError, RuntimeError, ValueError) as exc:  # CuPy's OOM is a MemoryError
-            _skip(doc, bar, f"cuda {rows}x{cols}", exc)
-            continue
-        finally:
-            sim = None
-            _free()
-        doc["records"].append(rec)
-        bar.set_postfix_str(_rate(rec))
+    points = [
+        (
+            f"cuda {rows}x{cols}",
+            (rows, cols),
+            partial(Simulation, base.replace(rows=rows, cols=cols), backend="cuda"),
+            _cuda_fields,
+        )
+        for rows, cols in sizes
+    ]
+    _time_points(doc, "bench gpu", progress, opts, points)
     return doc
 
 
@@ -339,20 +359,16 @@ def baseline_sweep(
         machine or hardware.describe_machine(),
         label,
     )
-    bar = _progress(sizes, "bench baseline", progress)
-    for rows, cols in bar:
-        try:
-            sim = _BaselineSim(base.replace(rows=rows, cols=cols))
-            timing = time_simulation(sim, opts)
-            rec = point_record(rows, cols, timing, backend="numpy", threads=1)
-        except (MemoryError, RuntimeError, ValueError) as exc:
-            _skip(doc, bar, f"numpy {rows}x{cols}", exc)
-            continue
-        finally:
-            sim = None
-            _free()
-        doc["records"].append(rec)
-        bar.set_postfix_str(_rate(rec))
+    points = [
+        (
+            f"numpy {rows}x{cols}",
+            (rows, cols),
+            partial(_BaselineSim, base.replace(rows=rows, cols=cols)),
+            _baseline_fields,
+        )
+        for rows, cols in sizes
+    ]
+    _time_points(doc, "bench baseline", progress, opts, points)
     return doc
 
 
