@@ -6,6 +6,7 @@ built from the CPU model and core count (and the GPU), never by its host name.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import platform
 import re
@@ -168,17 +169,6 @@ def _command_version(*cmd: str) -> str | None:
     return out.strip().splitlines()[0] if out.strip() else None
 
 
-def _module_version(name: str) -> str | None:
-    try:
-        from importlib.metadata import PackageNotFoundError, version
-    except ImportError:  # pragma: no cover - stdlib since 3.8
-        return None
-    try:
-        return version(name)
-    except PackageNotFoundError:
-        return None
-
-
 def _git_revision() -> dict[str, object] | None:
     here = Path(__file__).resolve().parent
     exe = shutil.which("git")
@@ -217,7 +207,14 @@ def _engine_info() -> dict[str, object] | None:
 def software_info() -> dict[str, object]:
     import softbody
 
-    cupy_version = _module_version("cupy-cuda12x") or _module_version("cupy")
+    cupy_version = None
+    if importlib.util.find_spec("cupy") is not None:
+        try:
+            import cupy
+
+            cupy_version = cupy.__version__
+        except Exception:  # noqa: BLE001 - a CuPy that fails to load has no version to report
+            pass
     return {
         "python": sys.version.split()[0],
         "implementation": platform.python_implementation(),
