@@ -48,18 +48,6 @@ class ViewerFrameRenderer:
         self._app.processEvents()
 
 
-def _share_gl_contexts() -> None:
-    """Let every window's GL context share objects, before the QApplication exists.
-
-    pyqtgraph compiles each shader program once per process; without sharing, the
-    second window of a sweep would draw with a program from the first one's context.
-    """
-    from PySide6 import QtCore, QtWidgets
-
-    if QtWidgets.QApplication.instance() is None:
-        QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
-
-
 def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
     """(factory, None) when the viewer can draw offscreen here, else (None, reason).
 
@@ -74,9 +62,7 @@ def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
             if factory is not None:
                 return factory, None
         environment = importlib.import_module("softbody.viewer.environment")
-        environment.check_environment()
-        _share_gl_contexts()
-        environment.application()
+        environment.application()  # shares GL contexts, so every point's window draws
         environment.check_opengl()
         importlib.import_module("softbody.viewer.window")
     except Exception as exc:  # noqa: BLE001 - ImportError, no display, no OpenGL: all say why
