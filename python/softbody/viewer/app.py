@@ -42,9 +42,15 @@ class BenchmarkResult:
             f"{self.steps_per_second:.0f} steps/s "
             f"({self.steps_per_second * self.points:.3g} point-steps/s), "
             f"{self.substeps} substeps/frame, backend {self.backend}, threads {self.threads}, "
-            f"GL {self.renderer}; per frame: physics {self.physics_ms:.2f} ms, "
-            f"scene update {self.scene_ms:.2f} ms, paint {self.paint_ms:.2f} ms"
+            f"GL {self.renderer}; per frame ({1e3 / self.fps:.2f} ms): physics "
+            f"{self.physics_ms:.2f} ms, scene update {self.scene_ms:.2f} ms, paint calls "
+            f"{self.paint_ms:.2f} ms, rest {self.other_ms:.2f} ms (GL finishing, composing and "
+            "swapping the window, event loop)"
         )
+
+    @property
+    def other_ms(self) -> float:
+        return 1e3 / self.fps - self.physics_ms - self.scene_ms - self.paint_ms
 
 
 @dataclass(frozen=True)
@@ -187,6 +193,7 @@ def record(
     )
     win = ViewerWindow(ctl, gl_renderer=info.renderer)
     win.video_fps = fps
+    win.readout_interval_s = 0.0  # every video frame shows its own clock
     win.resize(*size)
     win.fit_to_rest()
     ctl.message_seconds = math.inf  # captions stay until the next, in simulated time

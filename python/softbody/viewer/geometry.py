@@ -33,6 +33,7 @@ class SpringGeometry:
         self.vertex_strain = np.zeros(2 * k, dtype=np.float32)  # the same, per end
         self._flat_index = self.pairs.reshape(-1)
         self._length = np.zeros(k, dtype=np.float32)
+        self._d = np.zeros((k, 2), dtype=np.float32)
 
     def update(self, positions: np.ndarray) -> np.ndarray:
         """Fill the vertex buffer from (rows, cols, 2) positions; returns it."""
@@ -42,8 +43,9 @@ class SpringGeometry:
     def update_strain(self) -> np.ndarray:
         """Per-vertex strain of the last update() (both ends of a spring share it)."""
         ends = self.vertices.reshape(self.n_springs, 2, 2)
-        d = ends[:, 1, :] - ends[:, 0, :]
-        np.sqrt(np.einsum("ij,ij->i", d, d), out=self._length)
+        d = np.subtract(ends[:, 1, :], ends[:, 0, :], out=self._d)
+        np.einsum("ij,ij->i", d, d, out=self._length)
+        np.sqrt(self._length, out=self._length)
         if self.rest_length > 0:
             np.multiply(self._length, np.float32(1.0 / self.rest_length), out=self.strain)
             self.strain -= np.float32(1.0)
@@ -81,6 +83,5 @@ def nearest_point(
 def bounds(positions: np.ndarray) -> tuple[float, float, float, float]:
     """(xmin, xmax, ymin, ymax) of the points."""
     flat = positions.reshape(-1, 2)
-    lo = flat.min(axis=0)
-    hi = flat.max(axis=0)
-    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    x, y = flat[:, 0], flat[:, 1]  # 1-D reductions: far faster than min(axis=0) here
+    return float(x.min()), float(x.max()), float(y.min()), float(y.max())

@@ -20,6 +20,7 @@ PICK_RADIUS_PX = 18.0  # a press this close (in pixels) to a point grabs or pins
 INTERACTIVE_RECORD_FPS = 30.0
 FONT_POINT_SIZE = 10
 READOUT_INSET_PX = 96  # fit() keeps the cloth below the readout box
+READOUT_REFRESH_S = 0.1  # the readout's rates and clock are redrawn 10 times a second
 
 
 class ViewerWindow(OrthoView):
@@ -68,6 +69,11 @@ class ViewerWindow(OrthoView):
         self._timer.timeout.connect(self._on_timer)
         self._positions = sim.positions
         self._framed = False
+        self.readout_interval_s = READOUT_REFRESH_S  # 0: refresh every frame (recording)
+        self._readout_lines: list[str] = []
+        self._readout_time = -1e9
+        self._readout_dirty = True
+        self._text_cache: dict[tuple, QtGui.QImage] = {}
         self.scene.sync(self._positions, sim.pinned, None, controller.colour_by_strain)
 
     # --- the frame loop ----------------------------------------------------------
@@ -96,12 +102,14 @@ class ViewerWindow(OrthoView):
         steps = self.controller.advance()
         t1 = time.perf_counter()
         self.steps_meter.add(steps)
-        self.sync_scene()
+        self.sync_scene(readout=self.readout_interval_s <= 0)
         self.timings["physics"] += t1 - t0
         self.timings["scene"] += time.perf_counter() - t1
         return steps
 
-    def sync_scene(self) -> None:
+    def sync_scene(self, *, readout: bool = True) -> None:
+        """Push the simulation's state into the items (and, by default, the readout)."""
+        self._readout_dirty = self._readout_dirty or readout
         ctl = self.controller
         sim = ctl.sim
         self._positions = sim.positions
@@ -172,36 +180,57 @@ class ViewerWindow(OrthoView):
         return lines
 
     def _paint_overlay(self, painter: QtGui.QPainter) -> None:
-        painter.setRenderHint(QtGui.QPainter.RenderHint.TextAntialiasing, True)
-        painter.setFont(self._font)
-        lines = self.readout_text()
-        self._text_box(painter, lines, 8, 8, diverged=bool(self.controller.diverged))
+        now = time.perf_counter()
+        if self._readout_dirty or now - self._readout_time >= self.readout_interval_s:
+            self._readout_lines = self.readout_text()
+            self._readout_time = now
+            self._readout_dirty = False
+        painter.drawImage(8, 8, self._text_image(self._readout_lines, self.width() - 16))
         if self.controller.show_help:
-            help_text = help_lines(self.controller)
-            fm = painter.fontMetrics()
-            w = max(fm.horizontalAdvance(s) for s in help_text) + 24
-            h = fm.lineSpacing() * len(help_text) + 16
-            self._text_box(
-                painter,
-                help_text,
-                max(8, (self.width() - w) // 2),
-                max(8, (self.height() - h) // 2),
+            img = self._text_image(help_lines(self.controller), self.width() - 16)
+            w, h = img.width() / img.devicePixelRatio(), img.height() / img.devicePixelRatio()
+            painter.drawImage(
+                int(max(8, (self.width() - w) // 2)), int(max(8, (self.height() - h) // 2)), img
             )
 
-    def _text_box(self, painter, lines, x, y, diverged: bool = False) -> None:
-        fm = painter.fontMetrics()
-        # lines wider than the window wrap at word boundaries
-        width_limit = max(self.width() - x - 28, 80)
-        wrapped: list[str] = []
+    def _text_image(self, lines: list[str], max_width: int) -> QtGui.QImage:
+        """A dark translucent box with the lines (wrapped to max_width), drawn once per text.
+
+        Text goes through Qt's raster engine into an image, which the GL paint engine
+        keeps as a texture while the text stays the same: far cheaper per frame on a
+        software rasteriser than drawing glyphs through the GL engine.
+        """
+        key = (tuple(lines), max_width, self.devicePixelRatioF())
+        cached = self._text_cache.get(key)
+        if cached is not None:
+            return cached
+        fm = QtGui.QFontMetrics(self._font)
+        limit = max(max_width - 16, 80)
+        rows: list[tuple[str, bool]] = []
         for line in lines:
-            wrapped.extend(_wrap(line, fm, width_limit))
-        w = max(fm.horizontalAdvance(s) for s in wrapped) + 16
-        h = fm.lineSpacing() * len(wrapped) + 10
-        painter.fillRect(QtCore.QRect(x, y, w, h), QtGui.QColor(0, 0, 0, 170))
-        for i, line in enumerate(wrapped):
-            warn = diverged and line.startswith(("DIVERGED", "  "))
-            painter.setPen(QtGui.QColor(255, 110, 90) if warn else QtGui.QColor(235, 235, 235))
-            painter.drawText(x + 8, y + 5 + fm.ascent() + i * fm.lineSpacing(), line)
+            warn = line.startswith("DIVERGED")
+            rows.extend((part, warn) for part in _wrap(line, fm, limit))
+        w = max(fm.horizontalAdvance(text) for text, _ in rows) + 16
+        h = fm.lineSpacing() * len(rows) + 10
+        dpr = self.devicePixelRatioF()
+        img = QtGui.QImage(
+            int(w * dpr), int(h * dpr), QtGui.QImage.Format.Format_ARGB32_Premultiplied
+        )
+        img.setDevicePixelRatio(dpr)
+        img.fill(QtGui.QColor(0, 0, 0, 170))
+        p = QtGui.QPainter(img)
+        try:
+            p.setRenderHint(QtGui.QPainter.RenderHint.TextAntialiasing, True)
+            p.setFont(self._font)
+            for i, (text, warn) in enumerate(rows):
+                p.setPen(QtGui.QColor(255, 110, 90) if warn else QtGui.QColor(235, 235, 235))
+                p.drawText(8, 5 + fm.ascent() + i * fm.lineSpacing(), text)
+        finally:
+            p.end()
+        if len(self._text_cache) > 8:
+            self._text_cache.clear()
+        self._text_cache[key] = img
+        return img
 
     # --- keys --------------------------------------------------------------------
     def keyPressEvent(self, ev: QtGui.QKeyEvent) -> None:  # noqa: N802 - Qt's name
