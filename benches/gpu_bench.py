@@ -34,17 +34,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benches" / "results"
 SIZES = (64, 256, 1024, 2048, 4096, 8192, 16384)
-VARIANTS = (
-    "parity:1",
-    "parity:2",
-    "parity:4",
-    "parity:8",
-    "fast:1",
-    "fast:2",
-    "fast:4",
-    "fast:6",
-    "fast:8",
-)
+VARIANTS = ("parity:1", "parity:4", "fast:1", "fast:2", "fast:4", "fast:8")
 MODEL_BYTES = 24  # per point-step, DESIGN.md "Measuring"
 SMALL_STEPS = 1008  # steps per call on small grids (the <= 5 us/step target is per 1000)
 TARGET_POINT_STEPS = 3.0e9  # per timed call on large grids (~30 ms at 100 G/s)

@@ -21,7 +21,7 @@
 //
 // Divergence: a kernel that produces a non-finite coordinate for a real point stores
 // op+1 in status[0] and 1 in status[1 + inner_step]; every later op sees status[0]
-// naming an earlier op and returns at once, so the buffers holding the state before
+// naming an earlier op and writes nothing, so the buffers holding the state before
 // the diverging op are left intact. All writers store the same values.
 
 #ifndef SOFTBODY_FAST
@@ -152,8 +152,10 @@ __device__ __forceinline__ void add_spring(const Phys& P, float2 p, float2 q, fl
 // p' = p + v dt + (f / m) dt^2 / 2.
 __device__ __forceinline__ float2 integrate(const Phys& P, float2 p, float2 motion, float2 f) {
 #if SOFTBODY_FAST
-    return make_float2(p.x + motion.x * P.keep + f.x * P.force_gain,
-                       p.y + motion.y * P.keep + f.y * P.force_gain);
+    // The two small increments first, then one rounding at the scale of p: adding them
+    // to p one after the other loses ~5x more accuracy over a long run.
+    return make_float2(p.x + (motion.x * P.keep + f.x * P.force_gain),
+                       p.y + (motion.y * P.keep + f.y * P.force_gain));
 #else
     const float ax = f.x / P.mass;
     const float ay = f.y / P.mass;
@@ -181,10 +183,14 @@ __device__ __forceinline__ float2 point_from_global(const Phys& P, const float2*
 }
 
 // --- divergence bookkeeping ---------------------------------------------------------------
+// status[0] as this op sees it. Written only by earlier ops (complete before this launch)
+// and by this op's own threads (always op+1), so a plain L2 load is enough; the one-step
+// kernels issue it together with their data loads and test it only before their store.
+__device__ __forceinline__ int read_status(const int* status) { return __ldcg(status); }
+
 // True when an earlier op of this batch diverged: this op must leave every buffer alone.
-__device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
-    const int s = *((const volatile int*)status);
-    return s != 0 && s != op + 1;
+__device__ __forceinline__ bool earlier_op_diverged(int seen, int op) {
+    return seen != 0 && seen != op + 1;
 }
 
 __device__ __forceinline__ void report_divergence(int* status, int op, int inner_step) {
@@ -213,10 +219,10 @@ __global__ void __launch_bounds__(STEP_BLOCK_X* STEP_BLOCK_Y)
                 const unsigned char* __restrict__ special, SOFTBODY_PHYS_PARAMS,
                 const unsigned long long* __restrict__ ctrl, int step_offset, int op,
                 int* status) {
-    if (earlier_op_diverged(status, op)) return;
     const int c = blockIdx.x * STEP_BLOCK_X + threadIdx.x;
     const int r = blockIdx.y * STEP_BLOCK_Y + threadIdx.y;
     if (r >= rows || c >= cols) return;
+    const int seen = read_status(status);
     SOFTBODY_PHYS_INIT;
     const int i = r * cols + c;
     const float2 p = cur[i];
@@ -229,6 +235,7 @@ __global__ void __launch_bounds__(STEP_BLOCK_X* STEP_BLOCK_Y)
     }
     const float2 out = point_from_global<GRAVITY, EXTERNAL>(P, cur, r, c, i, p, motion, base, ext,
                                                             false, make_float2(0.0f, 0.0f));
+    if (earlier_op_diverged(seen, op)) return;
     next[i] = out;
     if (!finite2(out) && special[i] == 0) report_divergence(status, op, 0);
 }
@@ -242,9 +249,9 @@ __global__ void __launch_bounds__(FIXUP_BLOCK)
                  const unsigned char* __restrict__ spec_flags, int count, SOFTBODY_PHYS_PARAMS,
                  const unsigned long long* __restrict__ ctrl, int step_offset, int op,
                  int* status) {
-    if (earlier_op_diverged(status, op)) return;
     const int s = blockIdx.x * FIXUP_BLOCK + threadIdx.x;
     if (s >= count) return;
+    const int seen = read_status(status);
     SOFTBODY_PHYS_INIT;
     const int i = spec_index[s];
     const unsigned char flags = spec_flags[s];
@@ -264,6 +271,7 @@ __global__ void __launch_bounds__(FIXUP_BLOCK)
         out = point_from_global<GRAVITY, EXTERNAL>(P, cur, r, c, i, p, motion, base, ext,
                                                    (flags & SPECIAL_FORCED) != 0, spec_force[s]);
     }
+    if (earlier_op_diverged(seen, op)) return;
     next[i] = out;
     if (!finite2(out)) report_divergence(status, op, 0);
 }
@@ -313,7 +321,8 @@ __global__ void __launch_bounds__(NT)
     constexpr int PER = (R + NT - 1) / NT;
     __shared__ float2 tile[R];
 
-    if (earlier_op_diverged(status, op)) return;
+    // A long-lived block: test at once and skip the whole pass after a divergence.
+    if (earlier_op_diverged(read_status(status), op)) return;
     SOFTBODY_PHYS_INIT;
     const int x0 = (int)blockIdx.x * TX - K;
     const int y0 = (int)blockIdx.y * TY - K;

@@ -47,7 +47,7 @@ for mode in cuda_loader.MODES:
 PY
 
 if [ "${SESSION_TESTS:-1}" != 0 ]; then
-  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rs -p no:cacheprovider tests/test_cuda_parity.py \
+  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rsfP -p no:cacheprovider tests/test_cuda_parity.py \
     --junitxml="$OUT/pytest_gpu.xml" ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi

@@ -38,10 +38,11 @@ COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
 
 #: Steps per launch of fused_kernel, with its tile (interior width, height) and
 #: threads per block. 1 means one step per launch (step_kernel + fixup_kernel).
+#: Measured on an H100 (docs/gpu-design.md): K=4 is fastest in fast mode from 64^2 to
+#: 16384^2; K=6 was never best and is not built.
 FUSED_TILES: dict[int, tuple[int, int, int]] = {
     2: (64, 16, 256),
     4: (64, 32, 512),
-    6: (64, 32, 512),
     8: (64, 32, 512),
 }
 
