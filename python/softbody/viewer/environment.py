@@ -73,6 +73,9 @@ def check_environment() -> None:
     if platform not in ("", "xcb"):
         return  # the user chose a platform (offscreen, wayland, eglfs...) on purpose
     if platform == "" and os.environ.get("WAYLAND_DISPLAY"):
+        # Qt 6 picks Wayland, whose OpenGL is EGL; PyOpenGL must be told before import
+        if "OpenGL" not in sys.modules:
+            os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
         return
     if not os.environ.get("DISPLAY"):
         raise ViewerUnavailableError(f"no display: DISPLAY is not set. To {XVFB_HINT}")
@@ -119,6 +122,7 @@ def check_opengl() -> GLInfo:
             )
         renderer = _gl_string(GL, GL.GL_RENDERER)
         version = _gl_string(GL, GL.GL_VERSION)
+        _check_pyopengl_sees(ctx)
         ctx.doneCurrent()
     finally:
         surface.destroy()
@@ -129,6 +133,25 @@ def check_opengl() -> GLInfo:
             f"{MIN_GL_VERSION[0]}.{MIN_GL_VERSION[1]} or newer. To fix, {MESA_HINT}"
         )
     return GLInfo(renderer=renderer, version=version)
+
+
+def _check_pyopengl_sees(ctx) -> None:
+    """PyOpenGL finds the current context through GLX or EGL; it must be Qt's kind."""
+    from OpenGL import platform as gl_platform
+
+    try:
+        current = gl_platform.PLATFORM.GetCurrentContext()
+    except Exception:  # any failure means the same: PyOpenGL cannot see it
+        current = None
+    if not current:
+        chosen = os.environ.get("PYOPENGL_PLATFORM", "")
+        other = "glx" if chosen == "egl" else "egl"
+        raise ViewerUnavailableError(
+            f"Qt's OpenGL context is invisible to PyOpenGL (using "
+            f"{type(gl_platform.PLATFORM).__name__}): Qt made it through the other "
+            f"interface (EGL on Wayland or on an X server without GLX). "
+            f"Set PYOPENGL_PLATFORM={other} and run again."
+        )
 
 
 def _gl_string(GL, name) -> str:
