@@ -505,3 +505,99 @@ def test_interactive_recording_writes_the_frames_drawn(make_window, qtbot, tmp_p
     video = iio.imread(out, index=None)
     assert video.shape[0] == frames
     assert video.shape[1:] == (240, 320, 3)
+
+
+@pytest.mark.viewer
+def test_wheel_zooms_about_the_cursor_and_drag_on_empty_space_pans(make_window, qtbot):
+    from PySide6 import QtCore, QtGui
+    from PySide6.QtCore import QPoint, QPointF, Qt
+
+    win = make_window(Config(rows=8, cols=8, gravity_enabled=False))
+    at = QPointF(150.0, 300.0)
+    before = win.screen_to_world(at.x(), at.y())
+    half = win.half_height
+    wheel = QtGui.QWheelEvent(
+        at,
+        win.mapToGlobal(at),
+        QPoint(0, 0),
+        QPoint(0, 120),
+        Qt.MouseButton.NoButton,
+        Qt.KeyboardModifier.NoModifier,
+        Qt.ScrollPhase.NoScrollPhase,
+        False,
+    )
+    QtCore.QCoreApplication.sendEvent(win, wheel)
+    assert win.half_height < half  # zoomed in
+    assert np.allclose(win.screen_to_world(at.x(), at.y()), before, atol=1e-9)
+    assert not win.auto_fit
+
+    empty = QPoint(5, win.height() - 5)  # no point near the bottom-left corner
+    world = win.screen_to_world(empty.x(), empty.y())
+    qtbot.mousePress(win, Qt.MouseButton.LeftButton, pos=empty)
+    assert win.controller.grab is None
+    qtbot.mouseMove(win, pos=QPoint(empty.x() + 40, empty.y() - 30))
+    qtbot.mouseRelease(win, Qt.MouseButton.LeftButton, pos=QPoint(empty.x() + 40, empty.y() - 30))
+    assert np.allclose(win.screen_to_world(empty.x() + 40, empty.y() - 30), world)
+
+    qtbot.keyClick(win, Qt.Key.Key_F)  # fit the cloth again
+    assert win.auto_fit
+    left, right, bottom, top = win.world_rect()
+    assert left < 0 and right > 7 and bottom < -7 and top > 0
+
+
+@pytest.mark.viewer
+def test_v_key_records_while_running(make_window, qtbot, tmp_path):
+    import imageio.v3 as iio
+    from PySide6.QtCore import Qt
+
+    win = make_window(Config(rows=8, cols=8), size=(321, 241))  # odd: cropped to even
+    win.start()
+    qtbot.keyClick(win, Qt.Key.Key_V)
+    assert win.recorder is not None
+    qtbot.waitUntil(lambda: win.recorder.frames >= 5, timeout=20_000)
+    qtbot.keyClick(win, Qt.Key.Key_V)
+    win.stop()
+    assert win.recorder is None
+    videos = list(tmp_path.glob("softbody-*.mp4"))
+    assert len(videos) == 1 and videos == [win.last_saved]
+    video = iio.imread(videos[0], index=None)
+    assert video.shape[0] >= 5 and video.shape[1:] == (240, 320, 3)
+
+
+@pytest.mark.viewer
+def test_everything_at_once_while_the_timer_runs(make_window, qtbot):
+    """Keys, grabs and pins in quick succession with frames running: nothing raises."""
+    from PySide6.QtCore import QPoint, Qt
+
+    win = make_window(Config(rows=10, cols=10), substeps=3)
+    win.start()
+    keys = [
+        Qt.Key.Key_W,
+        Qt.Key.Key_P,
+        Qt.Key.Key_Plus,
+        Qt.Key.Key_G,
+        Qt.Key.Key_C,
+        Qt.Key.Key_H,
+        Qt.Key.Key_Space,
+        Qt.Key.Key_Space,
+        Qt.Key.Key_Minus,
+        Qt.Key.Key_P,
+        Qt.Key.Key_F,
+        Qt.Key.Key_B,
+        Qt.Key.Key_H,
+        Qt.Key.Key_R,
+    ]
+    for key in keys:
+        qtbot.keyClick(win, key)
+        qtbot.wait(15)
+        pos = win.controller.sim.positions[9, 5]
+        at = QPoint(*(int(round(v)) for v in win.world_to_screen(*pos)))
+        qtbot.mousePress(win, Qt.MouseButton.LeftButton, pos=at)
+        qtbot.mouseMove(win, pos=QPoint(at.x() - 20, at.y() + 10))
+        qtbot.wait(15)
+        qtbot.mouseRelease(win, Qt.MouseButton.LeftButton, pos=QPoint(at.x() - 20, at.y() + 10))
+        qtbot.mouseClick(win, Qt.MouseButton.RightButton, pos=at)
+    frames = win.frames_drawn
+    qtbot.waitUntil(lambda: win.frames_drawn > frames + 3, timeout=10_000)
+    win.stop()
+    assert np.isfinite(win.controller.sim.positions).all()
