@@ -159,6 +159,7 @@ def bench_variant(cp, sim, mode: str, k: int, n: int, repeats: int) -> dict:
         "steps_per_call": n,
         "seconds_per_call_event": summarise(ev),
         "seconds_per_call_wall": summarise(wall),
+        "step_s": statistics.median(ev) / n,
         "us_per_step_event": statistics.median(ev) / n * 1e6,
         "us_per_step_wall": statistics.median(wall) / n * 1e6,
         "point_steps_per_s": rate,
