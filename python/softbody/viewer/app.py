@@ -95,6 +95,7 @@ def view(
     output_dir: str | Path = ".",
     benchmark_frames: int | None = None,
     warmup_frames: int = WARMUP_FRAMES,
+    colour_by_strain: bool = True,
 ) -> BenchmarkResult | None:
     """Open the viewer and run until it is closed, or for benchmark_frames frames."""
     from .window import ViewerWindow
@@ -102,6 +103,7 @@ def view(
     app, info, ctl = _start(
         cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
     )
+    ctl.colour_by_strain = colour_by_strain
     win = ViewerWindow(ctl, output_dir=output_dir, gl_renderer=info.renderer)
     win.resize(*size)
     bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None

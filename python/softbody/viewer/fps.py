@@ -37,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", default="cpu")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--size", default="1024x800", help="window size WxH")
+    p.add_argument("--plain", action="store_true", help="plain spring colour, not by strain")
     args = p.parse_args(argv)
     w, h = (int(v) for v in args.size.lower().split("x"))
     try:
@@ -48,13 +49,15 @@ def main(argv: list[str] | None = None) -> int:
             size=(w, h),
             benchmark_frames=args.frames,
             warmup_frames=args.warmup,
+            colour_by_strain=not args.plain,
         )
     except SoftbodyError as exc:
         print(f"fps: error: {exc}", file=sys.stderr)
         return 2
     import os
 
-    print(f"{args.rows}x{args.cols} cloth, window {w}x{h}: {result.summary()}")
+    colour = "plain" if args.plain else "strain"
+    print(f"{args.rows}x{args.cols} cloth, window {w}x{h}, {colour} colour: {result.summary()}")
     print(f"CPU: {cpu_model()} ({os.cpu_count()} logical CPUs)")
     return 0
 
