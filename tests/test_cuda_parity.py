@@ -214,12 +214,27 @@ def test_device_arrays_and_host_copies():
         eng.configure(mode="turbo")
 
 
+@pytest.mark.gpu
+@needs_cuda
+def test_cuda_fast_backend_is_the_fast_mode_within_tolerance(fast_reference):
+    sim = softbody.Simulation(FAST_CFG, backend="cuda-fast")
+    assert sim.backend == "cuda-fast" and sim.engine.mode == "fast"
+    ref_p = _reference_run(FAST_CFG, sim.pinned, sim)
+    assert np.abs(sim.positions.astype(np.float64) - ref_p).max() < FAST_TOLERANCE_M
+    # It carries state to and from the bit-exact engines like any backend.
+    back = sim.to_backend("cpu")
+    assert np.array_equal(back.positions.view(np.uint32), sim.positions.view(np.uint32))
+
+
 # --- no GPU needed -----------------------------------------------------------------------
 def test_cuda_listed_only_when_usable():
     assert ("cuda" in softbody.available_backends()) == (REASON is None)
+    assert ("cuda-fast" in softbody.available_backends()) == (REASON is None)
     if REASON is not None:
         with pytest.raises(softbody.BackendUnavailableError, match="cuda"):
             softbody.Simulation(softbody.Config(rows=2, cols=2), backend="cuda")
+        with pytest.raises(softbody.BackendUnavailableError, match="cuda-fast"):
+            softbody.Simulation(softbody.Config(rows=2, cols=2), backend="cuda-fast")
 
 
 @pytest.mark.parametrize("k", SHAPES)

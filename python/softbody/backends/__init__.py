@@ -5,7 +5,9 @@ from __future__ import annotations
 from ..config import Config
 from ..errors import BackendUnavailableError, ConfigError
 
-BACKENDS = ("cpu", "cuda")
+#: "cuda-fast" is the CUDA engine in its fast mode (FMA, several steps per launch): not
+#: bit-identical to "cpu", but within a stated tolerance of a float64 reference.
+BACKENDS = ("cpu", "cuda", "cuda-fast")
 
 
 def available_backends() -> list[str]:
@@ -16,7 +18,7 @@ def available_backends() -> list[str]:
     from . import cuda
 
     if cuda.unavailable_reason() is None:
-        found.append("cuda")
+        found += ["cuda", "cuda-fast"]
     return found
 
 
@@ -36,11 +38,12 @@ def create_engine(backend: str, cfg: Config, threads: int | None, positions, vel
         from .cpu import CpuEngine
 
         return CpuEngine(cfg, threads, positions, velocities, pinned)
-    if backend == "cuda":
+    if backend in ("cuda", "cuda-fast"):
         from . import cuda
 
         reason = cuda.unavailable_reason()
         if reason is not None:
-            raise BackendUnavailableError(f"backend 'cuda' is not available: {reason}")
-        return cuda.CudaEngine(cfg, threads, positions, velocities, pinned)
+            raise BackendUnavailableError(f"backend {backend!r} is not available: {reason}")
+        mode = "fast" if backend == "cuda-fast" else "parity"
+        return cuda.CudaEngine(cfg, threads, positions, velocities, pinned, mode=mode)
     raise ConfigError("backend", backend, f"one of {', '.join(BACKENDS)}")

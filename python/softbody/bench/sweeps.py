@@ -110,7 +110,7 @@ def _cuda_sync() -> None:
 
 
 def _sync_for(backend: str) -> Callable[[], None] | None:
-    return _cuda_sync if backend == "cuda" else None
+    return _cuda_sync if backend.startswith("cuda") else None
 
 
 def time_simulation(sim, timing_opts: dict) -> measure.Timing:
@@ -220,7 +220,7 @@ def _cpu_fields(sim) -> dict:
 def _cuda_fields(sim) -> dict:
     # what the default engine runs (read only; benches/gpu_bench.py sweeps the variants)
     return {
-        "backend": "cuda",
+        "backend": sim.backend,
         "engine_mode": getattr(sim.engine, "mode", None),
         "steps_per_pass": getattr(sim.engine, "steps_per_pass", None),
     }
@@ -280,6 +280,10 @@ def cpu_sweep(
     return doc
 
 
+#: The GPU sweep times the bit-exact engine and its fast mode side by side.
+GPU_BACKENDS = ("cuda", "cuda-fast")
+
+
 def cuda_unavailable_reason() -> str | None:
     """Why backend 'cuda' cannot run here (from the Simulation API), or None."""
     if "cuda" in available_backends():
@@ -319,12 +323,13 @@ def gpu_sweep(
         doc["bandwidth"]["device_copy"] = hardware.gpu_copy_bandwidth(copy_bytes)
     points = [
         (
-            f"cuda {rows}x{cols}",
+            f"{backend} {rows}x{cols}",
             (rows, cols),
-            partial(Simulation, base.replace(rows=rows, cols=cols), backend="cuda"),
+            partial(Simulation, base.replace(rows=rows, cols=cols), backend=backend),
             _cuda_fields,
         )
         for rows, cols in sizes
+        for backend in GPU_BACKENDS
     ]
     _time_points(doc, "bench gpu", progress, opts, points)
     return doc
