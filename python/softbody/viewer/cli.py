@@ -13,7 +13,12 @@ import sys
 from pathlib import Path
 
 from .. import PIN_MODES, Config, SoftbodyError
-from .controller import DEFAULT_SUBSTEPS, GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
+from .controller import (
+    DEFAULT_SUBSTEPS,
+    GRAB_STABLE_FRACTION,
+    GRAB_STIFFNESS_PER_SPRING,
+    WIND_PER_WEIGHT,
+)
 from .recorder import RecordingError, check_video_path, parse_size
 
 BACKEND_CHOICES = ("cpu", "cuda")
@@ -157,7 +162,8 @@ def _add_run_options(parser: argparse.ArgumentParser, substeps_default: int | No
         default=None,
         metavar="K",
         help="k_grab of the mouse spring F = k_grab (cursor - point), N/m "
-        f"(default {GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff)",
+        f"(default {GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, at most "
+        f"{GRAB_STABLE_FRACTION:g} x mass / dt^2 for stability)",
     )
     group.add_argument(
         "--wind",

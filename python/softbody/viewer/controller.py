@@ -40,7 +40,10 @@ SUBSTEP_LADDER = (
     1000,
 )
 DEFAULT_SUBSTEPS = 10
-GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff
+GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
+# ... but at most this * mass / dt^2: the integrator is stable for a point's total
+# stiffness below 8 m / dt^2, so the grab takes a quarter and leaves the rest to springs
+GRAB_STABLE_FRACTION = 2.0
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
 MESSAGE_SECONDS = 4.0
 
@@ -55,7 +58,9 @@ class Grab:
 
 
 def default_grab_stiffness(sim: Simulation) -> float:
-    return GRAB_STIFFNESS_PER_SPRING * max(sim.config.spring_coeff, 1.0)
+    cfg = sim.config
+    stable = GRAB_STABLE_FRACTION * cfg.mass / (cfg.dt * cfg.dt)
+    return min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), stable)
 
 
 def default_wind(sim: Simulation) -> float:

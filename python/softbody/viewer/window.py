@@ -128,23 +128,21 @@ class ViewerWindow(OrthoView):
 
     def fit_to_cloth(self) -> None:
         self.fit(*bounds(self._positions))
-        self.auto_fit = True
+        self.auto_fit = self._framed = True
 
     def fit_to_rest(self) -> None:
         self.fit(*bounds(grid.rest_positions(self.controller.sim.config)))
-        self.auto_fit = True
+        self.auto_fit = self._framed = True
 
     # --- painting ----------------------------------------------------------------
     def resizeGL(self, w: int, h: int) -> None:  # noqa: N802 - Qt's name
         super().resizeGL(w, h)
         if not self._framed:
             self.fit_to_rest()
-            self._framed = True
 
     def showEvent(self, ev) -> None:  # noqa: N802 - Qt's name
         if not self._framed and self.width() > 1:
             self.fit_to_rest()
-            self._framed = True
         super().showEvent(ev)
 
     def paintGL(self) -> None:  # noqa: N802 - Qt's name
