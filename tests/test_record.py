@@ -103,3 +103,78 @@ def test_record_command_line(gl_env, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     video = iio.imread(out, index=None)
     assert video.shape == (4, 120, 160, 3)
+
+
+needs_cpu = pytest.mark.skipif(
+    "cpu" not in softbody.available_backends(),
+    reason="the CPU engine (softbody._core) is not built",
+)
+
+
+@needs_cpu
+def test_trace_captures_the_same_run_as_the_controller(tmp_path):
+    """`softbody trace` stores exactly the states the scene produces, frame by frame."""
+    from softbody.viewer.controller import Controller
+    from softbody.viewer.scenario import Scenario
+    from softbody.viewer.trace import Trace, capture
+
+    cfg = Config(rows=10, cols=9)
+    result = capture(cfg, tmp_path / "t.npz", seconds=2.0, fps=10, substeps=4)
+    trace = Trace(result.path)
+    assert trace.frames == 20 and trace.fps == 10 and trace.config == cfg
+    assert result.steps == 80 and trace.meta["backend"] == "cpu"
+
+    sim = softbody.Simulation(cfg, backend="cpu")
+    ctl = Controller(sim, substeps=4)
+    script = Scenario("demo", ctl, 20)
+    grabbed = 0
+    for i in range(20):
+        script.before_frame(i)
+        ctl.advance()
+        np.testing.assert_array_equal(trace.arrays["positions"][i], sim.positions)
+        np.testing.assert_array_equal(trace.arrays["pinned"][i], sim.pinned)
+        grabbed += ctl.grab is not None
+        assert np.isnan(trace.arrays["grab"][i, 0]) == (ctl.grab is None)
+    assert grabbed > 0  # the demo grabbed a point, and the trace says when
+    assert (trace.arrays["physics_seconds"] > 0).all()
+
+
+@pytest.mark.viewer
+def test_replay_films_every_traced_frame_with_the_tracing_machines_readout(gl_env, tmp_path):
+    from softbody.viewer.app import record_replay
+    from softbody.viewer.trace import ReplayController, Trace, capture
+
+    traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.5, fps=8)
+    out = tmp_path / "replay.mp4"
+    result = record_replay(traced.path, out, size=(240, 180))
+    assert result.frames == 12 and result.steps == traced.steps
+    video = iio.imread(out, index=None)
+    assert video.shape == (12, 180, 240, 3)
+
+    ctl = ReplayController(Trace(traced.path))
+    from softbody.viewer.readout import readout_lines
+
+    ctl.advance()
+    text = "\n".join(readout_lines(ctl, 0.0, 0.0, video_fps=8))
+    assert "backend cpu" in text and "measured on" in text and "physics" in text
+    while ctl.advance():
+        pass
+    np.testing.assert_array_equal(ctl.sim.positions, Trace(traced.path).arrays["positions"][-1])
+
+
+@needs_cpu
+def test_trace_command_runs_without_qt(tmp_path):
+    """The GPU machine has no Qt: `softbody trace` must not import it."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "t.npz"
+    code = (
+        "import sys; from softbody.viewer.cli import main; "
+        f"rc = main(['trace', '--out', {str(out)!r}, '--seconds', '0.3', '--rows', '5', "
+        "'--cols', '5', '--scenario', 'hang']); "
+        "assert 'PySide6' not in sys.modules and 'pyqtgraph' not in sys.modules; sys.exit(rc)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "wrote" in done.stdout and out.exists()

@@ -10,6 +10,8 @@ from pathlib import Path
 from .. import Config, Simulation
 from . import environment
 from .controller import Controller
+from .scenario import Scenario
+from .trace import real_time_substeps
 
 WARMUP_FRAMES = 20
 
@@ -161,11 +163,6 @@ class _FrameBenchmark:
         )
 
 
-def real_time_substeps(fps: float, dt: float) -> int:
-    """Steps per frame that make a video at fps play the simulation in real time."""
-    return max(1, round(1.0 / (fps * dt)))
-
-
 def record(
     cfg: Config,
     out: str | Path,
@@ -181,8 +178,7 @@ def record(
     scenario: str = "demo",
 ) -> RecordResult:
     """Render round(seconds * fps) frames offscreen to an MP4 or GIF with the readout."""
-    from .recorder import VideoWriter, check_video_path, qimage_to_rgb
-    from .window import ViewerWindow
+    from .recorder import check_video_path
 
     path = check_video_path(out)
     frames = round(seconds * fps)
@@ -193,17 +189,39 @@ def record(
     app, info, ctl = _start(
         cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
     )
+    ctl.message_seconds = math.inf  # captions stay until the next, in simulated time
+    script = Scenario(scenario, ctl, frames)
+    return _render(app, info, ctl, path, frames, fps, size, script.before_frame)
+
+
+def record_replay(
+    trace_path: str | Path, out: str | Path, *, size: tuple[int, int] = (960, 720)
+) -> RecordResult:
+    """Render a trace captured by ``softbody trace`` (on any backend, any machine)."""
+    from .recorder import check_video_path
+    from .trace import ReplayController, Trace
+
+    path = check_video_path(out)
+    trace = Trace(trace_path)
+    app = environment.application()
+    info = environment.check_opengl()
+    ctl = ReplayController(trace)
+    return _render(app, info, ctl, path, trace.frames, trace.fps, size, lambda i: None)
+
+
+def _render(app, info, ctl, path, frames, fps, size, before_frame) -> RecordResult:
+    from .recorder import VideoWriter, qimage_to_rgb
+    from .window import ViewerWindow
+
     win = ViewerWindow(ctl, gl_renderer=info.renderer)
     win.video_fps = fps
     win.readout_interval_s = 0.0  # every video frame shows its own clock
     win.resize(*size)
     win.fit_to_rest()
-    ctl.message_seconds = math.inf  # captions stay until the next, in simulated time
-    script = Scenario(scenario, ctl, frames)
     t0 = time.perf_counter()
     with VideoWriter(path, fps, size) as writer:
         for i in range(frames):
-            script.before_frame(i)
+            before_frame(i)
             win.advance_frame()
             writer.add(qimage_to_rgb(win.render_frame(), size))
             app.processEvents()
@@ -215,55 +233,9 @@ def record(
         frames=writer.frames,
         size=size,
         fps=fps,
-        substeps=substeps,
+        substeps=ctl.substeps,
         steps=sim.step_count,
         sim_seconds=sim.time,
         wall_seconds=wall,
         backend=sim.backend,
     )
-
-
-class Scenario:
-    """A scripted run for recordings, timed in frames (so in simulated time).
-
-    demo: hang for 30% of the video; from 30% pull the bottom-left corner out to the
-    left with the mouse spring; release at 55%; random force from 65% to 85%.
-    hang: no interaction.
-    """
-
-    def __init__(self, kind: str, ctl: Controller, frames: int) -> None:
-        if kind not in ("demo", "hang"):
-            raise ValueError(f"scenario={kind!r} is not allowed: expected demo or hang")
-        self.kind, self.ctl, self.frames = kind, ctl, frames
-        cfg = ctl.sim.config
-        self.width = (cfg.cols - 1) * cfg.spacing
-        self.height = (cfg.rows - 1) * cfg.spacing
-        self._start_xy: tuple[float, float] | None = None
-        f = frames
-        self._grab, self._pull_end, self._release = int(0.30 * f), int(0.45 * f), int(0.55 * f)
-        self._wind_on, self._wind_off = int(0.65 * f), int(0.85 * f)
-
-    def before_frame(self, i: int) -> None:
-        if self.kind != "demo":
-            return
-        ctl = self.ctl
-        row, col = ctl.sim.config.rows - 1, 0
-        if i == 0:
-            ctl.notify("cloth hanging from its pinned corners")
-        if i == self._grab and self._release > self._grab:
-            p = ctl.sim.positions[row, col]
-            self._start_xy = (float(p[0]), float(p[1]))
-            ctl.grab_point(row, col, target=self._start_xy)
-            ctl.notify(f"mouse grab: pulling point ({row}, {col})")
-        if self._start_xy is not None and self._grab <= i < self._release:
-            s = min(1.0, (i - self._grab) / max(1, self._pull_end - self._grab))
-            x0, y0 = self._start_xy
-            ctl.drag_to(x0 - 0.6 * s * self.width, y0 + 0.25 * s * self.height)
-        if i == self._release and ctl.grab is not None:
-            ctl.release()
-            self._start_xy = None
-            ctl.notify("released")
-        if i == self._wind_on and ctl.sim.external_magnitude == 0:
-            ctl.toggle_wind()
-        if i == self._wind_off and ctl.sim.external_magnitude > 0:
-            ctl.toggle_wind()

@@ -1,4 +1,4 @@
-"""The `view` and `record` subcommands: ``register(subparsers)`` adds them to a CLI.
+"""The `view`, `record` and `trace` subcommands: ``register(subparsers)`` adds them.
 
 Every Config field becomes an option (``--spring-coeff 12``), derived from the
 dataclass so nothing is listed twice. ``python -m softbody.viewer.cli view ...`` runs
@@ -20,17 +20,18 @@ from .controller import (
     WIND_PER_WEIGHT,
 )
 from .recorder import RecordingError, check_video_path, parse_size
+from .scenario import SCENARIOS
 
 BACKEND_CHOICES = ("cpu", "cuda")
 DEFAULT_WINDOW_SIZE = "1024x800"
 DEFAULT_VIDEO_SIZE = "960x720"
 DEFAULT_VIDEO_FPS = 30.0
 DEFAULT_VIDEO_SECONDS = 10.0
-SCENARIOS = ("demo", "hang")
 
 
 def register(subparsers) -> None:
-    """Add `view` and `record` to an argparse subparsers object (each sets ``func``)."""
+    """Add `view`, `record` and `trace` to an argparse subparsers object (each sets
+    ``func``, which takes the parsed args and returns an exit code)."""
     view = subparsers.add_parser(
         "view",
         help="open the interactive OpenGL viewer",
@@ -72,18 +73,7 @@ def register(subparsers) -> None:
     record.add_argument(
         "--out", required=True, type=Path, metavar="FILE", help="output video, .mp4 or .gif"
     )
-    record.add_argument(
-        "--seconds",
-        type=_positive_float,
-        default=DEFAULT_VIDEO_SECONDS,
-        help=f"video length in seconds (default {DEFAULT_VIDEO_SECONDS:g})",
-    )
-    record.add_argument(
-        "--fps",
-        type=_positive_float,
-        default=DEFAULT_VIDEO_FPS,
-        help=f"video frames per second (default {DEFAULT_VIDEO_FPS:g})",
-    )
+    _add_scene_options(record)
     record.add_argument(
         "--size",
         default=DEFAULT_VIDEO_SIZE,
@@ -91,12 +81,51 @@ def register(subparsers) -> None:
         help=f"frame size in pixels, even numbers (default {DEFAULT_VIDEO_SIZE})",
     )
     record.add_argument(
+        "--replay",
+        type=Path,
+        default=None,
+        metavar="TRACE",
+        help="draw the frames of a trace from `softbody trace` (e.g. captured on a GPU "
+        "machine without a display) instead of running a simulation; the simulation "
+        "options are then the trace's",
+    )
+    record.set_defaults(func=run_record)
+
+    trace = subparsers.add_parser(
+        "trace",
+        help="run the recording's scene without Qt and save every frame (.npz)",
+        description="Run the scene `record` would film, with no Qt, display or OpenGL "
+        "(a GPU machine will do), timing the physics alone, and save every frame's "
+        "state; `softbody record --replay TRACE.npz --out FILE.mp4` films it later.",
+    )
+    add_config_options(trace)
+    _add_run_options(trace, substeps_default=None)
+    trace.add_argument(
+        "--out", required=True, type=Path, metavar="TRACE", help="output trace, .npz"
+    )
+    _add_scene_options(trace)
+    trace.set_defaults(func=run_trace)
+
+
+def _add_scene_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--seconds",
+        type=_positive_float,
+        default=DEFAULT_VIDEO_SECONDS,
+        help=f"video length in seconds (default {DEFAULT_VIDEO_SECONDS:g})",
+    )
+    parser.add_argument(
+        "--fps",
+        type=_positive_float,
+        default=DEFAULT_VIDEO_FPS,
+        help=f"video frames per second (default {DEFAULT_VIDEO_FPS:g})",
+    )
+    parser.add_argument(
         "--scenario",
         choices=SCENARIOS,
         default="demo",
         help="demo: hang, pull a corner, release, wind; hang: no interaction (default demo)",
     )
-    record.set_defaults(func=run_record)
 
 
 def add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -200,18 +229,42 @@ def run_view(args: argparse.Namespace) -> int:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from .app import record
+    from .app import record, record_replay
 
     try:
         check_video_path(args.out)
         size = parse_size(args.size)
-        cfg = config_from_args(args)
-        result = record(
-            cfg,
+        if args.replay is not None:
+            result = record_replay(args.replay, args.out, size=size)
+        else:
+            result = record(
+                config_from_args(args),
+                args.out,
+                seconds=args.seconds,
+                fps=args.fps,
+                size=size,
+                backend=args.backend,
+                threads=args.threads,
+                substeps=args.substeps,
+                grab_stiffness=args.grab_stiffness,
+                wind=args.wind,
+                scenario=args.scenario,
+            )
+    except (SoftbodyError, RecordingError, ValueError, OSError) as exc:
+        return _fail("record", exc)
+    print(result.summary())
+    return 0
+
+
+def run_trace(args: argparse.Namespace) -> int:
+    from .trace import capture
+
+    try:
+        result = capture(
+            config_from_args(args),
             args.out,
             seconds=args.seconds,
             fps=args.fps,
-            size=size,
             backend=args.backend,
             threads=args.threads,
             substeps=args.substeps,
@@ -219,8 +272,8 @@ def run_record(args: argparse.Namespace) -> int:
             wind=args.wind,
             scenario=args.scenario,
         )
-    except (SoftbodyError, RecordingError, ValueError) as exc:
-        return _fail("record", exc)
+    except (SoftbodyError, ValueError, OSError) as exc:
+        return _fail("trace", exc)
     print(result.summary())
     return 0
 

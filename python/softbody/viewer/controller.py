@@ -7,6 +7,7 @@ scenes call them directly. Only the public Simulation API is used.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,23 @@ GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
 GRAB_STABLE_FRACTION = 2.0
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
 MESSAGE_SECONDS = 4.0
+PHYSICS_RATE_FRAMES = 30  # the physics-alone rate is averaged over this many frames
+
+
+class PhysicsRate:
+    """Steps per second of time spent in the physics alone, over the last frames."""
+
+    def __init__(self, frames: int = PHYSICS_RATE_FRAMES) -> None:
+        self._frames: deque[tuple[int, float]] = deque(maxlen=frames)
+
+    def add(self, steps: int, seconds: float) -> None:
+        if steps > 0:
+            self._frames.append((steps, seconds))
+
+    @property
+    def rate(self) -> float:
+        seconds = sum(s for _, s in self._frames)
+        return sum(n for n, _ in self._frames) / seconds if seconds > 0 else 0.0
 
 
 @dataclass
@@ -112,6 +130,8 @@ class Controller:
         self._message = ""
         self._message_until = 0.0
         self._backends: list[str] | None = None
+        self.physics_rate = PhysicsRate()
+        self.measured_on = ""  # set by replays: where the physics ran
 
     # --- frames -----------------------------------------------------------------
     def advance(self) -> int:
@@ -119,6 +139,7 @@ class Controller:
         if self.paused or self.diverged:
             return 0
         before = self.sim.step_count
+        t0 = time.perf_counter()
         try:
             if self.grab is None:
                 self.sim.step(self.substeps)
@@ -130,7 +151,9 @@ class Controller:
             self.diverged = str(exc)
             self.paused = True
             self.release()
-        return self.sim.step_count - before
+        steps = self.sim.step_count - before
+        self.physics_rate.add(steps, time.perf_counter() - t0)
+        return steps
 
     def _apply_grab_force(self) -> None:
         g = self.grab

@@ -52,25 +52,38 @@ def readout_lines(
     recording: str = "",
     video_fps: float | None = None,
 ) -> list[str]:
-    """The readout; with video_fps (offscreen recording) the rates are the renderer's."""
+    """The readout lines.
+
+    steps/s and FPS are the window's (wall clock, drawing included); "physics alone"
+    counts only the time in Simulation.step, which is what compares the backends.
+    With video_fps (offscreen recording) the FPS is the renderer's.
+    """
     sim = ctl.sim
     rows, cols = sim.shape
     threads = sim.threads if sim.threads is not None else "-"
     wind = sim.external_magnitude
+    physics = ctl.physics_rate.rate
+    if ctl.measured_on:  # a replay: the physics ran elsewhere, earlier
+        speed = f"physics {_si(physics)} steps/s = {_si(physics * rows * cols)} point-steps/s"
+        speed += f" (measured {ctl.measured_on})"
+    else:
+        speed = (
+            f"steps/s {_si(steps_per_s)}   "
+            + (f"render FPS {fps:.1f}" if video_fps else f"FPS {fps:.1f}")
+            + f"   physics alone {_si(physics * rows * cols)} point-steps/s"
+        )
     lines = [
         f"backend {sim.backend}   threads {threads}   grid {rows}x{cols}"
         + (f"   GL {gl_renderer}" if gl_renderer else ""),
-        f"substeps/frame {ctl.substeps}   steps/s {_si(steps_per_s)}   "
-        + (f"render FPS {fps:.1f}" if video_fps else f"FPS {fps:.1f}")
-        + f"   point-steps/s {_si(steps_per_s * rows * cols)}",
+        f"substeps/frame {ctl.substeps}   {speed}",
         f"t = {sim.time:.2f} s (step {sim.step_count}, dt {sim.config.dt:g} s)"
         f"   gravity {'on' if sim.gravity_enabled else 'off'}"
         f"   wind {f'{wind:g} N' if wind > 0 else 'off'}   pins {ctl.pin_label}",
     ]
     status = []
     if video_fps:
-        speed = ctl.substeps * sim.config.dt * video_fps
-        status.append(f"video {video_fps:g} fps, {speed:.2f}x real time")
+        pace = ctl.substeps * sim.config.dt * video_fps
+        status.append(f"video {video_fps:g} fps, {pace:.2f}x real time")
     if ctl.paused:
         status.append("PAUSED")
     if recording:

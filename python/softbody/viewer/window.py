@@ -117,6 +117,9 @@ class ViewerWindow(OrthoView):
         # not while the user drags a point: the view would slide under the cursor
         if self.auto_fit and self._drag != "grab" and self._framed:
             b = bounds(self._positions)
+            if ctl.grab is not None:  # a scripted grab: keep its target in view too
+                x, y = ctl.grab.target
+                b = (min(b[0], x), max(b[1], x), min(b[2], y), max(b[3], y))
             if not self.contains(*b):
                 self.grow_to(*b)
         self.update()
