@@ -217,15 +217,20 @@ def test_controller_survives_divergence_and_reset_recovers():
 
 
 @needs_cpu
-def test_controller_backend_switch_without_cuda_says_so():
+def test_controller_backend_switch_cycles_or_says_why_not():
     sim = Simulation(Config(rows=4, cols=4), backend="cpu")
     ctl = Controller(sim)
-    if "cuda" in softbody.available_backends():
+    backends = softbody.available_backends()
+    if len(backends) > 1:  # cpu -> cuda -> cuda-fast -> cpu, the state carried each time
         sim.step(3)
         before = sim.positions
-        assert ctl.switch_backend() and ctl.sim.backend == "cuda"
+        seen = []
+        for _ in backends:
+            assert ctl.switch_backend()
+            seen.append(ctl.sim.backend)
+            assert ctl.sim.step_count == 3
+        assert seen == [*backends[1:], backends[0]]
         np.testing.assert_array_equal(ctl.sim.positions, before)
-        assert ctl.switch_backend() and ctl.sim.backend == "cpu"
     else:
         assert not ctl.switch_backend()
         assert ctl.sim is sim

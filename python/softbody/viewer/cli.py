@@ -22,7 +22,6 @@ from .controller import (
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenario import SCENARIOS
 
-BACKEND_CHOICES = ("cpu", "cuda")
 DEFAULT_WINDOW_SIZE = "1024x800"
 DEFAULT_VIDEO_SIZE = "960x720"
 DEFAULT_VIDEO_FPS = 30.0
@@ -170,9 +169,9 @@ def _add_run_options(parser: argparse.ArgumentParser, substeps_default: int | No
     group = parser.add_argument_group("running")
     group.add_argument(
         "--backend",
-        choices=BACKEND_CHOICES,
         default="cpu",
-        help="engine to start on (default cpu); B switches live in the viewer",
+        help="engine to start on (default cpu; `softbody info` lists those that run "
+        "here); B switches live in the viewer",
     )
     group.add_argument(
         "--threads",

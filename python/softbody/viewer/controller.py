@@ -228,25 +228,29 @@ class Controller:
         self.show_help = not self.show_help
 
     def switch_backend(self) -> bool:
-        """CPU <-> CUDA, carrying the exact state over; False (with a message) if impossible."""
-        target = "cuda" if self.sim.backend == "cpu" else "cpu"
+        """Next available backend (cpu -> cuda -> ... -> cpu), carrying the exact state
+        over; False, with a message saying why, where no other backend can run."""
         if self._backends is None:
             self._backends = available_backends()
-        if target not in self._backends:
+        current = self.sim.backend
+        others = [b for b in self._backends if b != current]
+        if not others:
             reason = ""
             try:  # the facade's error says why and how to fix it
-                self.sim.to_backend(target)
+                self.sim.to_backend("cuda")
             except SoftbodyError as exc:
                 reason = f": {exc}"
-            self.notify(f"{target.upper()} backend not available{reason}", seconds=8.0)
+            self.notify(f"CUDA backend not available{reason}", seconds=8.0)
             return False
+        order = self._backends
+        target = order[(order.index(current) + 1) % len(order)] if current in order else others[0]
         threads = self.cpu_threads if target == "cpu" else None
         try:
             new = self.sim.to_backend(target, threads=threads)
         except SoftbodyError as exc:
             self.notify(f"cannot switch to {target}: {exc}", seconds=8.0)
             return False
-        if self.sim.backend == "cpu":
+        if current == "cpu":
             self.cpu_threads = self.sim.threads
         self.sim = new
         self.notify(f"switched to {target}")

@@ -108,7 +108,7 @@ def help_lines(ctl: Controller) -> list[str]:
         "  P       next pin mode (corners, top, none)",
         f"  W       random external force on/off ({ctl.wind:g} N)",
         "  + / -   more / fewer physics steps per frame",
-        "  B       switch backend CPU <-> CUDA (keeps the state)",
+        "  B       next backend: CPU -> CUDA (-> CUDA fast) -> CPU, state kept",
         "  C       colour springs by strain / plain",
         "  S       screenshot (PNG)",
         "  V       start / stop recording (MP4)",
