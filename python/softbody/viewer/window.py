@@ -149,6 +149,8 @@ class ViewerWindow(OrthoView):
         super().showEvent(ev)
 
     def paintGL(self) -> None:  # noqa: N802 - Qt's name
+        if QtGui.QOpenGLContext.currentContext() is None:
+            return  # a widget being torn down: pyqtgraph's items would fail without one
         t0 = time.perf_counter()
         super().paintGL()
         painter = QtGui.QPainter(self)
