@@ -416,28 +416,23 @@ impl Simd {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn band_avx2<T: Terms>(
-    k: &StepConsts,
-    f: Frame<'_>,
-    r0: usize,
-    r1: usize,
-    out: &mut [Vec2],
-    sp: &[Special],
-) -> bool {
-    band::<T>(k, f, r0, r1, out, sp)
+/// `band` compiled with extra instruction sets enabled (called only where the CPU has them).
+macro_rules! band_with_features {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name<T: Terms>(
+            k: &StepConsts,
+            f: Frame<'_>,
+            r0: usize,
+            r1: usize,
+            out: &mut [Vec2],
+            sp: &[Special],
+        ) -> bool {
+            band::<T>(k, f, r0, r1, out, sp)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
-fn band_avx512<T: Terms>(
-    k: &StepConsts,
-    f: Frame<'_>,
-    r0: usize,
-    r1: usize,
-    out: &mut [Vec2],
-    sp: &[Special],
-) -> bool {
-    band::<T>(k, f, r0, r1, out, sp)
-}
+band_with_features!(band_avx2, "avx2");
+band_with_features!(band_avx512, "avx512f,avx512dq,avx512vl,avx2");

@@ -57,12 +57,13 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_info(args: argparse.Namespace) -> int:
     from . import __version__, available_backends
     from .backends import cuda
+    from .machine import cpu_model
 
     print(f"softbody {__version__}")
     print(f"python   {platform.python_version()} ({sys.executable})")
     print(f"numpy    {np.__version__}")
     print(f"platform {platform.platform()}")
-    print(f"cpu      {_cpu_model()}, {os.cpu_count()} logical cores")
+    print(f"cpu      {cpu_model()}, {os.cpu_count()} logical cores")
     try:
         from . import _core
 
@@ -100,17 +101,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     rate = cfg.points * sim.step_count / wall
     print(f"{sim.step_count} steps in {wall:.2f} s wall: {rate / 1e6:.1f} M point-steps/s")
     return 0
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 if __name__ == "__main__":  # pragma: no cover

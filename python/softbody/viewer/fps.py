@@ -9,22 +9,11 @@ measurement whose number depends on the machine, which it prints beside it.
 from __future__ import annotations
 
 import argparse
-import platform
 import sys
 
 from .. import Config, SoftbodyError
+from ..machine import cpu_model
 from .app import WARMUP_FRAMES, view
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main(argv: list[str] | None = None) -> int:
