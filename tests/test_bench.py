@@ -486,7 +486,7 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     assert "kept line" in text and "left alone" in text and "\nold\n" not in text
     assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
     assert "the GPU is faster than the best CPU run" in text
-    assert "GPU fastest variant" in text and "(fast x4)" in text
+    assert "| CUDA bit-exact | CUDA fast |" in text
     assert report.update_document(all_docs, doc) and doc.read_text() == text  # idempotent
 
 

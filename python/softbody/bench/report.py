@@ -118,27 +118,26 @@ def block_cpu(docs: list[dict]) -> str:
 def block_engines(docs: list[dict]) -> str:
     parts = []
     for label in R.labels(docs):
-        cpu_doc, gpu_doc, base_doc, var_doc = (
-            R.document(docs, k, label) for k in ("cpu", "gpu", "baseline", "gpu_bench")
+        cpu_doc, gpu_doc, base_doc = (
+            R.document(docs, k, label) for k in ("cpu", "gpu", "baseline")
         )
         cpu = _by_points(R.best_per_size(_records(cpu_doc)))
-        gpu = _by_points(_records(gpu_doc))
+        gpu_recs = _records(gpu_doc)
+        # The bit-exact engine ("cuda") and its fast mode ("cuda-fast") side by side.
+        exact = _by_points([r for r in gpu_recs if r.get("backend") != "cuda-fast"])
+        fast = _by_points([r for r in gpu_recs if r.get("backend") == "cuda-fast"])
         base = _by_points(_records(base_doc))
-        variants = _by_points(R.best_per_size(_records(var_doc)))
-        if not (cpu or gpu or variants):
+        if not (cpu or exact or fast):
             continue
         rows = []
-        for p in sorted(set(cpu) | set(gpu) | set(base) | set(variants)):
-            c, g, b, v = cpu.get(p), gpu.get(p), base.get(p), variants.get(p)
-            row = [_size(c or g or b or v), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
-            row += [_m(_rate(g))]
-            if variants:
-                row += [_m(_rate(v)) + (f" ({v['backend'].removeprefix('cuda ')})" if v else "")]
-            row += [_m(_rate(b)), _times(g or v, c), _times(c, b)]
+        for p in sorted(set(cpu) | set(exact) | set(fast) | set(base)):
+            c, g, f, b = cpu.get(p), exact.get(p), fast.get(p), base.get(p)
+            row = [_size(c or g or f or b), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
+            row += [_m(_rate(g)), _m(_rate(f)), _m(_rate(b))]
+            row += [_times(g, c), _times(f, c), _times(c, b)]
             rows.append(row)
-        head = ["grid", "CPU best (threads)", "GPU"]
-        head += ["GPU fastest variant"] if variants else []
-        head += ["NumPy", "GPU / CPU", "CPU / NumPy"]
+        head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast", "NumPy"]
+        head += ["bit-exact / CPU", "fast / CPU", "CPU / NumPy"]
         parts.append(f"`{label}`, million point-steps/s:\n\n" + _table(head, rows))
     return "\n\n".join(parts) or "_No engine results yet._"
 
