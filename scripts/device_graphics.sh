@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# On the GPU machine (no Qt there): the graphics sweep's backend-side costs (physics
-# alone, and physics plus reading positions back every frame) for cpu, cuda and
-# cuda-fast, and a CUDA trace of the viewer's demo scene for the video
-# (`softbody record --replay trace-cuda.npz` films it where Qt is).
+# On the GPU machine (no Qt there): the graphics sweep for cpu, cuda and cuda-fast
+# (physics alone; plus reading positions back; plus drawing every spring through EGL on
+# the GPU, bench/graphics.py's EglLineRenderer), and traces of the viewer's demo scene
+# for the videos (`softbody record --replay trace-cuda.npz` films them where Qt is).
+# Carries: .devcarry/gl/*.deb (GL loaders, see .library device notes), .devcarry/whl.
 set -uo pipefail
 OUT=${OUT:-$PWD/out}
 mkdir -p "$OUT"
@@ -11,11 +12,15 @@ if [ ! -d "$SITE/softbody" ]; then
   SESSION_TESTS=0 SESSION_BENCH=0 bash scripts/gpu_session.sh >/dev/null
 fi
 cp -r python/softbody/. "$SITE/softbody/"
+for f in .devcarry/gl/*.deb; do dpkg -x "$f" /; done; ldconfig
+python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" .devcarry/whl/*.whl
+egl=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
+[ -f "$egl" ] && export __EGL_VENDOR_LIBRARY_FILENAMES=$egl
 export PYTHONPATH=$SITE PYTHONUNBUFFERED=1 SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
 R=/tmp/results-graphics
 rm -rf "$R" && mkdir -p "$R"
 timeout 300 python3 -m softbody.bench graphics --backends cpu,cuda,cuda-fast \
-  --modes physics,readback --sizes 64,256,1024 --out "$R" --quiet 2>&1 | tail -n 40
+  --sizes 64,256,1024 --out "$R" --quiet 2>&1 | tail -n 40
 for b in cuda cpu; do
   timeout 120 python3 -m softbody.viewer.cli trace --backend "$b" --seconds 20 \
     --out "$OUT/trace-$b.npz" 2>&1 | tail -n 3

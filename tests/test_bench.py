@@ -521,3 +521,23 @@ def test_cli_bench_commands(tmp_path, capsys):
     args = parser.parse_args(["bench", "plot", str(tmp_path), "--out", str(tmp_path / "f")])
     assert args.func(args) == 0
     assert (tmp_path / "f" / "cpu-cli.png").exists()
+
+
+def test_egl_renderer_draws_springs_where_the_cloth_is():
+    pytest.importorskip("moderngl")
+    factory, reason = graphics._egl_renderer()
+    if factory is None:
+        pytest.skip(f"no EGL here: {reason}")
+    sim = softbody.Simulation(softbody.Config(rows=8, cols=8))
+    renderer = factory(sim, width=200, height=160)
+    try:
+        frame = renderer.render()
+    finally:
+        renderer.close()
+    assert frame.shape == (160, 200, 4)
+    spring = (frame[..., 0] > 150) & (frame[..., 2] < 120)  # the line colour (0.9, 0.4, 0.3)
+    background = frame[..., 0] < 40
+    assert spring.mean() > 0.02 and background.mean() > 0.3
+    # The cloth spans the fitted frame: lines reach both the left and right edges' columns.
+    cols_hit = np.flatnonzero(spring.any(axis=0))
+    assert cols_hit.min() < 30 and cols_hit.max() > 170

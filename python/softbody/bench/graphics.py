@@ -48,8 +48,90 @@ class ViewerFrameRenderer:
         self._app.processEvents()
 
 
+class EglLineRenderer:
+    """The viewer's per-frame OpenGL work where Qt cannot run (a GPU server: EGL, no X).
+
+    Per frame, as the viewer: the positions are copied to the host, uploaded into one
+    vertex buffer, every spring is drawn as a line from one static index buffer, and
+    the framebuffer (``width * height * 4`` bytes) is read back so the frame is finished.
+    It leaves out the viewer's strain colours and text readout; the report says which
+    renderer drew each point (``gl_renderer`` ends in "(EGL, no Qt)").
+    """
+
+    VERTEX = """#version 330
+    uniform vec4 fit;  // x scale, y scale, x offset, y offset
+    in vec2 in_pos;
+    void main() { gl_Position = vec4(in_pos * fit.xy + fit.zw, 0.0, 1.0); }
+    """
+    FRAGMENT = """#version 330
+    out vec4 colour;
+    void main() { colour = vec4(0.9, 0.4, 0.3, 1.0); }
+    """
+
+    def __init__(self, sim, width: int, height: int) -> None:
+        import moderngl
+        import numpy as np
+
+        from softbody.grid import spring_pairs
+
+        self._np, self._lines, self._sim = np, moderngl.LINES, sim
+        self._ctx = moderngl.create_standalone_context(backend="egl")
+        self.gl_renderer = f"{self._ctx.info['GL_RENDERER']} (EGL, no Qt)"
+        rows, cols = sim.shape
+        self._prog = self._ctx.program(vertex_shader=self.VERTEX, fragment_shader=self.FRAGMENT)
+        self._vbo = self._ctx.buffer(reserve=rows * cols * 8, dynamic=True)
+        pairs = spring_pairs(rows, cols).astype(np.uint32)
+        self._ibo = self._ctx.buffer(pairs.tobytes())
+        self._vao = self._ctx.vertex_array(
+            self._prog, [(self._vbo, "2f", "in_pos")], index_buffer=self._ibo, index_element_size=4
+        )
+        self._fbo = self._ctx.simple_framebuffer((width, height))
+
+    def render(self):
+        """Draw the current state; returns the frame, (height, width, 4) uint8 RGBA."""
+        pos = self._sim.positions
+        lo, hi = pos.reshape(-1, 2).min(axis=0), pos.reshape(-1, 2).max(axis=0)
+        scale = 1.8 / self._np.maximum(hi - lo, 1e-6)
+        offset = -0.9 - lo * scale
+        self._prog["fit"].value = (*scale.tolist(), *offset.tolist())
+        self._vbo.write(pos)
+        self._fbo.use()
+        self._fbo.clear(0.06, 0.07, 0.08, 1.0)
+        self._vao.render(self._lines)
+        w, h = self._fbo.size
+        return self._np.frombuffer(self._fbo.read(components=4), self._np.uint8).reshape(h, w, 4)
+
+    def close(self) -> None:
+        self._ctx.release()
+
+
+def _egl_renderer() -> tuple[Callable | None, str | None]:
+    try:
+        import moderngl
+
+        moderngl.create_standalone_context(backend="egl").release()
+    except Exception as exc:  # noqa: BLE001 - no moderngl, no EGL: the reason is reported
+        return None, f"no EGL either ({type(exc).__name__}: {exc})"
+    return EglLineRenderer, None
+
+
 def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
-    """(factory, None) when the viewer can draw offscreen here, else (None, reason).
+    """(factory, None) when a frame can be drawn offscreen here, else (None, reason).
+
+    The viewer itself where Qt and OpenGL work; else the same GL work through EGL
+    (``EglLineRenderer``), which each record names in ``gl_renderer``.
+    """
+    factory, reason = _viewer_renderer()
+    if factory is None:
+        egl, egl_reason = _egl_renderer()
+        if egl is not None:
+            return egl, None
+        reason = f"{reason}; {egl_reason}"
+    return factory, reason
+
+
+def _viewer_renderer() -> tuple[Callable | None, str | None]:
+    """The viewer's own offscreen frame, or the reason it cannot draw here.
 
     Without a display, Qt's ``offscreen`` platform is tried (set before Qt loads).
     """
