@@ -100,16 +100,20 @@ impl Engine {
         })
     }
 
-    /// The initial grid of the specification: (r, c) at x = c*spacing, y = -r*spacing.
+    /// The initial grid of the specification: (r, c) at x = c*spacing, y = -r*spacing,
+    /// rounded once to f32 from f64 as `softbody.grid.rest_positions` does.
     pub fn with_rest_grid(
         params: Params,
-        spacing: f32,
+        spacing: f64,
         threads: Option<usize>,
     ) -> Result<Self, CoreError> {
         let mut e = Engine::new(params, threads)?;
         let pos: Vec<Vec2> = (0..params.rows)
-            .flat_map(|r| (0..params.cols).map(move |c| Vec2::new(c as f32, -(r as f32))))
-            .map(|p| p * spacing)
+            .flat_map(|r| {
+                (0..params.cols).map(move |c| {
+                    Vec2::new((c as f64 * spacing) as f32, (-(r as f64) * spacing) as f32)
+                })
+            })
             .collect();
         let vel = vec![Vec2::ZERO; pos.len()];
         e.set_state(&pos, &vel)?;
@@ -150,10 +154,6 @@ impl Engine {
         self.grid.bufs[self.grid.prev].copy_from_slice(positions);
         self.grid.vel = Some(velocities.to_vec());
         Ok(())
-    }
-
-    pub fn pinned(&self) -> &[bool] {
-        &self.grid.pinned
     }
 
     pub fn set_pinned(&mut self, pinned: &[bool]) -> Result<(), CoreError> {

@@ -207,3 +207,67 @@ def test_cuda_absent_is_a_clear_error_and_cpu_keeps_working():
         softbody.Simulation(softbody.Config(rows=2, cols=2), backend="cuda")
     assert "cpu" in softbody.available_backends()
     softbody.Simulation(softbody.Config(rows=2, cols=2)).step(3)
+
+
+def test_float32_underflow_and_strings_are_rejected():
+    for field, value in (("mass", 1e-50), ("dt", 1e-45), ("spacing", "2.0")):
+        with pytest.raises(ConfigError, match=field):
+            softbody.Config(**{field: value})
+    sim = softbody.Simulation(softbody.Config(rows=2, cols=2))
+    with pytest.raises(ConfigError, match="fx"):
+        sim.apply_force(0, 0, "1.5", 0.0)
+    sim.apply_force(0, 0, 9e29, 0.0)
+    with pytest.raises(ConfigError, match="total force"):
+        sim.apply_force(0, 0, 9e29, 0.0)  # the sum would leave the allowed range
+    assert sim.forces[0, 0, 0] == np.float32(9e29)  # the rejected call changed nothing
+
+
+def test_rest_length_left_to_spacing_keeps_following_it():
+    assert softbody.Config(spacing=2.0).replace(spacing=3.0).rest_length == 3.0
+    assert softbody.Config(spacing=2.0, rest_length=1.5).replace(spacing=3.0).rest_length == 1.5
+
+
+def test_save_writes_exactly_the_path_given_and_load_checks_the_file(tmp_path):
+    sim = softbody.Simulation(softbody.Config(rows=3, cols=3))
+    sim.save(tmp_path / "run")
+    assert (tmp_path / "run").exists()
+    assert softbody.Simulation.load(tmp_path / "run").step_count == 0
+    np.savez(tmp_path / "other.npz", positions=sim.positions)
+    with pytest.raises(StateError, match="not a softbody save"):
+        softbody.Simulation.load(tmp_path / "other.npz")
+
+
+def test_divergence_leaves_exactly_the_last_committed_state():
+    cfg = softbody.Config(rows=6, cols=6, spring_coeff=1e9, dt=1.0, pin="none")
+    pos = softbody.Simulation(cfg).positions
+    pos[2, 2, 0] += 0.3
+
+    def started():
+        sim = softbody.Simulation(cfg, threads=2)
+        sim.set_state(pos)
+        return sim
+
+    sim = started()
+    with pytest.raises(SimulationDiverged):
+        sim.step(10_000)
+    fresh = started()
+    fresh.step(sim.step_count)  # the same number of steps, stopped before the bad one
+    assert np.array_equal(bits(sim.positions), bits(fresh.positions))
+    assert np.array_equal(bits(sim.velocities), bits(fresh.velocities))
+
+
+def test_to_backend_carries_the_state_so_the_run_continues_bit_for_bit():
+    cfg = softbody.Config(rows=7, cols=9, external_magnitude=0.01, seed=5)
+    straight = softbody.Simulation(cfg, threads=1)
+    moved = softbody.Simulation(cfg, threads=2)
+    for sim in (straight, moved):
+        sim.apply_force(3, 4, 0.02, 0.01)
+        sim.pin(6, 8)
+        sim.step(60)
+        sim.gravity_enabled = False
+    moved = moved.to_backend("cpu", threads=3)
+    assert moved.step_count == 60 and not moved.gravity_enabled
+    straight.step(60)
+    moved.step(60)
+    assert np.array_equal(bits(moved.positions), bits(straight.positions))
+    assert np.array_equal(bits(moved.velocities), bits(straight.velocities))

@@ -535,8 +535,8 @@ def test_egl_renderer_draws_springs_where_the_cloth_is():
     finally:
         renderer.close()
     assert frame.shape == (160, 200, 4)
-    spring = (frame[..., 0] > 150) & (frame[..., 2] < 120)  # the line colour (0.9, 0.4, 0.3)
-    background = frame[..., 0] < 40
+    spring = frame[..., 2] > 200  # the plain line colour is light blue
+    background = frame[..., 2] < 40
     assert spring.mean() > 0.02 and background.mean() > 0.3
     # The cloth spans the fitted frame: lines reach both the left and right edges' columns.
     cols_hit = np.flatnonzero(spring.any(axis=0))

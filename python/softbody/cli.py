@@ -82,15 +82,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     cfg = Config(rows=args.rows, cols=args.cols)
     sim = Simulation(cfg, backend=args.backend, threads=args.threads)
-    steps = int(round(args.seconds / cfg.dt))
+    steps = max(1, int(round(args.seconds / cfg.dt)))
     print(
         f"Hanging cloth {cfg.rows}x{cfg.cols}, pinned at its top corners, on {sim.backend} "
         f"({sim.threads} threads), dt = {cfg.dt} s: {steps} steps = {args.seconds:g} s simulated"
     )
     top = float(sim.positions[..., 1].max())
     start = time.perf_counter()
-    for _ in range(10):
-        sim.step(steps // 10)
+    blocks = min(10, steps)
+    for b in range(blocks):
+        sim.step((b + 1) * steps // blocks - b * steps // blocks)
         pos, vel = sim.positions, sim.velocities
         speed = float(np.sqrt((vel.astype(np.float64) ** 2).sum(-1)).max())
         print(

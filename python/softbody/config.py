@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from .errors import ConfigError
 
@@ -12,6 +14,8 @@ PIN_MODES = ("corners", "top", "none")
 MAX_POINTS = 1 << 30  # keeps every index inside int32 on the GPU
 MAX_SIDE = 1 << 16
 U64_MAX = (1 << 64) - 1
+#: The smallest positive value the float32 engines can divide by without losing it.
+F32_TINY = float(np.finfo(np.float32).tiny)
 
 
 @dataclass(frozen=True)
@@ -36,22 +40,25 @@ class Config:
     dt: float = 0.01  # s, fixed time step
     pin: str = "corners"  # which points are fixed at the start
     seed: int = 0  # random external force stream
+    # True when rest_length was left to follow spacing (kept through replace()).
+    _rest_follows_spacing: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _check_int("rows", self.rows, 1, MAX_SIDE)
         _check_int("cols", self.cols, 1, MAX_SIDE)
         if self.rows * self.cols > MAX_POINTS:
             raise ConfigError("rows*cols", self.rows * self.cols, f"at most {MAX_POINTS} points")
-        _check_real("spacing", self.spacing, 0.0, 1e6, low_open=True)
+        _check_real("spacing", self.spacing, F32_TINY, 1e6)
         if self.rest_length is None:
             object.__setattr__(self, "rest_length", float(self.spacing))
+            object.__setattr__(self, "_rest_follows_spacing", True)
         _check_real("spring_coeff", self.spring_coeff, 0.0, 1e9)
         _check_real("rest_length", self.rest_length, 0.0, 1e6)
         _check_real("damping_coeff", self.damping_coeff, 0.0, 1e9)
-        _check_real("mass", self.mass, 0.0, 1e9, low_open=True)
+        _check_real("mass", self.mass, F32_TINY, 1e9)
         _check_real("gravity", self.gravity, 0.0, 1e6)
         _check_real("external_magnitude", self.external_magnitude, 0.0, 1e9)
-        _check_real("dt", self.dt, 0.0, 1.0, low_open=True)
+        _check_real("dt", self.dt, F32_TINY, 1.0)
         if not isinstance(self.gravity_enabled, bool):
             raise ConfigError("gravity_enabled", self.gravity_enabled, "True or False")
         if self.pin not in PIN_MODES:
@@ -80,15 +87,20 @@ class Config:
         return self.rows * self.cols
 
     def replace(self, **changes: object) -> Config:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        A rest_length that was left to follow spacing keeps following it.
+        """
+        if self._rest_follows_spacing and "rest_length" not in changes:
+            changes["rest_length"] = None
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, object]:
-        return dataclasses.asdict(self)
+        return {name: getattr(self, name) for name in self.field_names()}
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in dataclasses.fields(cls))
+        return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
 
 def _check_int(name: str, value: object, low: int, high: int) -> None:
@@ -104,15 +116,14 @@ def _check_int(name: str, value: object, low: int, high: int) -> None:
         raise ConfigError(name, value, f"an integer in [{low}, {high}]")
 
 
-def _check_real(name: str, value: object, low: float, high: float, low_open: bool = False) -> None:
-    bracket = "(" if low_open else "["
-    allowed = f"a finite number in {bracket}{low:g}, {high:g}]"
-    if isinstance(value, bool):
+def _check_real(name: str, value: object, low: float, high: float) -> None:
+    allowed = f"a finite number in [{low:g}, {high:g}]"
+    if isinstance(value, (bool, str, bytes)):
         raise ConfigError(name, value, allowed)
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ConfigError(name, value, allowed) from None
-    too_low = x <= low if low_open else x < low
+    too_low = x < low
     if not math.isfinite(x) or too_low or x > high:
         raise ConfigError(name, value, allowed)

@@ -14,7 +14,23 @@ from .config import PIN_MODES, Config
 from .errors import ConfigError, SimulationDiverged, StateError
 
 SAVE_FORMAT = 1
+SAVE_KEYS = frozenset(
+    {
+        "format",
+        "config",
+        "positions",
+        "velocities",
+        "pinned",
+        "forces",
+        "step_count",
+        "gravity_enabled",
+        "external_magnitude",
+    }
+)
 MAX_STEPS_PER_CALL = 1 << 40
+MAX_THREADS = 4096
+#: Largest force component accepted; float32 overflows a little above 3.4e38.
+MAX_FORCE = 1e30
 
 
 class Simulation:
@@ -153,8 +169,10 @@ class Simulation:
         self._check_point(row, col)
         for name, value in (("fx", fx), ("fy", fy)):
             _check_finite(name, value)
-        self._forces[row, col, 0] += np.float32(fx)
-        self._forces[row, col, 1] += np.float32(fy)
+        total = self._forces[row, col].astype(np.float64) + (float(fx), float(fy))
+        if np.any(np.abs(total) > MAX_FORCE):
+            raise ConfigError("fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N")
+        self._forces[row, col] = total.astype(np.float32)
         self._push_forces()
 
     def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
@@ -210,9 +228,14 @@ class Simulation:
 
     # --- persistence ------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
-        """Write the whole state to an .npz file that load() restores bit for bit."""
+        """Write the whole state to an .npz file (at exactly ``path``) that load() restores
+        bit for bit."""
+        with open(Path(path), "wb") as f:
+            self._write(f)
+
+    def _write(self, f) -> None:
         np.savez(
-            Path(path),
+            f,
             format=np.int64(SAVE_FORMAT),
             config=np.array(json.dumps(self._config.to_dict())),
             positions=self.positions,
@@ -230,16 +253,27 @@ class Simulation:
     ) -> Simulation:
         """Restore a simulation written by save(), on any backend."""
         with np.load(Path(path), allow_pickle=False) as data:
+            if set(data.files) != SAVE_KEYS:
+                raise StateError(
+                    f"{path} is not a softbody save: it holds {sorted(data.files)}, "
+                    f"expected {sorted(SAVE_KEYS)}"
+                )
             if int(data["format"]) != SAVE_FORMAT:
                 raise StateError(f"{path}: save format {int(data['format'])} is not {SAVE_FORMAT}")
-            cfg = Config(**json.loads(str(data["config"])))
+            fields = json.loads(str(data["config"]))
+            if not isinstance(fields, dict) or set(fields) != set(Config.field_names()):
+                raise StateError(f"{path}: its config does not have the fields of Config")
+            step_count = int(data["step_count"])
+            if not 0 <= step_count < 1 << 63:
+                raise StateError(f"{path}: step_count={step_count} is not in [0, 2^63)")
+            cfg = Config(**fields)
             sim = cls(cfg, backend=backend, threads=threads)
             sim._restore(
                 positions=data["positions"],
                 velocities=data["velocities"],
                 pinned=data["pinned"],
                 forces=data["forces"],
-                step_count=int(data["step_count"]),
+                step_count=step_count,
                 gravity_enabled=bool(data["gravity_enabled"]),
                 external_magnitude=float(data["external_magnitude"]),
             )
@@ -309,14 +343,17 @@ class Simulation:
 
 def _check_threads(threads: object) -> None:
     ok = isinstance(threads, (int, np.integer)) and not isinstance(threads, bool)
-    if not ok or not 1 <= threads <= 4096:  # type: ignore[operator]
-        raise ConfigError("threads", threads, "None or an integer in [1, 4096]")
+    if not ok or not 1 <= threads <= MAX_THREADS:  # type: ignore[operator]
+        raise ConfigError("threads", threads, f"None or an integer in [1, {MAX_THREADS}]")
 
 
 def _check_finite(name: str, value: object) -> None:
+    allowed = f"a finite number within ±{MAX_FORCE:g}"
+    if isinstance(value, (bool, str, bytes)):
+        raise ConfigError(name, value, allowed)
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ConfigError(name, value, "a finite number") from None
-    if not np.isfinite(x) or abs(x) > 3e38:
-        raise ConfigError(name, value, "a finite number of magnitude below 3e38")
+        raise ConfigError(name, value, allowed) from None
+    if not np.isfinite(x) or abs(x) > MAX_FORCE:
+        raise ConfigError(name, value, allowed)

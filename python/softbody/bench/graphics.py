@@ -10,12 +10,6 @@ import importlib
 import os
 from collections.abc import Callable
 
-# A name under which softbody.viewer may offer its own offscreen path:
-# ``factory(sim, width=..., height=...)`` -> an object whose ``render()`` draws the
-# simulation's current state as one frame and returns once the frame is finished.
-# Without it, the viewer's window is driven as its video recorder drives it.
-RENDERER_NAMES = ("OffscreenRenderer", "offscreen_renderer")
-
 
 class ViewerFrameRenderer:
     """One frame as the viewer's recorder makes it, without a window on screen.
@@ -64,15 +58,19 @@ class EglLineRenderer:
     void main() { gl_Position = vec4(in_pos * fit.xy + fit.zw, 0.0, 1.0); }
     """
     FRAGMENT = """#version 330
+    uniform vec4 line_colour;
     out vec4 colour;
-    void main() { colour = vec4(0.9, 0.4, 0.3, 1.0); }
+    void main() { colour = line_colour; }
     """
+    #: The fitted cloth fills this share of the frame's width and height.
+    FILL = 0.9
 
     def __init__(self, sim, width: int, height: int) -> None:
         import moderngl
         import numpy as np
 
         from softbody.grid import spring_pairs
+        from softbody.viewer import geometry
 
         self._np, self._lines, self._sim = np, moderngl.LINES, sim
         self._ctx = moderngl.create_standalone_context(backend="egl")
@@ -86,17 +84,19 @@ class EglLineRenderer:
             self._prog, [(self._vbo, "2f", "in_pos")], index_buffer=self._ibo, index_element_size=4
         )
         self._fbo = self._ctx.simple_framebuffer((width, height))
+        self._prog["line_colour"].value = geometry.PLAIN_COLOUR
+        self._background = geometry.BACKGROUND
 
     def render(self):
         """Draw the current state; returns the frame, (height, width, 4) uint8 RGBA."""
         pos = self._sim.positions
         lo, hi = pos.reshape(-1, 2).min(axis=0), pos.reshape(-1, 2).max(axis=0)
-        scale = 1.8 / self._np.maximum(hi - lo, 1e-6)
-        offset = -0.9 - lo * scale
+        scale = 2 * self.FILL / self._np.maximum(hi - lo, 1e-6)
+        offset = -self.FILL - lo * scale
         self._prog["fit"].value = (*scale.tolist(), *offset.tolist())
         self._vbo.write(pos)
         self._fbo.use()
-        self._fbo.clear(0.06, 0.07, 0.08, 1.0)
+        self._fbo.clear(*self._background)
         self._vao.render(self._lines)
         w, h = self._fbo.size
         return self._np.frombuffer(self._fbo.read(components=4), self._np.uint8).reshape(h, w, 4)
@@ -138,11 +138,6 @@ def _viewer_renderer() -> tuple[Callable | None, str | None]:
     if not any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")):
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
     try:
-        viewer = importlib.import_module("softbody.viewer")
-        for name in RENDERER_NAMES:
-            factory = getattr(viewer, name, None)
-            if factory is not None:
-                return factory, None
         environment = importlib.import_module("softbody.viewer.environment")
         environment.application()  # shares GL contexts, so every point's window draws
         environment.check_opengl()

@@ -212,9 +212,12 @@ def block_limits(docs: list[dict]) -> str:
             doc = R.document(docs, kind, label)
             if doc is None or not doc["records"]:
                 continue
-            largest = max(r["points"] for r in doc["records"])
+            recs = doc["records"]
+            if kind == "gpu":  # one step per pass; gpu_bench's row has the fused variant's bytes
+                recs = [r for r in recs if r.get("backend") != "cuda-fast"] or recs
+            largest = max(r["points"] for r in recs)
             rec = max(
-                (r for r in doc["records"] if r["points"] == largest),
+                (r for r in recs if r["points"] == largest),
                 key=lambda r: r["point_steps_per_s"],
             )
             limit = bound(doc)

@@ -116,8 +116,8 @@ class Controller:
         self.wind = default_wind(sim) if wind is None else float(wind)
         if not (np.isfinite(self.grab_stiffness) and self.grab_stiffness >= 0):
             raise ValueError(f"grab_stiffness={grab_stiffness!r} must be a finite number >= 0")
-        if not (np.isfinite(self.wind) and self.wind >= 0):
-            raise ValueError(f"wind={wind!r} must be a finite number >= 0")
+        # The same range the simulation accepts for its external force (ConfigError).
+        sim.config.replace(external_magnitude=self.wind)
         self.cpu_threads = cpu_threads if sim.backend != "cpu" else (cpu_threads or sim.threads)
         self.paused = False
         self.diverged: str | None = None
