@@ -226,6 +226,23 @@ def test_cuda_fast_backend_is_the_fast_mode_within_tolerance(fast_reference):
     assert np.array_equal(back.positions.view(np.uint32), sim.positions.view(np.uint32))
 
 
+@pytest.mark.gpu
+@needs_cuda
+def test_changing_a_force_every_step_reuses_captured_graphs_and_stays_exact():
+    """The viewer's mouse grab: clear and re-apply one point's force before every step."""
+    cfg = softbody.Config(rows=40, cols=30)
+    cpu, gpu = softbody.Simulation(cfg), cuda_sim(cfg)
+    for s in range(60):
+        for sim in (cpu, gpu):
+            sim.clear_forces(20, 10)
+            sim.apply_force(20, 10, 0.01 * (s % 7), -0.02)
+            sim.step(1)
+        if s == 5:
+            captures = gpu.engine.graph_captures
+    assert gpu.engine.graph_captures == captures  # no new graph after the first few steps
+    compare(cpu, {"cuda": gpu}, "after 60 grabbed steps")
+
+
 # --- no GPU needed -----------------------------------------------------------------------
 def test_cuda_listed_only_when_usable():
     assert ("cuda" in softbody.available_backends()) == (REASON is None)

@@ -181,6 +181,10 @@ class CudaEngine:
         self._force_value = np.zeros((0, 2), dtype=np.float32)
         self._spec_index_host = np.zeros(0, dtype=np.int64)
         self._spec = (None, None, None, 0)  # device (index, force, flags, count)
+        # The special-point buffers keep their addresses until they must grow, so a
+        # captured graph stays valid while only the forces' values (the mouse grab) or
+        # the list's contents change; the version counts reallocations.
+        self._spec_capacity = 0
         self._spec_version = 0
         self.configure(mode=mode, steps_per_pass=steps_per_pass)
         self.set_state(positions, velocities)
@@ -326,23 +330,31 @@ class CudaEngine:
         where = np.searchsorted(idx, self._force_index)
         flags[where] |= _FORCED
         force[where] = self._force_value
+        count = int(idx.size)
         with self._device, self._stream:
+            if count > self._spec_capacity or self._spec[0] is None:
+                capacity = max(1, count, 2 * self._spec_capacity)  # kernels need valid pointers
+                self._spec = (
+                    cp.zeros(capacity, dtype=cp.int32),
+                    cp.zeros((capacity, 2), dtype=cp.float32),
+                    cp.zeros(capacity, dtype=cp.uint8),
+                    0,
+                )
+                self._spec_capacity = capacity
+                self._spec_version += 1
+                self._graphs.clear()  # they point at the old buffers
+            d_idx, d_force, d_flags, _ = self._spec
             flat_mask = self._mask.reshape(-1)
             if self._spec_index_host.size:
                 flat_mask[cp.asarray(self._spec_index_host)] = 0
-            if idx.size:
-                d_idx = cp.asarray(idx.astype(np.int32))
-                d_force = cp.asarray(force)
-                d_flags = cp.asarray(flags)
-                flat_mask[d_idx] = d_flags
-            else:  # kernels still need valid pointers
-                d_idx = cp.zeros(1, dtype=cp.int32)
-                d_force = cp.zeros((1, 2), dtype=cp.float32)
-                d_flags = cp.zeros(1, dtype=cp.uint8)
-            self._stream.synchronize()
+            if count:
+                d_idx[:count].set(idx.astype(np.int32), stream=self._stream)
+                d_force[:count].set(force, stream=self._stream)
+                d_flags[:count].set(flags, stream=self._stream)
+                flat_mask[d_idx[:count]] = d_flags[:count]
+            self._stream.synchronize()  # the host arrays may be freed after we return
         self._spec_index_host = idx
-        self._spec = (d_idx, d_force, d_flags, int(idx.size))
-        self._spec_version += 1
+        self._spec = (d_idx, d_force, d_flags, count)
 
     # --- running ------------------------------------------------------------------------
     def step(
@@ -398,7 +410,7 @@ class CudaEngine:
     def _graph(self, plan: tuple, ops: tuple[Op, ...], gravity: bool, external: bool):
         """The captured graph of a plan (cached: a plan's key determines its launches)."""
         spec_idx, spec_force, spec_flags, count = self._spec
-        key = (self._mode, plan, gravity, external, self._spec_version)
+        key = (self._mode, plan, gravity, external, self._spec_version, count)
         graph = self._graphs.get(key)
         if graph is not None:
             self._graphs.move_to_end(key)
