@@ -3,20 +3,13 @@
 # (physics alone; plus reading positions back; plus drawing every spring through EGL on
 # the GPU, bench/graphics.py's EglLineRenderer), and traces of the viewer's demo scene
 # for the videos (`softbody record --replay trace-cuda.npz` films them where Qt is).
-# Carries: .devcarry/gl/*.deb (GL loaders, see .library device notes), .devcarry/whl.
+# Carries: .devcarry/gl/*.deb (the GL loaders EGL needs) and .devcarry/whl (moderngl).
 set -uo pipefail
-OUT=${OUT:-$PWD/out}
-mkdir -p "$OUT"
-SITE=/tmp/softbody-site
-if [ ! -d "$SITE/softbody" ]; then
-  SESSION_TESTS=0 SESSION_BENCH=0 bash scripts/gpu_session.sh >/dev/null
-fi
-cp -r python/softbody/. "$SITE/softbody/"
+. scripts/device_env.sh
 for f in .devcarry/gl/*.deb; do dpkg -x "$f" /; done; ldconfig
 python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" .devcarry/whl/*.whl
 egl=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
 [ -f "$egl" ] && export __EGL_VENDOR_LIBRARY_FILENAMES=$egl
-export PYTHONPATH=$SITE PYTHONUNBUFFERED=1 SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
 R=/tmp/results-graphics
 rm -rf "$R" && mkdir -p "$R"
 timeout 300 python3 -m softbody.bench graphics --backends cpu,cuda,cuda-fast \

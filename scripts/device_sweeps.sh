@@ -4,14 +4,7 @@
 # CPU sweep at 1, 16, 32 and 64 threads, GPU sweep (both CUDA modes), NumPy baseline.
 # Results are tarred into $OUT/results.tgz (untar into benches/results/).
 set -uo pipefail
-OUT=${OUT:-$PWD/out}
-mkdir -p "$OUT"
-SITE=/tmp/softbody-site
-if [ ! -d "$SITE/softbody" ]; then
-  SESSION_TESTS=0 SESSION_BENCH=0 bash scripts/gpu_session.sh >/dev/null
-fi
-cp -r python/softbody/. "$SITE/softbody/"
-export PYTHONPATH=$SITE PYTHONUNBUFFERED=1 SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
+. scripts/device_env.sh
 R=/tmp/results
 rm -rf "$R" && mkdir -p "$R"
 run() { timeout "${SWEEP_TIMEOUT:-240}" python3 -m softbody.bench "$@" --out "$R" --quiet 2>&1 | tail -n 40; }
