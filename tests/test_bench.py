@@ -523,21 +523,37 @@ def test_cli_bench_commands(tmp_path, capsys):
     assert (tmp_path / "f" / "cpu-cli.png").exists()
 
 
+EGL_PROBE = """
+import json, numpy as np, softbody
+from softbody.bench import graphics
+factory, reason = graphics._egl_renderer()
+if factory is None:
+    print(json.dumps({"skip": reason}))
+else:
+    sim = softbody.Simulation(softbody.Config(rows=8, cols=8))
+    r = factory(sim, width=200, height=160)
+    frame = r.render()
+    r.close()
+    spring = frame[..., 2] > 200  # the plain line colour is light blue
+    cols = np.flatnonzero(spring.any(axis=0))
+    print(json.dumps({"shape": list(frame.shape), "spring": float(spring.mean()),
+                      "background": float((frame[..., 2] < 40).mean()),
+                      "left": int(cols.min()), "right": int(cols.max())}))
+"""
+
+
 def test_egl_renderer_draws_springs_where_the_cloth_is():
     pytest.importorskip("moderngl")
-    factory, reason = graphics._egl_renderer()
-    if factory is None:
-        pytest.skip(f"no EGL here: {reason}")
-    sim = softbody.Simulation(softbody.Config(rows=8, cols=8))
-    renderer = factory(sim, width=200, height=160)
-    try:
-        frame = renderer.render()
-    finally:
-        renderer.close()
-    assert frame.shape == (160, 200, 4)
-    spring = frame[..., 2] > 200  # the plain line colour is light blue
-    background = frame[..., 2] < 40
-    assert spring.mean() > 0.02 and background.mean() > 0.3
+    # In a child process: an EGL context in this one would upset Qt's GLX contexts of
+    # the viewer tests that follow (libglvnd keeps per-process state).
+    out = subprocess.run(
+        [sys.executable, "-c", EGL_PROBE], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    if "skip" in got:
+        pytest.skip(f"no EGL here: {got['skip']}")
+    assert got["shape"] == [160, 200, 4]
+    assert got["spring"] > 0.02 and got["background"] > 0.3
     # The cloth spans the fitted frame: lines reach both the left and right edges' columns.
-    cols_hit = np.flatnonzero(spring.any(axis=0))
-    assert cols_hit.min() < 30 and cols_hit.max() > 170
+    assert got["left"] < 30 and got["right"] > 170
