@@ -256,9 +256,10 @@ def test_changing_a_force_every_step_reuses_captured_graphs():
 @pytest.mark.gpu
 @needs_cuda
 @pytest.mark.xfail(
-    reason="known deviation, not yet explained: on an H200, 2 coordinates near 1e-36 m "
-    "(float32 rounding noise where x started at exactly 0) differ after 60 grabbed steps; "
-    "scripts/gpu_denormal_diag.py narrows it down",
+    reason="known deviation: on an H200, 2 coordinates near 1e-36 m differ after 60 "
+    "grabbed steps; the CUDA values are exactly those of a float32 emulation that flushes "
+    "subnormal results to zero (scripts/gpu_denormal_emulation.py), so the parity build "
+    "behaves as if FTZ were on; scripts/gpu_denormal_diag.py narrows it down on a GPU",
     strict=False,
 )
 def test_changing_a_force_every_step_stays_bit_exact_even_near_zero():
