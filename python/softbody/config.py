@@ -104,14 +104,7 @@ class Config:
 
 
 def _check_int(name: str, value: object, low: int, high: int) -> None:
-    is_int = isinstance(value, int) and not isinstance(value, bool)
-    if not is_int:
-        try:
-            import numpy as np
-
-            is_int = isinstance(value, np.integer)
-        except ImportError:  # pragma: no cover - numpy is a dependency
-            is_int = False
+    is_int = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
     if not is_int or not low <= int(value) <= high:  # type: ignore[call-overload]
         raise ConfigError(name, value, f"an integer in [{low}, {high}]")
 

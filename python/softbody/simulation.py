@@ -231,21 +231,18 @@ class Simulation:
         """Write the whole state to an .npz file (at exactly ``path``) that load() restores
         bit for bit."""
         with open(Path(path), "wb") as f:
-            self._write(f)
-
-    def _write(self, f) -> None:
-        np.savez(
-            f,
-            format=np.int64(SAVE_FORMAT),
-            config=np.array(json.dumps(self._config.to_dict())),
-            positions=self.positions,
-            velocities=self.velocities,
-            pinned=self._pinned,
-            forces=self._forces,
-            step_count=np.int64(self._step_count),
-            gravity_enabled=np.bool_(self._gravity_enabled),
-            external_magnitude=np.float64(self._external_magnitude),
-        )
+            np.savez(
+                f,
+                format=np.int64(SAVE_FORMAT),
+                config=np.array(json.dumps(self._config.to_dict())),
+                positions=self.positions,
+                velocities=self.velocities,
+                pinned=self._pinned,
+                forces=self._forces,
+                step_count=np.int64(self._step_count),
+                gravity_enabled=np.bool_(self._gravity_enabled),
+                external_magnitude=np.float64(self._external_magnitude),
+            )
 
     @classmethod
     def load(
