@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .backends import available_backends
+from .backends import available_backends, steps_per_pass_options
 from .config import PIN_MODES, Config
 from .errors import (
     BackendUnavailableError,
@@ -25,5 +25,6 @@ __all__ = [
     "SoftbodyError",
     "StateError",
     "available_backends",
+    "steps_per_pass_options",
     "__version__",
 ]

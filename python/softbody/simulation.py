@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import grid
-from .backends import create_engine
+from .backends import check_backend, check_steps_per_pass, create_engine
 from .config import PIN_MODES, Config
 from .errors import ConfigError, SimulationDiverged, StateError
 
@@ -37,20 +37,31 @@ class Simulation:
     """A mass-spring grid on one backend.
 
     ``backend="cpu"`` runs the Rust engine on a thread pool of ``threads`` workers
-    (``None``: one per core); ``backend="cuda"`` runs the CUDA engine. Both give the
-    same bits for the same inputs.
+    (``None``: one per core); ``backend="cuda"`` runs the CUDA engine, bit-identical to
+    "cpu"; ``backend="cuda-fast"`` runs it with approximate maths (within a stated
+    tolerance of a float64 reference).
+
+    ``steps_per_pass`` is the engine's blocking depth: how many steps one pass over the
+    grid's memory (CPU) or one kernel launch (CUDA) advances. ``None`` lets the engine
+    choose; ``softbody.steps_per_pass_options(backend)`` lists the allowed values. It
+    changes speed, never results.
     """
 
     def __init__(
-        self, config: Config | None = None, backend: str = "cpu", threads: int | None = None
+        self,
+        config: Config | None = None,
+        backend: str = "cpu",
+        threads: int | None = None,
+        steps_per_pass: int | None = None,
     ) -> None:
         cfg = Config() if config is None else config
         if not isinstance(cfg, Config):
             raise ConfigError("config", cfg, "a softbody.Config")
+        check_backend(backend)
         if threads is not None:
             _check_threads(threads)
+        check_steps_per_pass(backend, steps_per_pass)
         self._config = cfg
-        self._backend = backend
         self._gravity_enabled = cfg.gravity_enabled
         self._external_magnitude = cfg.external_magnitude
         self._step_count = 0
@@ -58,7 +69,9 @@ class Simulation:
         self._forces = np.zeros((cfg.rows, cfg.cols, 2), dtype=np.float32)
         positions = grid.rest_positions(cfg)
         velocities = np.zeros_like(positions)
-        self._engine = create_engine(backend, cfg, threads, positions, velocities, self._pinned)
+        self._engine = create_engine(
+            backend, cfg, threads, steps_per_pass, positions, velocities, self._pinned
+        )
 
     # --- what it is -------------------------------------------------------------
     @property
@@ -67,16 +80,51 @@ class Simulation:
 
     @property
     def backend(self) -> str:
-        return self._backend
+        """The backend really running: "cpu", "cuda" or "cuda-fast"."""
+        return self._engine.name
 
     @property
     def threads(self) -> int | None:
+        """Worker threads of the CPU engine (None on CUDA: one thread per point)."""
         return self._engine.threads
 
     @property
+    def steps_per_pass(self) -> int:
+        """Steps each pass over memory (CPU) or kernel launch (CUDA) advances."""
+        return self._engine.steps_per_pass
+
+    @property
     def engine(self):
-        """The backend engine itself, for power users (CuPy arrays on CUDA)."""
+        """The backend engine itself (internal; its API may change between versions)."""
         return self._engine
+
+    # --- device arrays (power users) --------------------------------------------
+    @property
+    def device_positions(self):
+        """The positions where the engine keeps them, without a host copy.
+
+        On "cuda"/"cuda-fast" a CuPy float32 (rows, cols, 2) view of the engine's
+        current buffer: it has ``__cuda_array_interface__`` and ``__dlpack__``, so CuPy,
+        PyTorch (``torch.from_dlpack``) or JAX can read it in place. It is valid until
+        the next ``step`` or state change (the engine rotates its buffers); writing to
+        it changes the simulation. On "cpu" it is a NumPy copy, like ``positions``.
+        """
+        return self._engine.device_positions
+
+    @property
+    def device_velocities(self):
+        """The velocities on the engine's device: a fresh CuPy array on CUDA (computed
+        there, no host round trip), a NumPy array on "cpu"."""
+        return self._engine.device_velocities
+
+    @property
+    def stream(self):
+        """The CuPy stream the CUDA engine queues its work on (None on "cpu").
+
+        ``step`` returns once its steps are done, so nothing is pending between calls;
+        work of your own on this stream is ordered after the simulation's.
+        """
+        return self._engine.stream
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -220,9 +268,13 @@ class Simulation:
                 "Lower dt or spring_coeff, or raise mass or damping_coeff.",
             )
 
-    def to_backend(self, backend: str, threads: int | None = None) -> Simulation:
+    def to_backend(
+        self, backend: str, threads: int | None = None, steps_per_pass: int | None = None
+    ) -> Simulation:
         """A new Simulation on another backend carrying this exact state over."""
-        other = Simulation(self._config, backend=backend, threads=threads)
+        other = Simulation(
+            self._config, backend=backend, threads=threads, steps_per_pass=steps_per_pass
+        )
         other._copy_state_from(self)
         return other
 
@@ -246,7 +298,11 @@ class Simulation:
 
     @classmethod
     def load(
-        cls, path: str | os.PathLike, backend: str = "cpu", threads: int | None = None
+        cls,
+        path: str | os.PathLike,
+        backend: str = "cpu",
+        threads: int | None = None,
+        steps_per_pass: int | None = None,
     ) -> Simulation:
         """Restore a simulation written by save(), on any backend."""
         with np.load(Path(path), allow_pickle=False) as data:
@@ -264,7 +320,7 @@ class Simulation:
             if not 0 <= step_count < 1 << 63:
                 raise StateError(f"{path}: step_count={step_count} is not in [0, 2^63)")
             cfg = Config(**fields)
-            sim = cls(cfg, backend=backend, threads=threads)
+            sim = cls(cfg, backend=backend, threads=threads, steps_per_pass=steps_per_pass)
             sim._restore(
                 positions=data["positions"],
                 velocities=data["velocities"],
@@ -333,8 +389,8 @@ class Simulation:
     def __repr__(self) -> str:
         c = self._config
         return (
-            f"Simulation({c.rows}x{c.cols}, backend={self._backend!r}, "
-            f"threads={self.threads}, step_count={self._step_count})"
+            f"Simulation({c.rows}x{c.cols}, backend={self.backend!r}, threads={self.threads}, "
+            f"steps_per_pass={self.steps_per_pass}, step_count={self._step_count})"
         )
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..config import Config
 from ..errors import BackendUnavailableError, ConfigError
 
@@ -30,20 +32,66 @@ def cpu_unavailable_reason() -> str | None:
     return None
 
 
-def create_engine(backend: str, cfg: Config, threads: int | None, positions, velocities, pinned):
+def steps_per_pass_options(backend: str) -> tuple[int, ...]:
+    """The ``steps_per_pass`` values a backend accepts (``None``, the default, picks one).
+
+    On "cpu" it is the temporal-blocking depth (steps each pass over memory advances);
+    on "cuda"/"cuda-fast" the steps one kernel launch fuses. Results do not depend on it
+    (on "cpu" and "cuda" they are bit-identical for every value).
+    """
+    check_backend(backend)
+    if backend == "cpu":
+        from .cpu import STEPS_PER_PASS
+
+        return STEPS_PER_PASS
+    from .cuda_loader import STEPS_PER_PASS as CUDA_STEPS_PER_PASS
+
+    return CUDA_STEPS_PER_PASS
+
+
+def check_backend(backend: object) -> str:
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ConfigError("backend", backend, f"one of {', '.join(BACKENDS)}")
+    return backend
+
+
+def check_steps_per_pass(backend: str, steps_per_pass: object) -> int | None:
+    """``steps_per_pass`` validated for ``backend``: None or one of its options."""
+    if steps_per_pass is None:
+        return None
+    allowed = steps_per_pass_options(backend)
+    is_int = isinstance(steps_per_pass, (int, np.integer)) and not isinstance(steps_per_pass, bool)
+    if not is_int or int(steps_per_pass) not in allowed:  # type: ignore[call-overload]
+        raise ConfigError(
+            "steps_per_pass", steps_per_pass, f"None or one of {allowed} on backend {backend!r}"
+        )
+    return int(steps_per_pass)  # type: ignore[call-overload]
+
+
+def create_engine(
+    backend: str,
+    cfg: Config,
+    threads: int | None,
+    steps_per_pass: int | None,
+    positions,
+    velocities,
+    pinned,
+):
+    check_backend(backend)
+    steps_per_pass = check_steps_per_pass(backend, steps_per_pass)
     if backend == "cpu":
         reason = cpu_unavailable_reason()
         if reason is not None:
             raise BackendUnavailableError(reason)
         from .cpu import CpuEngine
 
-        return CpuEngine(cfg, threads, positions, velocities, pinned)
-    if backend in ("cuda", "cuda-fast"):
-        from . import cuda
+        return CpuEngine(cfg, threads, steps_per_pass, positions, velocities, pinned)
+    from . import cuda
 
-        reason = cuda.unavailable_reason()
-        if reason is not None:
-            raise BackendUnavailableError(f"backend {backend!r} is not available: {reason}")
-        mode = "fast" if backend == "cuda-fast" else "parity"
-        return cuda.CudaEngine(cfg, threads, positions, velocities, pinned, mode=mode)
-    raise ConfigError("backend", backend, f"one of {', '.join(BACKENDS)}")
+    reason = cuda.unavailable_reason()
+    if reason is not None:
+        raise BackendUnavailableError(f"backend {backend!r} is not available: {reason}")
+    mode = "fast" if backend == "cuda-fast" else "parity"
+    return cuda.CudaEngine(
+        cfg, threads, positions, velocities, pinned, mode=mode, steps_per_pass=steps_per_pass
+    )

@@ -15,8 +15,18 @@ class Engine(Protocol):
     indices with float32 (k, 2) forces. Arrays returned are fresh host copies.
     """
 
-    name: str
+    name: str  # the backend that is really running: "cpu", "cuda" or "cuda-fast"
     threads: int | None  # worker threads, or None where it has no meaning
+    steps_per_pass: int  # steps each pass over memory (or kernel launch) advances
+    stream: object  # the CuPy stream work is queued on, None on the CPU
+
+    @property
+    def device_positions(self) -> object:
+        """Positions where the engine keeps them (a CuPy view on CUDA, no copy)."""
+        ...
+
+    @property
+    def device_velocities(self) -> object: ...
 
     def positions(self) -> np.ndarray: ...
 

@@ -6,14 +6,19 @@ import numpy as np
 
 from ..config import Config
 
+#: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
+STEPS_PER_PASS: tuple[int, ...] = (1,)
+
 
 class CpuEngine:
     name = "cpu"
+    stream = None  # no device queue: every call returns with its work done
 
     def __init__(
         self,
         cfg: Config,
         threads: int | None,
+        steps_per_pass: int | None,
         positions: np.ndarray,
         velocities: np.ndarray,
         pinned: np.ndarray,
@@ -38,6 +43,18 @@ class CpuEngine:
     @property
     def threads(self) -> int:
         return self._core.threads
+
+    @property
+    def steps_per_pass(self) -> int:
+        return 1
+
+    @property
+    def device_positions(self) -> np.ndarray:
+        return self.positions()
+
+    @property
+    def device_velocities(self) -> np.ndarray:
+        return self.velocities()
 
     def positions(self) -> np.ndarray:
         return self._core.positions()

@@ -138,8 +138,6 @@ def first_divergence(ops: tuple[Op, ...], status: np.ndarray) -> tuple[int, int]
 class CudaEngine:
     """The grid on one CUDA device. See the module docstring for modes and shapes."""
 
-    name = "cuda"
-
     def __init__(
         self,
         cfg: Config,
@@ -195,6 +193,11 @@ class CudaEngine:
     def threads(self) -> None:
         """None: a GPU runs one thread per point, not a pool."""
         return None
+
+    @property
+    def name(self) -> str:
+        """The backend this engine is: "cuda" (parity mode) or "cuda-fast"."""
+        return "cuda-fast" if self._mode == "fast" else "cuda"
 
     @property
     def mode(self) -> str:

@@ -46,6 +46,9 @@ FUSED_TILES: dict[int, tuple[int, int, int]] = {
     8: (64, 32, 512),
 }
 
+#: steps_per_pass values the CUDA engine accepts: 1 (one step per launch) or a fused K.
+STEPS_PER_PASS: tuple[int, ...] = (1, *sorted(FUSED_TILES))
+
 _BOOL = ("false", "true")
 
 
