@@ -1,43 +1,79 @@
-"""Timing one benchmark point: warm-up, calibrated repeats, median and spread."""
+"""Timing: the one statistics summary, CUDA-event clocks, and one calibrated point."""
 
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SimulationDiverged
+from ..errors import ConfigError, SimulationDiverged
 
 MIN_REPEAT_S = 0.2  # each timed repeat runs at least this long
 WARMUP_S = 0.2  # untimed running before the first timed repeat
+#: Untimed calls at the chosen length, at least: the CUDA engine captures one graph per
+#: buffer rotation (3 or 4 buffers), so every rotation is seen before timing.
+WARMUP_CALLS = 4
 REPEATS = 5
 MAX_UNITS = 10_000_000  # cap on steps (or frames) per repeat
 MAX_RESETS = 3  # divergences tolerated per point before giving up
 
 
+def summarise(samples, unit: str = "s") -> dict[str, float]:
+    """Median, quartiles, min, max and the relative spread ((max - min) / median)."""
+    x = np.asarray(samples, dtype=np.float64)
+    q1, median, q3 = (float(v) for v in np.percentile(x, [25, 50, 75]))
+    lo, hi = float(x.min()), float(x.max())
+    out = {f"median_{unit}": median, f"q1_{unit}": q1, f"q3_{unit}": q3}
+    out |= {f"min_{unit}": lo, f"max_{unit}": hi, "spread": (hi - lo) / median if median else 0.0}
+    return out
+
+
+class EventClock:
+    """CUDA events recorded on ``stream`` around a call: the device's own time for it."""
+
+    def __init__(self, stream) -> None:
+        import cupy
+
+        self._cupy, self._stream = cupy, stream
+        self._start, self._stop = cupy.cuda.Event(), cupy.cuda.Event()
+
+    def start(self) -> None:
+        self._start.record(self._stream)
+
+    def stop(self) -> float:
+        """Seconds from start() to now on the stream (waits for the stream to get here)."""
+        self._stop.record(self._stream)
+        self._stop.synchronize()
+        return self._cupy.cuda.get_elapsed_time(self._start, self._stop) / 1e3
+
+
+def timed_call(run: Callable[[], None], events: EventClock | None) -> tuple[float, float | None]:
+    """(host seconds, event seconds or None) of one call of ``run``."""
+    t0 = time.perf_counter()
+    if events is not None:
+        events.start()
+    run()
+    event_s = events.stop() if events is not None else None
+    return time.perf_counter() - t0, event_s
+
+
 @dataclass
 class Timing:
-    """Per-repeat wall times of ``units`` steps (or frames) each."""
+    """Per-repeat host (and, on CUDA, event) times of ``units`` steps (or frames) each."""
 
     units: int
     warmup_units: int
-    times_s: list[float]
+    host_s: list[float]
+    event_s: list[float] | None
     resets: int = 0
-    stats: dict[str, float] = field(init=False)
 
-    def __post_init__(self) -> None:
-        t = np.asarray(self.times_s, dtype=np.float64)
-        q1, median, q3 = np.percentile(t, [25, 50, 75])
-        self.stats = {
-            "median_s": float(median),
-            "min_s": float(t.min()),
-            "max_s": float(t.max()),
-            "q1_s": float(q1),
-            "q3_s": float(q3),
-        }
+    @property
+    def times_s(self) -> list[float]:
+        """The clock a rate is computed from: CUDA events where there are any."""
+        return self.event_s if self.event_s is not None else self.host_s
 
 
 def measure(
@@ -47,57 +83,48 @@ def measure(
     repeats: int = REPEATS,
     min_repeat_s: float = MIN_REPEAT_S,
     warmup_s: float = WARMUP_S,
-    sync: Callable[[], None] | None = None,
     reset: Callable[[], None] | None = None,
+    stream=None,
 ) -> Timing:
-    """Time ``run(n)``, which advances n steps (or frames) and may return before the device.
+    """Time ``run(n)``, which advances n steps (or frames) and returns with them done.
 
-    ``sync`` waits for the device; it is called before every clock read. With ``units``
-    unset, n is chosen so that one repeat takes at least ``min_repeat_s``. ``reset``
-    puts the state back when a run diverges (the repeat is then run again).
+    With ``units`` unset, n is chosen so that one repeat takes at least
+    ``min_repeat_s``. ``reset`` puts the state back when a run diverges (that repeat
+    is run again). With a CUDA ``stream``, each repeat is also timed by events on it.
     """
     if repeats < 1:
-        raise ValueError(f"repeats={repeats} must be at least 1")
+        raise ConfigError("repeats", repeats, "at least 1")
+    events = EventClock(stream) if stream is not None else None
     resets = 0
 
-    def timed(n: int) -> float:
+    def timed(n: int) -> tuple[float, float | None]:
         nonlocal resets
         while True:
-            start = time.perf_counter()
             try:
-                run(n)
-                if sync is not None:
-                    sync()
+                return timed_call(lambda: run(n), events)
             except SimulationDiverged:
                 if reset is None or resets >= MAX_RESETS:
                     raise
                 resets += 1
                 reset()
-                continue
-            return time.perf_counter() - start
 
     calibrate = units is None
-    warm = 1
-    spent = timed(1)  # one-off costs: kernel compilation, thread-pool start, first touch
-    if units is None:
-        n, t = 1, timed(1)
-        warm += 1
-        spent += t
-        while t < min_repeat_s / 4 and n < MAX_UNITS:
-            grow = min(16, max(2, math.ceil(min_repeat_s / 4 / max(t, 1e-7))))
-            n = min(MAX_UNITS, n * grow)
-            t = timed(n)
-            warm += n
-            spent += t
+    spent = timed(1)[0]  # one-off costs: kernel compilation, thread-pool start, first touch
+    n, t = 1, timed(1)[0]
+    warm, spent = 2, spent + t
+    while calibrate and t < min_repeat_s / 4 and n < MAX_UNITS:
+        n = min(MAX_UNITS, n * min(16, max(2, math.ceil(min_repeat_s / 4 / max(t, 1e-7)))))
+        t = timed(n)[0]
+        warm, spent = warm + n, spent + t
+    if calibrate:
         units = min(MAX_UNITS, max(1, math.ceil(1.1 * min_repeat_s * n / max(t, 1e-9))))
-    while True:  # warm up at the chosen size; re-calibrate if the warm machine is faster
-        t = timed(units)
-        warm += units
-        spent += t
-        if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:
+    calls = 0
+    while calls < WARMUP_CALLS or spent < warmup_s:  # warm up at the chosen length
+        t = timed(units)[0]
+        warm, spent, calls = warm + units, spent + t, calls + 1
+        if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:  # warm is faster
             units = min(MAX_UNITS, math.ceil(1.1 * min_repeat_s * units / max(t, 1e-9)))
-            continue
-        if spent >= warmup_s:
-            break
-    times = [timed(units) for _ in range(repeats)]
-    return Timing(units=units, warmup_units=warm, times_s=times, resets=resets)
+            calls = 0
+    pairs = [timed(units) for _ in range(repeats)]
+    event_s = [e for _, e in pairs] if events is not None else None
+    return Timing(units, warm, [h for h, _ in pairs], event_s, resets)

@@ -1,8 +1,9 @@
-"""Markdown tables and findings from result documents, written into docs/performance.md.
+"""Markdown tables, findings and figure captions from result documents, written into
+docs/performance.md.
 
 The document holds marker pairs ``<!-- bench:NAME -->`` ... ``<!-- /bench:NAME -->``;
-:func:`update_document` replaces what lies between each pair with the generated block
-NAME (see :data:`BLOCKS`), and leaves every other line as it was.
+:func:`update_document` replaces what lies between each pair with block NAME (see
+:data:`BLOCKS`) and leaves every other line as it was.
 """
 
 from __future__ import annotations
@@ -12,10 +13,17 @@ from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
+from . import facts as F
 from . import results as R
 
 DOC_PATH = Path("docs/performance.md")
 _MARKER = re.compile(r"(<!-- bench:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /bench:(?P=name) -->)", re.S)
+BOUND = (
+    "The one-pass bound is the copy bandwidth measured in the same run divided by the "
+    f"{R.BYTES_PER_POINT_STEP} bytes a step moves per point when it reads and writes each "
+    "point once; an engine that advances K steps per pass over memory moves fewer bytes "
+    "per step and can pass it."
+)
 
 
 def _m(rate: float | None) -> str:
@@ -23,61 +31,50 @@ def _m(rate: float | None) -> str:
     return "–" if rate is None else f"{rate / 1e6:,.0f}" if rate >= 1e8 else f"{rate / 1e6:,.1f}"
 
 
-def _size(rec: dict) -> str:
-    return f"{rec['rows']}²" if rec["rows"] == rec["cols"] else f"{rec['rows']}x{rec['cols']}"
-
-
-def _threads(n: int | None) -> str:
-    return f"{n} thread" + ("" if n == 1 else "s")
-
-
 def _gb(x: float | None) -> str:
-    return "–" if not x else f"{x:,.1f}"
+    return f"{x:,.1f}" if x else "–"
 
 
-def _table(head: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
+def _x(x: float | None) -> str:
+    return f"{x:,.1f}x" if x else "–"
 
 
 def _rate(rec: dict | None) -> float | None:
     return rec["point_steps_per_s"] if rec else None
 
 
-def _times(a: dict | None, b: dict | None) -> str:
-    """How many times as fast a is as b."""
-    return f"{a['point_steps_per_s'] / b['point_steps_per_s']:,.1f}x" if a and b else "–"
+def _table(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
-def _records(doc: dict | None) -> list[dict]:
-    return doc["records"] if doc else []
-
-
-def _by_points(recs: list[dict]) -> dict[int, dict]:
-    return {r["points"]: r for r in recs}
+def _per_label(docs: list[dict], make: Callable[[str], str | None], empty: str) -> str:
+    parts = [p for p in (make(label) for label in R.labels(docs)) if p]
+    return "\n\n".join(parts) or f"_No {empty} results yet._"
 
 
 def block_machines(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        doc = next(d for d in docs if d["label"] == label)
-        cpu_doc = R.document(docs, "cpu", label)
-        gpu_doc = R.document(docs, "gpu", label)
-        hw = doc.get("hardware") or {}
-        cpu, gpu = hw.get("cpu") or {}, hw.get("gpu") or {}
-        host = (cpu_doc or {}).get("bandwidth", {}).get("host_copy") or {}
-        one = (host.get("single_thread") or {}).get("gbps")
+        # the document that knows most about the machine: one that saw its GPU
+        doc = max(
+            (d for d in docs if d["label"] == label), key=lambda d: bool(d["hardware"].get("gpu"))
+        )
+        cpu, gpu = (
+            (doc.get("hardware") or {}).get("cpu") or {},
+            (doc.get("hardware") or {}).get("gpu") or {},
+        )
+        host = ((R.document(docs, "cpu", label) or {}).get("bandwidth", {}).get("host_copy")) or {}
         mem = cpu.get("memory_bytes")
         rows.append(
             [
                 f"`{label}`",
                 str(cpu.get("model", "?")),
-                f"{cpu.get('available_cpus', '?')} ({cpu.get('physical_cores') or '?'} cores)",
+                str(cpu.get("available_cpus", "?")),
                 f"{mem / 2**30:,.0f} GiB" if mem else "?",
-                f"{gpu.get('name')} (driver {gpu.get('driver', '?')})" if gpu.get("name") else "–",
-                f"{_gb(one)} / {_gb(host.get('gbps'))}",
-                _gb(R.device_copy_gbps(gpu_doc)),
+                f"{gpu['name']} (driver {gpu.get('driver') or '?'})" if gpu.get("name") else "–",
+                f"{_gb((host.get('single_thread') or {}).get('gbps'))} / {_gb(host.get('gbps'))}",
+                _gb(R.copy_gbps(R.document(docs, "gpu", label))),
             ]
         )
     head = [
@@ -92,268 +89,250 @@ def block_machines(docs: list[dict]) -> str:
     return _table(head, rows) if rows else "_No results yet._"
 
 
-def block_cpu(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        doc = R.document(docs, "cpu", label)
-        if doc is None or not doc["records"]:
-            continue
-        threads = sorted({r["threads"] for r in doc["records"]})
-        by_threads = {
-            t: _by_points([r for r in doc["records"] if r["threads"] == t]) for t in threads
-        }
-        sizes = sorted({r["points"]: r for r in doc["records"]}.values(), key=lambda r: r["points"])
-        rows = [
-            [_size(s)]
-            + [_m(by_threads[t].get(s["points"], {}).get("point_steps_per_s")) for t in threads]
-            for s in sizes
-        ]
-        parts.append(
-            f"`{label}`, million point-steps/s (median of {doc['parameters'].get('repeats')} repeats):\n\n"
-            + _table(["grid"] + [_threads(t) for t in threads], rows)
+def _cpu_table(docs: list[dict], label: str) -> str | None:
+    doc = R.document(docs, "cpu", label)
+    if doc is None or not doc["records"]:
+        return None
+    columns = sorted({(r["threads"], r.get("steps_per_pass_asked") or 0) for r in doc["records"]})
+    cells = {
+        (r["points"], r["threads"], r.get("steps_per_pass_asked") or 0): r for r in doc["records"]
+    }
+    sizes = F.by_points(doc["records"])
+    head = ["grid"] + [F.threads(t) + (f", {k} steps/pass" if k else "") for t, k in columns]
+    rows = [
+        [F.size(sizes[p])] + [_m(_rate(cells.get((p, *c)))) for c in columns] for p in sorted(sizes)
+    ]
+    repeats = doc["parameters"].get("repeats")
+    return f"`{label}`, million point-steps/s (median of {repeats} repeats):\n\n" + _table(
+        head, rows
+    )
+
+
+def _engines_table(docs: list[dict], label: str) -> str | None:
+    cpu = F.by_points(R.best_per_size(R.records(docs, "cpu", label)))
+    exact, fast = (F.by_points(F.gpu_default(docs, label, b)) for b in F.GPU_BACKENDS)
+    base = F.by_points(R.records(docs, "baseline", label))
+    if not (cpu or exact or fast):
+        return None
+    rows = []
+    for p in sorted(set(cpu) | set(exact) | set(fast) | set(base)):
+        c, g, f, b = cpu.get(p), exact.get(p), fast.get(p), base.get(p)
+        row = [F.size(c or g or f or b), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
+        row += [_m(_rate(g)), _m(_rate(f)), _m(_rate(b))]
+        rows.append(row + [_x(F.ratio(g, c)), _x(F.ratio(f, c)), _x(F.ratio(c, b))])
+    head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast mode", "NumPy"]
+    head += ["bit-exact / CPU", "fast mode / CPU", "CPU / NumPy"]
+    note = "CUDA columns: each backend with its default steps per launch"
+    return f"`{label}`, million point-steps/s ({note}):\n\n" + _table(head, rows)
+
+
+def _variants_table(docs: list[dict], label: str) -> str | None:
+    """Every GPU variant; the default's cell in bold."""
+    recs = [r for r in R.records(docs, "gpu", label) if not R.is_default(r)]
+    if not recs:
+        return None
+    columns = sorted(
+        {(r["backend"], r["steps_per_pass"]) for r in recs},
+        key=lambda c: (F.GPU_BACKENDS.index(c[0]) if c[0] in F.GPU_BACKENDS else 9, c[1]),
+    )
+    cells = {(r["points"], r["backend"], r["steps_per_pass"]): r for r in recs}
+    defaults = {
+        (r["points"], r["backend"]): r["steps_per_pass"]
+        for r in F.gpu_default(docs, label, "cuda") + F.gpu_default(docs, label, "cuda-fast")
+    }
+    sizes = F.by_points(recs)
+    rows = []
+    for p in sorted(sizes):
+        row = [F.size(sizes[p])]
+        for b, k in columns:
+            text = _m(_rate(cells.get((p, b, k))))
+            row.append(f"**{text}**" if defaults.get((p, b)) == k else text)
+        rows.append(row)
+    head = ["grid"] + [f"{b} K={k}" for b, k in columns]
+    return (
+        f"`{label}`, million point-steps/s at K steps per launch (bold: the default):\n\n"
+        + _table(head, rows)
+    )
+
+
+def _calls_table(docs: list[dict], label: str) -> str | None:
+    calls = (R.document(docs, "gpu", label) or {}).get("calls") or []
+    if not calls:
+        return None
+    n = len(calls[0]["us_per_step"])
+    head = (
+        ["backend", "grid", "K", "warm-up call"] + [f"call {i + 1}" for i in range(n)] + ["slowest"]
+    )
+    rows = [
+        [c["backend"], F.size(c), str(c["steps_per_pass"]), f"{c['warmup_us_per_step']:,.2f}"]
+        + [f"{x:,.2f}" for x in c["us_per_step"]]
+        + [f"{c['max_us_per_step']:,.2f}"]
+        for c in calls
+    ]
+    steps = calls[0]["steps_per_call"]
+    return (
+        f"`{label}`, µs per step of each `step({steps})` call on a fresh simulation (host clock):\n\n"
+        + _table(head, rows)
+    )
+
+
+def _graphics_table(docs: list[dict], label: str) -> str | None:
+    doc = R.document(docs, "graphics", label)
+    if doc is None or not doc["records"]:
+        return None
+    index = {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
+    modes = [m for m in ("physics", "readback", "draw") if any(k[3] == m for k in index)]
+    shares = F.draw_shares(doc)
+
+    def extra_ms(key: tuple, mode: str) -> str:
+        a, b = index.get((*key, "physics")), index.get((*key, mode))
+        return (
+            f"{(b['median_s'] / b['frames'] - a['median_s'] / a['frames']) * 1e3:,.3f}"
+            if a and b
+            else "–"
         )
-    return "\n\n".join(parts) or "_No CPU results yet._"
 
-
-def block_engines(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        cpu_doc, gpu_doc, base_doc = (
-            R.document(docs, k, label) for k in ("cpu", "gpu", "baseline")
+    rows = []
+    for key in sorted({k[:3] for k in index}):
+        recs = [index.get((*key, m)) for m in modes]
+        first = next(r for r in recs if r)
+        rows.append(
+            [key[0], F.size(first), str(key[2])]
+            + [f"{r['fps']:,.0f}" if r else "–" for r in recs]
+            + [extra_ms(key, "readback"), extra_ms(key, "draw")]
+            + [f"{100 * shares[key]:.0f}%" if key in shares else "–"]
         )
-        cpu = _by_points(R.best_per_size(_records(cpu_doc)))
-        gpu_recs = _records(gpu_doc)
-        # The bit-exact engine ("cuda") and its fast mode ("cuda-fast") side by side.
-        exact = _by_points([r for r in gpu_recs if r.get("backend") != "cuda-fast"])
-        fast = _by_points([r for r in gpu_recs if r.get("backend") == "cuda-fast"])
-        base = _by_points(_records(base_doc))
-        if not (cpu or exact or fast):
-            continue
-        rows = []
-        for p in sorted(set(cpu) | set(exact) | set(fast) | set(base)):
-            c, g, f, b = cpu.get(p), exact.get(p), fast.get(p), base.get(p)
-            row = [_size(c or g or f or b), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
-            row += [_m(_rate(g)), _m(_rate(f)), _m(_rate(b))]
-            row += [_times(g, c), _times(f, c), _times(c, b)]
-            rows.append(row)
-        head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast", "NumPy"]
-        head += ["bit-exact / CPU", "fast / CPU", "CPU / NumPy"]
-        parts.append(f"`{label}`, million point-steps/s:\n\n" + _table(head, rows))
-    return "\n\n".join(parts) or "_No engine results yet._"
-
-
-def _frame_s(rec: dict | None) -> float | None:
-    return rec["median_s"] / rec["frames"] if rec else None
-
-
-def _graphics_index(doc: dict) -> dict[tuple, dict]:
-    return {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
-
-
-def _extra_ms(index: dict, key: tuple, mode: str) -> float | None:
-    """Milliseconds a frame in ``mode`` takes beyond the same frame without drawing."""
-    base, other = _frame_s(index.get((*key, "physics"))), _frame_s(index.get((*key, mode)))
-    return (other - base) * 1e3 if base is not None and other is not None else None
-
-
-def _draw_share(index: dict, key: tuple) -> float | None:
-    """The fraction of a drawn frame that goes to drawing."""
-    extra, drawn = _extra_ms(index, key, "draw"), _frame_s(index.get((*key, "draw")))
-    return extra / (drawn * 1e3) if extra is not None and drawn else None
-
-
-def block_graphics(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        doc = R.document(docs, "graphics", label)
-        if doc is None or not doc["records"]:
-            continue
-        index = _graphics_index(doc)
-        modes = [m for m in ("physics", "readback", "draw") if any(k[3] == m for k in index)]
-        rows = []
-        for key in sorted({k[:3] for k in index}):
-            recs = [index.get((*key, m)) for m in modes]
-            first = next(r for r in recs if r)
-            extra = [_extra_ms(index, key, m) for m in ("readback", "draw")]
-            share = _draw_share(index, key)
-            rows.append(
-                [key[0], _size(first), str(key[2])]
-                + [f"{r['fps']:,.0f}" if r else "–" for r in recs]
-                + ["–" if x is None else f"{x:,.3f}" for x in extra]
-                + ["–" if share is None else f"{100 * share:.0f}%"]
-            )
-        head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
-        head += ["readback ms/frame", "drawing ms/frame", "drawing share"]
-        skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
-        parts.append(
-            f"`{label}` (ms/frame: time beyond the same frame without drawing):\n\n"
-            + _table(head, rows)
-            + (f"\n\nNot measured: {skipped}" if skipped else "")
-        )
-    return "\n\n".join(parts) or "_No graphics results yet._"
-
-
-def _engine_name(kind: str, rec: dict) -> str:
-    if kind == "cpu":
-        return f"CPU ({_threads(rec.get('threads'))})"
-    if kind == "gpu":
-        return "GPU" + (f" ({rec['engine_mode']} mode)" if rec.get("engine_mode") else "")
-    return f"GPU, fastest variant ({rec['backend']})"
+    head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
+    head += ["readback ms/frame", "drawing ms/frame", "drawing share"]
+    skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
+    how = "; ".join(
+        filter(None, ["ms/frame: time beyond the same frame without drawing", F.drawn_by(doc)])
+    )
+    return (
+        f"`{label}` ({how}):\n\n"
+        + _table(head, rows)
+        + (f"\n\nNot measured: {skipped}" if skipped else "")
+    )
 
 
 def block_limits(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        for kind, bound in (
-            ("cpu", R.host_copy_gbps),
-            ("gpu", R.device_copy_gbps),
-            ("gpu_bench", R.device_copy_gbps),
-        ):
-            doc = R.document(docs, kind, label)
-            if doc is None or not doc["records"]:
+        cpu_doc, gpu_doc = R.document(docs, "cpu", label), R.document(docs, "gpu", label)
+        chosen = [(cpu_doc, (cpu_doc or {}).get("records", []))]
+        for b in F.GPU_BACKENDS:
+            chosen += [
+                (gpu_doc, F.gpu_default(docs, label, b)),
+                (gpu_doc, F.gpu_variants(docs, label, b)),
+            ]
+        for doc, recs in chosen:
+            if not recs:
                 continue
-            recs = doc["records"]
-            if kind == "gpu":  # one step per pass; gpu_bench's row has the fused variant's bytes
-                recs = [r for r in recs if r.get("backend") != "cuda-fast"] or recs
             largest = max(r["points"] for r in recs)
-            rec = max(
-                (r for r in recs if r["points"] == largest),
-                key=lambda r: r["point_steps_per_s"],
-            )
-            limit = bound(doc)
-            moved = rec.get("min_bytes_per_point_step") or R.BYTES_PER_POINT_STEP
-            gbps = rec["point_steps_per_s"] * moved / 1e9
+            rec = max((r for r in recs if r["points"] == largest), key=_rate)
+            limit = R.copy_gbps(doc)
+            share = f"{100 * rec['effective_gbps'] / limit:.0f}%" if limit else "–"
+            name = F.engine(rec) + (" (fastest variant)" if rec.get("steps_per_pass_asked") else "")
             rows.append(
-                [
-                    f"`{label}`",
-                    _engine_name(kind, rec),
-                    _size(rec),
-                    f"{moved:.3g}",
-                    _gb(gbps),
-                    _gb(limit),
-                    f"{100 * gbps / limit:.0f}%" if limit else "–",
-                ]
+                [f"`{label}`", name, F.size(rec), _gb(rec["effective_gbps"]), _gb(limit), share]
             )
     head = [
         "machine",
         "engine",
         "largest grid",
-        "bytes/point-step",
-        "effective GB/s",
+        "effective GB/s (24 B/point-step)",
         "copy GB/s",
         "of copy",
     ]
-    return _table(head, rows) if rows else "_No results yet._"
-
-
-def _ratio_at(a: dict[int, dict], b: dict[int, dict], p: int) -> float | None:
-    if p in a and p in b:
-        return a[p]["point_steps_per_s"] / b[p]["point_steps_per_s"]
-    return None
+    return (_table(head, rows) + f"\n\n{BOUND}") if rows else "_No results yet._"
 
 
 def block_findings(docs: list[dict]) -> str:
     """Facts read off the results, one bullet each (the prose explains them)."""
-    lines = []
+    out = []
     for label in R.labels(docs):
-        cpu, gpu, base = (R.document(docs, k, label) for k in ("cpu", "gpu", "baseline"))
-        if cpu and cpu["records"]:
-            cores = cpu["parameters"].get("cores")
-            by_t = {}
-            for r in cpu["records"]:
-                by_t.setdefault(r["threads"], {})[r["points"]] = r
-            best = R.best_per_size(cpu["records"])
-            winners = ", ".join(f"{_size(r)}: {r['threads']}" for r in best)
-            lines.append(f"`{label}`: fastest thread count per grid — {winners}.")
-            if cores in by_t:
-                for mult in (2, 4):
-                    t = mult * cores
-                    if t in by_t:
-                        ratios = [_ratio_at(by_t[t], by_t[cores], p) for p in sorted(by_t[cores])]
-                        text = ", ".join(
-                            f"{_size(by_t[cores][p])} {x:.2f}"
-                            for p, x in zip(sorted(by_t[cores]), ratios, strict=True)
-                            if x
-                        )
-                        lines.append(
-                            f"`{label}`: {mult}x cores ({t} threads) vs cores, speed ratio — {text}."
-                        )
-                if 1 in by_t and cores != 1:
-                    p = max(by_t[cores])
-                    x = _ratio_at(by_t[cores], by_t[1], p)
-                    if x:
-                        lines.append(
-                            f"`{label}`: cores ({_threads(cores)}) vs 1 thread at {_size(by_t[1][p])}: "
-                            f"{x:.1f}x."
-                        )
-        if gpu and gpu["records"] and cpu and cpu["records"]:
-            best = _by_points(R.best_per_size(cpu["records"]))
-            g = _by_points(gpu["records"])
-            common = sorted(set(best) & set(g))
-            ahead = [p for p in common if g[p]["point_steps_per_s"] > best[p]["point_steps_per_s"]]
+        lines = []
+        by_t = F.cpu_threads(docs, label)
+        if best := R.best_per_size(R.records(docs, "cpu", label)):
+            lines.append(
+                "Fastest thread count per grid — "
+                + ", ".join(f"{F.size(r)}: {r['threads']}" for r in best)
+            )
+        cores = (R.document(docs, "cpu", label) or {}).get("parameters", {}).get("cores")
+        for t in (t for t in sorted(by_t) if cores in by_t and t > cores):
+            text = ", ".join(
+                f"{F.size(r)} {F.ratio(r, by_t[cores][p]):.2f}"
+                for p, r in sorted(by_t[t].items())
+                if p in by_t[cores]
+            )
+            lines.append(
+                f"{t} threads ({t / cores:g}x cores) against {cores}, speed ratio — {text}"
+            )
+        lines += [
+            x
+            for x in (
+                F.cpu_scaling(docs, label),
+                F.engines_lead(docs, label),
+                F.graphics_lead(docs, label),
+            )
+            if x
+        ]
+        cpu = F.by_points(best)
+        for b in F.GPU_BACKENDS:
+            g = F.by_points(F.gpu_default(docs, label, b))
+            ahead = [p for p in sorted(set(g) & set(cpu)) if F.ratio(g[p], cpu[p]) > 1]
             if ahead:
-                first = ahead[0]
                 lines.append(
-                    f"`{label}`: the GPU is faster than the best CPU run from {_size(g[first])} on "
-                    f"({_ratio_at(g, best, first):.1f}x there, {_ratio_at(g, best, common[-1]):.1f}x at "
-                    f"{_size(g[common[-1]])})."
+                    f"{F.BACKEND_NAMES[b]} is faster than the best CPU run from {F.size(g[ahead[0]])} on ({F.ratio(g[ahead[0]], cpu[ahead[0]]):.1f}x there)"
                 )
-            elif common:
+            if fastest := R.best_per_size(F.gpu_variants(docs, label, b)):
                 lines.append(
-                    f"`{label}`: the GPU is not faster than the CPU at any common grid size."
+                    f"{F.BACKEND_NAMES[b]}, fastest steps per launch per grid — "
+                    + ", ".join(f"{F.size(r)}: {r['steps_per_pass']}" for r in fastest)
                 )
-        if base and base["records"] and cpu and cpu["records"]:
-            best = _by_points(R.best_per_size(cpu["records"]))
-            b = _by_points(base["records"])
-            ratios = [_ratio_at(best, b, p) for p in sorted(set(best) & set(b))]
-            ratios = [x for x in ratios if x]
-            if ratios:
-                lines.append(
-                    f"`{label}`: the CPU engine is {min(ratios):.1f}x to {max(ratios):.1f}x as fast as "
-                    "the NumPy baseline."
-                )
-        graphics = R.document(docs, "graphics", label)
-        if graphics and graphics["records"]:
-            index = _graphics_index(graphics)
-            for backend in sorted({k[0] for k in index}):
-                points = max(k[1] for k in index if k[0] == backend)
-                shares = [
-                    (k[2], _draw_share(index, k))
-                    for k in sorted({k[:3] for k in index})
-                    if k[:2] == (backend, points)
-                ]
-                text = ", ".join(f"{100 * x:.0f}% at {n} steps/frame" for n, x in shares if x)
-                if text:
-                    size = _size(next(r for k, r in index.items() if k[:2] == (backend, points)))
-                    lines.append(f"`{label}`: drawing {size} on {backend} takes {text}.")
-    return "\n".join(f"- {line}" for line in lines) or "_No results yet._"
+        for c in (R.document(docs, "gpu", label) or {}).get("calls") or []:
+            lines.append(
+                f"{c['backend']} at {F.size(c)}: after one warm-up call, calls of step({c['steps_per_call']}) take {min(c['us_per_step']):.2f}–{c['max_us_per_step']:.2f} µs per step"
+            )
+        out += [f"- `{label}`: {line}." for line in lines]
+    return "\n".join(out) or "_No results yet._"
 
 
 FIGURES = {
-    "cpu": ("CPU engine: time per step and throughput per thread count", ("cpu",)),
-    "engines": ("GPU vs CPU vs NumPy", ("cpu", "gpu")),
-    "graphics": ("With and without drawing", ("graphics",)),
+    "cpu": (
+        ("cpu",),
+        "Left: time per step; right: point-steps per second (bars: slowest to fastest repeat; crosses: criterion's native timings). "
+        + BOUND,
+    ),
+    "engines": (
+        ("cpu", "gpu", "baseline"),
+        "Solid: each engine as it runs by default; dashed: the fastest steps-per-launch setting at each size (a choice per size, not a mode). "
+        + BOUND,
+    ),
+    "graphics": (
+        ("graphics",),
+        "Frames per second of frames of 1 or 10 steps: physics only, then with the positions copied to the host, then with one frame drawn.",
+    ),
 }
 
 
 def block_figure(stem: str, docs: list[dict], figures: str = "figures") -> str:
-    """Links to figure ``stem`` of every machine that has the results it is drawn from."""
-    title, kinds = FIGURES[stem]
-    lines = [
-        f"![{title}, {label}]({figures}/{stem}-{label}.png)"
-        for label in R.labels(docs)
-        if any(R.document(docs, k, label) for k in kinds)
-    ]
-    return "\n\n".join(lines) or "_No figures yet._"
+    """Each machine's figure ``stem``, with its caption."""
+    kinds, caption = FIGURES[stem]
+    labels = [label for label in R.labels(docs) if any(R.document(docs, k, label) for k in kinds)]
+    links = [f"![{stem}, {label}]({figures}/{stem}-{label}.png)" for label in labels]
+    return "\n\n".join(links) + f"\n\n*{caption}*" if links else "_No figures yet._"
 
 
 BLOCKS: dict[str, Callable[[list[dict]], str]] = {
     "machines": block_machines,
-    "cpu": block_cpu,
-    "engines": block_engines,
-    "graphics": block_graphics,
-    "limits": block_limits,
     "findings": block_findings,
+    "cpu": lambda docs: _per_label(docs, partial(_cpu_table, docs), "CPU"),
+    "engines": lambda docs: _per_label(docs, partial(_engines_table, docs), "engine"),
+    "gpu-variants": lambda docs: _per_label(docs, partial(_variants_table, docs), "GPU variant"),
+    "gpu-calls": lambda docs: _per_label(docs, partial(_calls_table, docs), "GPU call-pattern"),
+    "graphics": lambda docs: _per_label(docs, partial(_graphics_table, docs), "graphics"),
+    "limits": block_limits,
     **{f"figures-{stem}": partial(block_figure, stem) for stem in FIGURES},
 }
 
@@ -361,16 +340,14 @@ BLOCKS: dict[str, Callable[[list[dict]], str]] = {
 def update_document(docs: list[dict], path: str | Path = DOC_PATH) -> list[str]:
     """Fill every marked block of the document; returns the names filled."""
     path = Path(path)
-    text = path.read_text()
     filled = []
 
     def fill(match: re.Match) -> str:
-        name = match.group("name")
-        make = BLOCKS.get(name)
+        make = BLOCKS.get(match.group("name"))
         if make is None:
             return match.group(0)
-        filled.append(name)
+        filled.append(match.group("name"))
         return match.group(1) + make(docs).rstrip() + "\n" + match.group(4)
 
-    path.write_text(_MARKER.sub(fill, text))
+    path.write_text(_MARKER.sub(fill, path.read_text()))
     return filled

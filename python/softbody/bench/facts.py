@@ -1,0 +1,157 @@
+"""What the results say, in words: engine names, and the findings that the report lists
+and the figures' titles state. Each finding is computed from the records, never typed."""
+
+from __future__ import annotations
+
+from . import results as R
+
+BACKEND_NAMES = {
+    "cpu": "CPU (Rust)",
+    "cuda": "CUDA bit-exact",
+    "cuda-fast": "CUDA fast mode",
+    "numpy": "NumPy baseline",
+    "cpu-native": "criterion (native Rust)",
+}
+GPU_BACKENDS = ("cuda", "cuda-fast")
+
+
+def size(rec: dict) -> str:
+    return f"{rec['rows']}²" if rec["rows"] == rec["cols"] else f"{rec['rows']}x{rec['cols']}"
+
+
+def threads(n: int | None) -> str:
+    return f"{n} thread" + ("" if n == 1 else "s")
+
+
+def engine(rec: dict, variant: bool = True) -> str:
+    """``CPU (Rust), 16 threads``, ``CUDA fast mode, 4 steps/launch``, ``NumPy baseline``."""
+    name = BACKEND_NAMES.get(rec["backend"], rec["backend"])
+    if rec.get("threads") and rec["backend"] in ("cpu", "cpu-native"):
+        name += f", {threads(rec['threads'])}"
+    if variant and rec.get("steps_per_pass_asked") is not None:
+        per = "pass" if rec["backend"] == "cpu" else "launch"
+        name += f", {rec['steps_per_pass_asked']} steps/{per}"
+    return name
+
+
+def ratio(a: dict | None, b: dict | None) -> float | None:
+    return a["point_steps_per_s"] / b["point_steps_per_s"] if a and b else None
+
+
+def by_points(recs) -> dict[int, dict]:
+    return {r["points"]: r for r in recs}
+
+
+def cpu_threads(docs: list[dict], label: str) -> dict[int, dict[int, dict]]:
+    """CPU records at the engine's default depth: {threads: {points: record}}."""
+    out: dict[int, dict[int, dict]] = {}
+    for r in R.records(docs, "cpu", label):
+        if R.is_default(r):
+            out.setdefault(r["threads"], {})[r["points"]] = r
+    return out
+
+
+def gpu_default(docs: list[dict], label: str, backend: str) -> list[dict]:
+    return [r for r in R.records(docs, "gpu", label, backend=backend) if R.is_default(r)]
+
+
+def gpu_variants(docs: list[dict], label: str, backend: str) -> list[dict]:
+    return [r for r in R.records(docs, "gpu", label, backend=backend) if not R.is_default(r)]
+
+
+def _range(xs: list[float], digits: int = 2) -> str:
+    lo, hi = min(xs), max(xs)
+    return (
+        f"{lo:.{digits}f}×"
+        if f"{lo:.{digits}f}" == f"{hi:.{digits}f}"
+        else f"{lo:.{digits}f}–{hi:.{digits}f}×"
+    )
+
+
+def cpu_scaling(docs: list[dict], label: str) -> str | None:
+    """One thread per core against one thread, and more threads against one per core."""
+    doc, by_t = R.document(docs, "cpu", label), cpu_threads(docs, label)
+    cores = (doc or {}).get("parameters", {}).get("cores")
+    if cores not in by_t:
+        return None
+    at_cores, parts = by_t[cores], []
+    if 1 in by_t and cores != 1 and (common := sorted(set(by_t[1]) & set(at_cores))):
+        p = common[-1]
+        parts.append(
+            f"one thread per core ({cores}) runs {ratio(at_cores[p], by_t[1][p]):.1f}× one thread at {size(at_cores[p])}"
+        )
+    more = [t for t in sorted(by_t) if t > cores]
+    ratios = [ratio(by_t[t][p], at_cores[p]) for t in more for p in by_t[t] if p in at_cores]
+    if ratios:
+        names = " and ".join(str(t) for t in more)
+        parts.append(f"{names} threads run {_range(ratios)} as fast as {cores}")
+    text = "; ".join(parts)
+    return text[:1].upper() + text[1:] if parts else None
+
+
+def engines_lead(docs: list[dict], label: str) -> str | None:
+    """How far the fastest engine is ahead of the best CPU run (or the CPU of NumPy)."""
+    cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
+    base = by_points(R.records(docs, "baseline", label))
+    gpus = [(b, by_points(gpu_default(docs, label, b))) for b in GPU_BACKENDS]
+    gpus = [(b, g) for b, g in gpus if set(g) & set(cpu)]
+    if gpus:
+        p = max(set(cpu) & set.intersection(*(set(g) for _, g in gpus)))
+        lead = ", ".join(f"{BACKEND_NAMES[b]} {ratio(g[p], cpu[p]):.0f}×" for b, g in gpus)
+        return f"At {size(cpu[p])} the GPU runs {lead} the best CPU run"
+    if common := sorted(set(cpu) & set(base)):
+        xs = [ratio(cpu[p], base[p]) for p in common]
+        return f"The CPU engine runs {_range(xs, 1)} the NumPy baseline (no GPU measured here)"
+    return None
+
+
+def draw_shares(doc: dict) -> dict[tuple, float]:
+    """Share of each drawn frame spent beyond the same frame without drawing, by
+    (backend, points, substeps)."""
+    frame = {
+        (r["backend"], r["points"], r["substeps"], r["mode"]): r["median_s"] / r["frames"]
+        for r in doc["records"]
+    }
+    return {
+        k[:3]: (t - frame[(*k[:3], "physics")]) / t
+        for k, t in frame.items()
+        if k[3] == "draw" and (*k[:3], "physics") in frame
+    }
+
+
+def graphics_lead(docs: list[dict], label: str) -> str | None:
+    doc = R.document(docs, "graphics", label)
+    shares = draw_shares(doc) if doc else {}
+    if not shares:
+        return None
+    text = (
+        f"Drawing takes {_range([100 * x for x in shares.values()], 0)[:-1]}% of each drawn frame"
+    )
+    drawn: dict[tuple, list[float]] = {}
+    for r in doc["records"]:
+        if r["mode"] == "draw":
+            drawn.setdefault((r["points"], r["substeps"]), []).append(r["fps"])
+    spreads = [max(v) / min(v) for v in drawn.values() if len(v) > 1]
+    if spreads and max(spreads) < 1.5:
+        text += ", so drawn, every engine gives about the same frame rate"
+    return text
+
+
+def drawn_by(doc: dict) -> str | None:
+    """Which renderer drew the ``draw`` frames, and how."""
+    renderer = next((r["gl_renderer"] for r in doc["records"] if r.get("gl_renderer")), None)
+    if renderer is None:
+        return None
+    if "(EGL" in renderer:
+        name = renderer.split("(EGL")[0].split("/")[0].strip()
+        return f"drawn through EGL (moderngl, no Qt window) on {name}, a compute card"
+    if "llvmpipe" in renderer:
+        return f"drawn by the viewer (Qt) on {renderer}: OpenGL in software, on the CPU"
+    return f"drawn by the viewer (Qt) on {renderer}"
+
+
+def machine(doc: dict) -> str:
+    hw = doc.get("hardware") or {}
+    cpu, gpu = hw.get("cpu") or {}, hw.get("gpu") or {}
+    text = f"{cpu.get('model', '?')}, {cpu.get('available_cpus', '?')} CPUs"
+    return text + (f"; {gpu['name']}" if gpu.get("name") else "")
