@@ -1,4 +1,4 @@
-//! Native timing of the CPU step per grid size and thread count.
+//! Native timing of the CPU step per grid size, thread count and blocking depth.
 //!
 //! `cargo bench --bench step`; throughput is reported in point-steps per second.
 
@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use softbody::{Engine, Params, StepControls};
 
 const SIZES: [usize; 4] = [64, 256, 1024, 2048];
-const STEPS: u64 = 10;
+const STEPS: u64 = 16;
 
 fn thread_counts() -> Vec<usize> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -32,20 +32,23 @@ fn step(c: &mut Criterion) {
     for n in SIZES {
         group.throughput(Throughput::Elements((n * n) as u64 * STEPS));
         for threads in thread_counts() {
-            let params = Params {
-                rows: n,
-                cols: n,
-                ..Params::default()
-            };
-            let mut engine = Engine::with_rest_grid(params, 1.0, Some(threads)).unwrap();
-            let mut pins = vec![false; n * n];
-            pins[0] = true;
-            pins[n - 1] = true;
-            engine.set_pinned(&pins).unwrap();
-            let id = BenchmarkId::new(format!("{n}x{n}"), format!("{threads}threads"));
-            group.bench_with_input(id, &threads, |b, _| {
-                b.iter(|| black_box(engine.step(STEPS, controls)))
-            });
+            for depth in [1, 8] {
+                let params = Params {
+                    rows: n,
+                    cols: n,
+                    ..Params::default()
+                };
+                let mut engine =
+                    Engine::with_rest_grid(params, 1.0, Some(threads), Some(depth)).unwrap();
+                let mut pins = vec![false; n * n];
+                pins[0] = true;
+                pins[n - 1] = true;
+                engine.set_pinned(&pins).unwrap();
+                let id = BenchmarkId::new(format!("{n}x{n}"), format!("t{threads}-k{depth}"));
+                group.bench_with_input(id, &threads, |b, _| {
+                    b.iter(|| black_box(engine.step(STEPS, controls)))
+                });
+            }
         }
     }
     group.finish();

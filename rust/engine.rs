@@ -1,15 +1,23 @@
-//! The CPU engine: a double-buffered grid stepped by an owned rayon thread pool.
+//! The CPU engine: the grid's state, stepped in passes of several steps by an owned
+//! rayon thread pool.
 //!
-//! The grid is cut into one band of whole rows per thread. In a step every band reads
-//! the shared previous state and writes only its own rows of the next buffer, so no
-//! locks are needed; the only synchronisation is the join at the end of each step.
+//! A pass advances the whole grid `depth` steps (the temporal-blocking depth) from the
+//! state (prev, cur), which it only reads, into two other buffers. The grid is cut into
+//! bands of whole rows, one task each; a band recomputes the few rows of halo it needs
+//! from its neighbours (wavefront.rs), so bands never wait for each other inside a pass
+//! and write disjoint slices of the output. The only synchronisation is the join at the
+//! end of each pass.
 
 use glam::Vec2;
 use rayon::prelude::*;
 
+use crate::alloc;
+use crate::consts::StepConsts;
 use crate::error::CoreError;
 use crate::params::Params;
-use crate::step::{self, Frame, StepConsts, Terms};
+use crate::simd::Simd;
+use crate::special::{self, Special};
+use crate::wavefront::{BandOut, PassInput, Scratch};
 
 /// What may change from one `step` call to the next.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,16 +26,15 @@ pub struct StepControls {
     pub first_step: u64,
     pub gravity_enabled: bool,
     /// Scale of the random external force, N (0 = off).
-    pub external_magnitude: f32,
+    pub external_magnitude: f64,
 }
 
-/// A point whose step differs from the plain formula: pinned, or pushed by the user.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Special {
-    index: usize,
-    pinned: bool,
-    force: Option<Vec2>,
-}
+/// Deepest temporal blocking (steps per pass) the engine runs.
+pub const MAX_DEPTH: usize = 8;
+/// Working memory a band may use per pass: half of a 2 MiB L2 cache.
+const BAND_CACHE_BYTES: usize = 1 << 20;
+/// Fewest rows a band owns, so that its halo stays a small share of its work.
+const MIN_BAND_ROWS: usize = 16;
 
 pub struct Engine {
     pool: rayon::ThreadPool,
@@ -35,28 +42,52 @@ pub struct Engine {
     grid: Grid,
 }
 
-/// The double-buffered state and everything a step reads; the pool lives beside it.
+/// The state and everything a pass reads; the pool lives beside it.
 struct Grid {
     params: Params,
-    /// Three position buffers; `prev` and `cur` index into them, the third is `next`.
-    bufs: [Vec<Vec2>; 3],
-    prev: usize,
-    cur: usize,
-    /// Explicit velocities for the first step after the state was set.
-    vel: Option<Vec<Vec2>>,
+    threads: usize,
+    state: State,
     pinned: Vec<bool>,
-    forces: Vec<(usize, Vec2)>,
+    /// User forces (N), sorted by point index, one entry per point.
+    forces: Vec<(usize, (f32, f32))>,
     specials: Vec<Special>,
-    /// Half-open row ranges, one per thread.
-    bands: Vec<(usize, usize)>,
+    /// Steps per pass asked for (None: chosen from the grid's width).
+    depth: Option<usize>,
+    /// Fewest rows a band owns (tests lower it to cut small grids into many bands).
+    min_band_rows: usize,
+    scratch: Vec<Scratch>,
     simd: Simd,
 }
 
+/// Positions now and one step ago, plus the two buffers a pass writes.
+struct State {
+    prev: Vec<Vec2>,
+    cur: Vec<Vec2>,
+    next: Vec<Vec2>,
+    /// The second output of a pass deeper than one step (allocated on first use).
+    next_prev: Vec<Vec2>,
+    /// Explicit velocities, read by the first step after the state was set.
+    vel: Option<Vec<Vec2>>,
+}
+
 impl Engine {
-    /// A grid at the given positions, at rest, nothing pinned, on `threads` workers
-    /// (`None`: one per core).
-    pub fn new(params: Params, threads: Option<usize>) -> Result<Self, CoreError> {
+    /// A grid with every point at the origin, at rest, nothing pinned, on `threads`
+    /// workers (`None`: one per core), `steps_per_pass` steps per pass (`None`: chosen).
+    pub fn new(
+        params: Params,
+        threads: Option<usize>,
+        steps_per_pass: Option<usize>,
+    ) -> Result<Self, CoreError> {
         params.validate()?;
+        if let Some(d) = steps_per_pass {
+            if !(1..=MAX_DEPTH).contains(&d) {
+                return Err(CoreError::InvalidParam {
+                    field: "steps_per_pass",
+                    value: d.to_string(),
+                    allowed: "an integer in [1, 8]",
+                });
+            }
+        }
         let threads = match threads {
             Some(0) => {
                 return Err(CoreError::InvalidParam {
@@ -78,23 +109,26 @@ impl Engine {
                 allowed: "a count the operating system can start",
             })?;
         let n = params.points();
+        let zero = || alloc::filled(n, Vec2::ZERO);
         Ok(Engine {
             pool,
             threads,
             grid: Grid {
                 params,
-                bufs: [
-                    vec![Vec2::ZERO; n],
-                    vec![Vec2::ZERO; n],
-                    vec![Vec2::ZERO; n],
-                ],
-                prev: 0,
-                cur: 1,
-                vel: Some(vec![Vec2::ZERO; n]),
-                pinned: vec![false; n],
+                threads,
+                state: State {
+                    prev: zero()?,
+                    cur: zero()?,
+                    next: zero()?,
+                    next_prev: Vec::new(),
+                    vel: Some(zero()?),
+                },
+                pinned: alloc::filled(n, false)?,
                 forces: Vec::new(),
                 specials: Vec::new(),
-                bands: bands(params.rows, threads),
+                depth: steps_per_pass,
+                min_band_rows: MIN_BAND_ROWS,
+                scratch: Vec::new(),
                 simd: Simd::detect(),
             },
         })
@@ -106,17 +140,15 @@ impl Engine {
         params: Params,
         spacing: f64,
         threads: Option<usize>,
+        steps_per_pass: Option<usize>,
     ) -> Result<Self, CoreError> {
-        let mut e = Engine::new(params, threads)?;
-        let pos: Vec<Vec2> = (0..params.rows)
-            .flat_map(|r| {
-                (0..params.cols).map(move |c| {
-                    Vec2::new((c as f64 * spacing) as f32, (-(r as f64) * spacing) as f32)
-                })
-            })
-            .collect();
-        let vel = vec![Vec2::ZERO; pos.len()];
-        e.set_state(&pos, &vel)?;
+        let mut e = Engine::new(params, threads, steps_per_pass)?;
+        let cols = params.cols;
+        for (i, p) in e.grid.state.cur.iter_mut().enumerate() {
+            let (r, c) = (i / cols, i % cols);
+            *p = Vec2::new((c as f64 * spacing) as f32, (-(r as f64) * spacing) as f32);
+        }
+        e.grid.state.prev.copy_from_slice(&e.grid.state.cur);
         Ok(e)
     }
 
@@ -128,19 +160,38 @@ impl Engine {
         self.threads
     }
 
+    /// Steps per pass: the one asked for, or the one chosen for this grid.
+    pub fn steps_per_pass(&self) -> usize {
+        self.grid.depth()
+    }
+
+    /// Lets bands be as thin as `rows` rows (tests: many bands on a small grid).
+    #[cfg(test)]
+    pub(crate) fn set_min_band_rows(&mut self, rows: usize) {
+        self.grid.min_band_rows = rows.max(1);
+    }
+
     pub fn positions(&self) -> &[Vec2] {
-        &self.grid.bufs[self.grid.cur]
+        &self.grid.state.cur
+    }
+
+    /// The positions one step ago, or None right after a state was set (the next step
+    /// then reads explicit velocities).
+    pub fn previous_positions(&self) -> Option<&[Vec2]> {
+        let st = &self.grid.state;
+        st.vel.is_none().then_some(&st.prev[..])
     }
 
     /// Velocities as the specification defines them: `(p_t - p_{t-1}) / dt`.
     pub fn velocities(&self) -> Vec<Vec2> {
-        if let Some(v) = &self.grid.vel {
+        let st = &self.grid.state;
+        if let Some(v) = &st.vel {
             return v.clone();
         }
-        let dt = self.grid.params.dt;
-        self.grid.bufs[self.grid.cur]
+        let dt = self.grid.params.dt as f32;
+        st.cur
             .iter()
-            .zip(&self.grid.bufs[self.grid.prev])
+            .zip(&st.prev)
             .map(|(c, p)| Vec2::new((c.x - p.x) / dt, (c.y - p.y) / dt))
             .collect()
     }
@@ -150,9 +201,29 @@ impl Engine {
         let n = self.grid.params.points();
         check_len("positions", n, positions.len())?;
         check_len("velocities", n, velocities.len())?;
-        self.grid.bufs[self.grid.cur].copy_from_slice(positions);
-        self.grid.bufs[self.grid.prev].copy_from_slice(positions);
-        self.grid.vel = Some(velocities.to_vec());
+        let mut vel = alloc::filled(n, Vec2::ZERO)?;
+        vel.copy_from_slice(velocities);
+        let st = &mut self.grid.state;
+        st.cur.copy_from_slice(positions);
+        st.prev.copy_from_slice(positions);
+        st.vel = Some(vel);
+        Ok(())
+    }
+
+    /// Replaces the state with positions now and one step ago (what `previous_positions`
+    /// returns), so a saved run continues exactly as if it had not stopped.
+    pub fn set_positions_pair(
+        &mut self,
+        previous: &[Vec2],
+        positions: &[Vec2],
+    ) -> Result<(), CoreError> {
+        let n = self.grid.params.points();
+        check_len("previous_positions", n, previous.len())?;
+        check_len("positions", n, positions.len())?;
+        let st = &mut self.grid.state;
+        st.prev.copy_from_slice(previous);
+        st.cur.copy_from_slice(positions);
+        st.vel = None;
         Ok(())
     }
 
@@ -163,27 +234,23 @@ impl Engine {
         Ok(())
     }
 
-    /// Replaces every user force: `forces[k]` (N) acts on point `indices[k]`.
+    /// Replaces every user force: `forces[k]` (N) acts on point `indices[k]`. Each point
+    /// may appear once.
     pub fn set_forces(&mut self, indices: &[usize], forces: &[Vec2]) -> Result<(), CoreError> {
         check_len("forces", indices.len(), forces.len())?;
         let n = self.grid.params.points();
         if let Some(&index) = indices.iter().find(|&&i| i >= n) {
             return Err(CoreError::IndexOutOfRange { index, points: n });
         }
-        let mut list: Vec<(usize, Vec2)> = indices
+        let mut list: Vec<(usize, (f32, f32))> = indices
             .iter()
-            .copied()
-            .zip(forces.iter().copied())
+            .zip(forces)
+            .map(|(&i, f)| (i, (f.x, f.y)))
             .collect();
-        list.sort_by_key(|&(i, _)| i);
-        // A later entry for the same point adds to the earlier one.
-        list.dedup_by(|later, kept| {
-            let same = later.0 == kept.0;
-            if same {
-                kept.1 += later.1;
-            }
-            same
-        });
+        list.sort_unstable_by_key(|&(i, _)| i);
+        if let Some(w) = list.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(CoreError::DuplicateIndex { index: w[0].0 });
+        }
         self.grid.forces = list;
         self.grid.rebuild_specials();
         Ok(())
@@ -194,147 +261,158 @@ impl Engine {
     /// state is the one before it.
     pub fn step(&mut self, n: u64, controls: StepControls) -> u64 {
         let grid = &mut self.grid;
-        let mut done = 0;
-        self.pool.install(|| {
-            while done < n {
-                if !grid.step_once(controls.first_step + done, controls) {
-                    break;
-                }
-                done += 1;
-            }
-        });
-        done
+        if grid.bands().len() > 1 {
+            self.pool.install(|| grid.steps(n, controls))
+        } else {
+            // One band covers the grid: no hand-off to the pool at all.
+            grid.steps(n, controls)
+        }
     }
 }
 
 impl Grid {
-    fn step_once(&mut self, step: u64, controls: StepControls) -> bool {
-        let k = StepConsts::new(&self.params, step, controls.external_magnitude);
-        let g = controls.gravity_enabled;
-        let e = controls.external_magnitude != 0.0;
-        let v = self.vel.is_some();
-        let ok = match (g, e, v) {
-            (false, false, false) => self.pass::<Flags<false, false, false>>(&k),
-            (false, false, true) => self.pass::<Flags<false, false, true>>(&k),
-            (false, true, false) => self.pass::<Flags<false, true, false>>(&k),
-            (false, true, true) => self.pass::<Flags<false, true, true>>(&k),
-            (true, false, false) => self.pass::<Flags<true, false, false>>(&k),
-            (true, false, true) => self.pass::<Flags<true, false, true>>(&k),
-            (true, true, false) => self.pass::<Flags<true, true, false>>(&k),
-            (true, true, true) => self.pass::<Flags<true, true, true>>(&k),
-        };
-        if ok {
-            let next = 3 - self.prev - self.cur;
-            self.prev = self.cur;
-            self.cur = next;
-            self.vel = None;
-        }
-        ok
+    fn depth(&self) -> usize {
+        self.depth.unwrap_or_else(|| auto_depth(self.params.cols))
     }
 
-    /// One step over every band in parallel; true when every new position is finite.
-    fn pass<T: Terms>(&mut self, k: &StepConsts) -> bool {
-        let cols = self.params.cols;
-        let next_i = 3 - self.prev - self.cur;
-        let [a, b, c] = &mut self.bufs;
-        let (next, cur, prev) = match (next_i, self.cur) {
-            (0, 1) => (a, &*b, &*c),
-            (0, 2) => (a, &*c, &*b),
-            (1, 0) => (b, &*a, &*c),
-            (1, 2) => (b, &*c, &*a),
-            (2, 0) => (c, &*a, &*b),
-            (2, 1) => (c, &*b, &*a),
-            _ => unreachable!("buffer indices are a permutation of 0, 1, 2"),
-        };
-        let empty: &[Vec2] = &[];
-        let frame = Frame {
-            cur,
-            prev,
-            vel: self.vel.as_deref().unwrap_or(empty),
-        };
-        let specials = &self.specials;
-        let simd = self.simd;
-        let mut jobs = Vec::with_capacity(self.bands.len());
-        let mut rest = next.as_mut_slice();
-        for &(r0, r1) in &self.bands {
-            let (out, tail) = rest.split_at_mut((r1 - r0) * cols);
-            rest = tail;
-            let lo = specials.partition_point(|s| s.index < r0 * cols);
-            let hi = specials.partition_point(|s| s.index < r1 * cols);
-            jobs.push((r0, r1, out, &specials[lo..hi]));
+    /// The bands of a pass: up to one per thread, none thinner than `MIN_BAND_ROWS`.
+    fn bands(&self) -> Vec<(usize, usize)> {
+        let rows = self.params.rows;
+        let n = (rows / self.min_band_rows).clamp(1, self.threads);
+        (0..n).map(|b| (b * rows / n, (b + 1) * rows / n)).collect()
+    }
+
+    fn steps(&mut self, n: u64, controls: StepControls) -> u64 {
+        let k = StepConsts::new(
+            &self.params,
+            controls.gravity_enabled,
+            controls.external_magnitude,
+        );
+        let ext = controls.external_magnitude != 0.0;
+        let mut done = 0;
+        while done < n {
+            let first = controls.first_step + done;
+            let velocity = self.state.vel.is_some();
+            let depth = if velocity {
+                1
+            } else {
+                (self.depth() as u64).min(n - done) as usize
+            };
+            match self.pass(&k, first, depth, ext, velocity) {
+                None => {
+                    self.commit(depth);
+                    done += depth as u64;
+                }
+                Some(bad) => {
+                    // Steps before the bad one are fine: redo them and stop there.
+                    if bad > 1 {
+                        let redo = self.pass(&k, first, bad - 1, ext, velocity);
+                        debug_assert!(redo.is_none(), "a pass is a pure function of its input");
+                        self.commit(bad - 1);
+                        done += (bad - 1) as u64;
+                    }
+                    break;
+                }
+            }
         }
-        jobs.into_par_iter()
-            .map(|(r0, r1, out, sp)| simd.band::<T>(k, frame, r0, r1, out, sp))
-            .reduce(|| true, |x, y| x & y)
+        done
+    }
+
+    /// Swaps the pass's outputs in as the new state.
+    fn commit(&mut self, depth: usize) {
+        let st = &mut self.state;
+        if depth == 1 {
+            std::mem::swap(&mut st.prev, &mut st.cur);
+        } else {
+            std::mem::swap(&mut st.prev, &mut st.next_prev);
+        }
+        std::mem::swap(&mut st.cur, &mut st.next);
+        st.vel = None;
+    }
+
+    /// One pass of `depth` steps over every band; the first non-finite step, if any.
+    fn pass(
+        &mut self,
+        k: &StepConsts,
+        first_step: u64,
+        depth: usize,
+        ext: bool,
+        velocity: bool,
+    ) -> Option<usize> {
+        let bands = self.bands();
+        let cols = self.params.cols;
+        if self.scratch.len() < bands.len() {
+            self.scratch.resize_with(bands.len(), Scratch::default);
+        }
+        let st = &mut self.state;
+        if depth > 1 && st.next_prev.len() != st.cur.len() {
+            st.next_prev = st.cur.clone();
+        }
+        let input = PassInput {
+            k,
+            first_step,
+            depth,
+            prev: st.vel.as_deref().unwrap_or(&st.prev),
+            cur: &st.cur,
+            specials: &self.specials,
+        };
+        let mut outs = Vec::with_capacity(bands.len());
+        let mut rest_cur = st.next.as_mut_slice();
+        let mut rest_prev = (depth > 1).then_some(st.next_prev.as_mut_slice());
+        for &(r0, r1) in &bands {
+            let (out_cur, tail) = rest_cur.split_at_mut((r1 - r0) * cols);
+            rest_cur = tail;
+            let out_prev = rest_prev.take().map(|p| {
+                let (mine, tail) = p.split_at_mut((r1 - r0) * cols);
+                rest_prev = Some(tail);
+                mine
+            });
+            outs.push(BandOut {
+                r0,
+                r1,
+                out_cur,
+                out_prev,
+            });
+        }
+        let simd = self.simd;
+        let run = |(out, scratch): (BandOut<'_>, &mut Scratch)| {
+            simd.band(ext, velocity, input, out, scratch)
+        };
+        if outs.len() == 1 {
+            let out = outs.pop().expect("one band");
+            run((out, &mut self.scratch[0]))
+        } else {
+            outs.into_par_iter()
+                .zip(self.scratch.par_iter_mut())
+                .map(run)
+                .reduce(
+                    || None,
+                    |a, b| match (a, b) {
+                        (Some(x), Some(y)) => Some(x.min(y)),
+                        (x, y) => x.or(y),
+                    },
+                )
+        }
     }
 
     fn rebuild_specials(&mut self) {
-        let mut forces = self.forces.iter().peekable();
-        let mut specials = Vec::new();
-        for (index, &pinned) in self.pinned.iter().enumerate() {
-            let mut force = None;
-            while let Some(&&(i, f)) = forces.peek() {
-                if i > index {
-                    break;
-                }
-                if i == index {
-                    force = Some(f);
-                }
-                forces.next();
-            }
-            if pinned || force.is_some() {
-                specials.push(Special {
-                    index,
-                    pinned,
-                    force,
-                });
-            }
-        }
-        self.specials = specials;
+        self.specials = special::specials(&self.pinned, &self.forces);
     }
 }
 
-/// One band of rows: plain formula everywhere, then the band's special points.
-#[inline(always)]
-fn band<T: Terms>(
-    k: &StepConsts,
-    f: Frame<'_>,
-    r0: usize,
-    r1: usize,
-    out: &mut [Vec2],
-    specials: &[Special],
-) -> bool {
-    let (rows, cols) = (k.rows, k.cols);
-    let mut ok = true;
-    let mut sp = specials.iter().peekable();
-    for r in r0..r1 {
-        let o = &mut out[(r - r0) * cols..(r - r0 + 1) * cols];
-        if r == 0 || r + 1 == rows || cols < 3 {
-            for (c, slot) in o.iter_mut().enumerate() {
-                *slot = step::point::<T>(k, f, r, c, None);
-            }
-        } else {
-            o[0] = step::point::<T>(k, f, r, 0, None);
-            step::interior_row::<T>(k, f, r, o);
-            o[cols - 1] = step::point::<T>(k, f, r, cols - 1, None);
-        }
-        while let Some(s) = sp.next_if(|s| s.index < (r + 1) * cols) {
-            let c = s.index - r * cols;
-            o[c] = if s.pinned {
-                f.cur[s.index]
-            } else {
-                step::point::<T>(k, f, r, c, s.force)
-            };
-        }
-        ok &= step::all_finite(o);
-    }
-    ok
+/// The vector instruction set the step runs with on this CPU ("avx512", "avx2" or
+/// "baseline").
+pub fn simd_level() -> &'static str {
+    Simd::detect().name()
 }
 
-/// Splits `rows` into `threads` contiguous bands of nearly equal size (no empty band).
-fn bands(rows: usize, threads: usize) -> Vec<(usize, usize)> {
-    let n = threads.min(rows).max(1);
-    (0..n).map(|b| (b * rows / n, (b + 1) * rows / n)).collect()
+/// The deepest blocking whose working set (about three rows of positions and one of
+/// spring scales per level) fits `BAND_CACHE_BYTES`.
+fn auto_depth(cols: usize) -> usize {
+    let per_level = cols * (3 * 8 + 4);
+    (BAND_CACHE_BYTES / per_level.max(1))
+        .saturating_sub(1)
+        .clamp(1, MAX_DEPTH)
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), CoreError> {
@@ -348,91 +426,3 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), Core
         })
     }
 }
-
-/// The step's terms as type parameters, so each combination compiles branch-free.
-struct Flags<const G: bool, const E: bool, const V: bool>;
-
-impl<const G: bool, const E: bool, const V: bool> Terms for Flags<G, E, V> {
-    const GRAVITY: bool = G;
-    const EXTERNAL: bool = E;
-    const VELOCITY: bool = V;
-}
-
-/// The widest vector instructions this CPU has. The maths is the same IEEE float32 at
-/// every width (Rust never fuses a multiply and an add), so results are identical.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Simd {
-    Baseline,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-/// The instruction set `Simd::detect` picks on this CPU ("avx512", "avx2" or "baseline").
-pub fn simd_level_name() -> &'static str {
-    match Simd::detect() {
-        Simd::Baseline => "baseline",
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => "avx2",
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => "avx512",
-    }
-}
-
-impl Simd {
-    fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::env::var_os("SOFTBODY_NO_SIMD").is_none() {
-                if is_x86_feature_detected!("avx512f") {
-                    return Simd::Avx512;
-                }
-                if is_x86_feature_detected!("avx2") {
-                    return Simd::Avx2;
-                }
-            }
-        }
-        Simd::Baseline
-    }
-
-    fn band<T: Terms>(
-        self,
-        k: &StepConsts,
-        f: Frame<'_>,
-        r0: usize,
-        r1: usize,
-        out: &mut [Vec2],
-        sp: &[Special],
-    ) -> bool {
-        match self {
-            Simd::Baseline => band::<T>(k, f, r0, r1, out, sp),
-            // SAFETY: the variant is only chosen when the CPU reports the feature.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { band_avx2::<T>(k, f, r0, r1, out, sp) },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { band_avx512::<T>(k, f, r0, r1, out, sp) },
-        }
-    }
-}
-
-/// `band` compiled with extra instruction sets enabled (called only where the CPU has them).
-macro_rules! band_with_features {
-    ($name:ident, $features:literal) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $features)]
-        fn $name<T: Terms>(
-            k: &StepConsts,
-            f: Frame<'_>,
-            r0: usize,
-            r1: usize,
-            out: &mut [Vec2],
-            sp: &[Special],
-        ) -> bool {
-            band::<T>(k, f, r0, r1, out, sp)
-        }
-    };
-}
-
-band_with_features!(band_avx2, "avx2");
-band_with_features!(band_avx512, "avx512f,avx512dq,avx512vl,avx2");

@@ -18,6 +18,10 @@ pub enum CoreError {
     },
     /// A point index outside the grid.
     IndexOutOfRange { index: usize, points: usize },
+    /// A point index given twice in one call.
+    DuplicateIndex { index: usize },
+    /// An allocation the operating system refused.
+    OutOfMemory { bytes: usize },
 }
 
 impl fmt::Display for CoreError {
@@ -38,6 +42,12 @@ impl fmt::Display for CoreError {
                     f,
                     "point index {index} is outside the grid of {points} points"
                 )
+            }
+            CoreError::DuplicateIndex { index } => {
+                write!(f, "point index {index} is given more than once")
+            }
+            CoreError::OutOfMemory { bytes } => {
+                write!(f, "could not allocate {bytes} bytes for the grid")
             }
         }
     }

@@ -3,11 +3,17 @@
 //! The physics modules know nothing of Python; `python` (behind the `python` feature)
 //! is the only module that touches pyo3.
 
+mod alloc;
+pub mod consts;
 pub mod engine;
 pub mod error;
 pub mod params;
 pub mod rng;
+mod row;
+mod simd;
+mod special;
 pub mod step;
+mod wavefront;
 
 #[cfg(feature = "python")]
 mod python;
@@ -15,6 +21,7 @@ mod python;
 #[cfg(test)]
 mod tests;
 
+pub use consts::StepConsts;
 pub use engine::{Engine, StepControls};
 pub use error::CoreError;
 pub use params::Params;

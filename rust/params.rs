@@ -2,7 +2,9 @@
 
 use crate::error::CoreError;
 
-/// Physical parameters, in SI units. Field names follow the specification.
+/// Physical parameters, in SI units, as the user gave them (float64). Field names follow
+/// the specification. The float32 constants a step uses are derived from these once, in
+/// `consts::StepConsts`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Params {
     /// Grid rows (points along -y).
@@ -10,17 +12,17 @@ pub struct Params {
     /// Grid columns (points along +x).
     pub cols: usize,
     /// Spring stiffness, N/m.
-    pub spring_coeff: f32,
+    pub spring_coeff: f64,
     /// Spring rest length (springRelaxDistance), m.
-    pub rest_length: f32,
+    pub rest_length: f64,
     /// Damper coefficient, N s/m.
-    pub damping_coeff: f32,
+    pub damping_coeff: f64,
     /// Mass of each point, kg.
-    pub mass: f32,
+    pub mass: f64,
     /// Gravitational acceleration toward -y, m/s^2.
-    pub gravity: f32,
+    pub gravity: f64,
     /// Fixed time step, s.
-    pub dt: f32,
+    pub dt: f64,
     /// Seed of the counter-based random external force.
     pub seed: u64,
 }
@@ -74,12 +76,15 @@ impl Params {
             ("dt", self.dt, true),
         ];
         for (field, value, positive) in reals {
-            let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
+            // Every derived float32 constant must be finite too (consts.rs).
+            let ok = value.is_finite()
+                && (value as f32).is_finite()
+                && if positive { value > 0.0 } else { value >= 0.0 };
             if !ok {
                 let allowed = if positive {
-                    "a finite number > 0"
+                    "a finite float32 > 0"
                 } else {
-                    "a finite number >= 0"
+                    "a finite float32 >= 0"
                 };
                 return bad(field, value.to_string(), allowed);
             }

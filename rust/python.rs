@@ -11,6 +11,7 @@ use numpy::{
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use crate::consts::StepConsts;
 use crate::engine::{Engine, StepControls};
 use crate::error::CoreError;
 use crate::params::Params;
@@ -61,39 +62,41 @@ fn to_array<'py>(
 #[pymethods]
 impl PyEngine {
     #[new]
-    #[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, threads=None))]
+    #[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, threads=None, steps_per_pass=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rows: usize,
         cols: usize,
-        spring_coeff: f32,
-        rest_length: f32,
-        damping_coeff: f32,
-        mass: f32,
-        gravity: f32,
-        dt: f32,
+        spring_coeff: f64,
+        rest_length: f64,
+        damping_coeff: f64,
+        mass: f64,
+        gravity: f64,
+        dt: f64,
         seed: u64,
         threads: Option<usize>,
+        steps_per_pass: Option<usize>,
     ) -> PyResult<Self> {
-        let params = Params {
+        let params = params(
             rows,
             cols,
-            spring_coeff,
-            rest_length,
-            damping_coeff,
-            mass,
-            gravity,
-            dt,
+            [spring_coeff, rest_length, damping_coeff, mass, gravity, dt],
             seed,
-        };
+        );
         Ok(PyEngine {
-            engine: Engine::new(params, threads)?,
+            engine: Engine::new(params, threads, steps_per_pass)?,
         })
     }
 
     #[getter]
     fn threads(&self) -> usize {
         self.engine.threads()
+    }
+
+    /// Steps per pass over memory (the temporal-blocking depth).
+    #[getter]
+    fn steps_per_pass(&self) -> usize {
+        self.engine.steps_per_pass()
     }
 
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
@@ -104,6 +107,30 @@ impl PyEngine {
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let p = self.engine.params();
         to_array(py, &self.engine.velocities(), p.rows, p.cols)
+    }
+
+    /// Positions one step ago, or None right after a state was set with velocities.
+    fn previous_positions<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Bound<'py, PyArray3<f32>>>> {
+        let p = self.engine.params();
+        self.engine
+            .previous_positions()
+            .map(|prev| to_array(py, prev, p.rows, p.cols))
+            .transpose()
+    }
+
+    /// Replaces the state with positions now and one step ago (bit-exact continuation).
+    fn set_positions_pair(
+        &mut self,
+        previous: PyReadonlyArray3<'_, f32>,
+        positions: PyReadonlyArray3<'_, f32>,
+    ) -> PyResult<()> {
+        let p = *self.engine.params();
+        let prev = as_vec2("previous_positions", &previous, p.rows, p.cols)?;
+        let cur = as_vec2("positions", &positions, p.rows, p.cols)?;
+        Ok(self.engine.set_positions_pair(&prev, &cur)?)
     }
 
     fn set_state(
@@ -163,7 +190,7 @@ impl PyEngine {
         n: u64,
         first_step: u64,
         gravity_enabled: bool,
-        external_magnitude: f32,
+        external_magnitude: f64,
     ) -> u64 {
         let controls = StepControls {
             first_step,
@@ -181,10 +208,55 @@ fn cuda_source() -> &'static str {
     crate::CUDA_SOURCE
 }
 
-/// Which vector instruction set the step runs with.
+/// Which vector instruction set the step runs with on this CPU.
 #[pyfunction]
-fn simd_level() -> String {
-    crate::engine::simd_level_name().to_string()
+fn simd_level() -> &'static str {
+    crate::engine::simd_level()
+}
+
+/// The float32 constants of a step (docs/step-contract.md), derived once from the
+/// float64 parameters: the one place the Rust engine, the CUDA engine and the NumPy
+/// baseline take them from. Returns {name: float32 value as a Python float}.
+#[pyfunction]
+#[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, gravity_enabled, external_magnitude))]
+#[allow(clippy::too_many_arguments)]
+fn step_constants(
+    rows: usize,
+    cols: usize,
+    spring_coeff: f64,
+    rest_length: f64,
+    damping_coeff: f64,
+    mass: f64,
+    gravity: f64,
+    dt: f64,
+    seed: u64,
+    gravity_enabled: bool,
+    external_magnitude: f64,
+) -> PyResult<Vec<(&'static str, f32)>> {
+    let p = params(
+        rows,
+        cols,
+        [spring_coeff, rest_length, damping_coeff, mass, gravity, dt],
+        seed,
+    );
+    p.validate()?;
+    let k = StepConsts::new(&p, gravity_enabled, external_magnitude);
+    Ok(k.named().to_vec())
+}
+
+fn params(rows: usize, cols: usize, reals: [f64; 6], seed: u64) -> Params {
+    let [spring_coeff, rest_length, damping_coeff, mass, gravity, dt] = reals;
+    Params {
+        rows,
+        cols,
+        spring_coeff,
+        rest_length,
+        damping_coeff,
+        mass,
+        gravity,
+        dt,
+        seed,
+    }
 }
 
 #[pymodule]
@@ -192,6 +264,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
     m.add_function(wrap_pyfunction!(cuda_source, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add_function(wrap_pyfunction!(step_constants, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The commit this module was built from ("+dirty" when the tree had changes), so a
+    // device script can refuse an engine that does not match its checkout.
+    m.add("build_commit", env!("SOFTBODY_BUILD_COMMIT"))?;
     Ok(())
 }

@@ -1,189 +1,135 @@
-//! One step of one point, in the exact float32 order of docs/step-contract.md.
+//! The arithmetic of one step, in the exact float32 order of docs/step-contract.md (v2).
 //!
-//! The CUDA kernel (cuda/softbody.cu) mirrors these expressions; change both or neither.
+//! Every operation is a correctly rounded IEEE float32 add, subtract, multiply or fused
+//! multiply-add (`f32::mul_add`), plus exact integer operations on bit patterns: no
+//! division, no square root. The CUDA kernels (cuda/softbody.cu) evaluate the same
+//! operations in the same order, so both engines give the same bits. Change both or
+//! neither.
 
-use glam::Vec2;
-
-use crate::params::Params;
+use crate::consts::StepConsts;
 use crate::rng;
 
-/// Per-step constants, computed once per step in a fixed order.
-#[derive(Debug, Clone, Copy)]
-pub struct StepConsts {
-    pub rows: usize,
-    pub cols: usize,
-    pub spring_coeff: f32,
-    pub rest_length: f32,
-    pub neg_damping: f32,
-    pub mass: f32,
-    pub gravity_force: f32,
-    pub external_magnitude: f32,
-    pub dt: f32,
-    pub half_dt2: f32,
-    pub seed: u64,
-    pub step: u64,
-}
+/// First guess of 1/sqrt(x) from its bit pattern (the classic constant).
+pub const RSQRT_MAGIC: u32 = 0x5f37_59df;
+/// Springs with a squared length at or below 2^-100 m^2 (length 2^-50 m) exert no force:
+/// their direction is lost in float32 rounding, and the guess above needs a normal input.
+pub const MIN_LENGTH2: f32 = 7.888_609e-31;
 
-impl StepConsts {
-    pub fn new(p: &Params, step: u64, external_magnitude: f32) -> Self {
-        StepConsts {
-            rows: p.rows,
-            cols: p.cols,
-            spring_coeff: p.spring_coeff,
-            rest_length: p.rest_length,
-            neg_damping: -p.damping_coeff,
-            mass: p.mass,
-            gravity_force: -(p.gravity * p.mass),
-            external_magnitude,
-            dt: p.dt,
-            half_dt2: 0.5 * p.dt * p.dt,
-            seed: p.seed,
-            step,
-        }
-    }
-}
-
-/// Which terms a step evaluates; fixed for a whole step so the hot loop has no branches.
-pub trait Terms {
-    const GRAVITY: bool;
-    const EXTERNAL: bool;
-    /// Velocity read from an explicit buffer (first step after a state was set).
-    const VELOCITY: bool;
-}
-
-/// The velocity the step uses: explicit, or `(cur - prev) / dt` as the specification has it.
 #[inline(always)]
-pub fn velocity<T: Terms>(k: &StepConsts, cur: Vec2, prev: Vec2, vel: Vec2) -> Vec2 {
-    if T::VELOCITY {
-        vel
-    } else {
-        Vec2::new((cur.x - prev.x) / k.dt, (cur.y - prev.y) / k.dt)
-    }
+pub fn fma(a: f32, b: f32, c: f32) -> f32 {
+    a.mul_add(b, c)
 }
 
-/// Damper, gravity and the random force on the point with flat index `index`.
+/// 1/sqrt(d2) within 1.3 ulp for normal d2: the bit-pattern guess, two Newton steps and
+/// one residual correction, all in plain float32 operations.
 #[inline(always)]
-pub fn body_force<T: Terms>(k: &StepConsts, v: Vec2, index: usize) -> (f32, f32) {
-    let mut fx = k.neg_damping * v.x;
-    let mut fy = k.neg_damping * v.y;
-    if T::GRAVITY {
-        fy += k.gravity_force;
-    }
-    if T::EXTERNAL {
-        let i = index as u64;
-        fx += k.external_magnitude * rng::uniform(k.seed, k.step, i, 0);
-        fy += k.external_magnitude * rng::uniform(k.seed, k.step, i, 1);
-    }
-    (fx, fy)
+pub fn inv_length(d2: f32) -> f32 {
+    let h = 0.5 * d2;
+    let y = f32::from_bits(RSQRT_MAGIC.wrapping_sub(d2.to_bits() >> 1));
+    let y = y * (1.5 - (h * y) * y);
+    let y = y * (1.5 - (h * y) * y);
+    fma(y, fma(-(h * y), y, 0.5), y)
 }
 
-/// The force of the spring from `p` to its neighbour `q`, acting on `p`.
-/// A zero-length spring has no direction and gives zero force.
+/// The scale s of the spring whose ends differ by (dx, dy): the displacement it adds to
+/// an end is `s * (other end - this end)`. Depends on dx*dx and dy*dy only, so it is the
+/// same bits seen from either end.
 #[inline(always)]
-pub fn spring_force(k: &StepConsts, p: Vec2, q: Vec2) -> (f32, f32) {
-    let dx = q.x - p.x;
-    let dy = q.y - p.y;
-    let dist = (dx * dx + dy * dy).sqrt();
-    let s = if dist > 0.0 {
-        (k.spring_coeff * (dist - k.rest_length)) / dist
+pub fn spring_scale(k: &StepConsts, dx: f32, dy: f32) -> f32 {
+    let d2 = fma(dx, dx, dy * dy);
+    let y = inv_length(d2);
+    let s = (k.spring_gain * fma(d2, y, -k.rest_length)) * y;
+    if d2 > MIN_LENGTH2 {
+        s
     } else {
         0.0
-    };
-    (s * dx, s * dy)
+    }
 }
 
-/// Integrates the summed force: `p + v dt + a dt^2 / 2` with `a = f / m`.
+/// Adds one spring's pull toward its other end q (the contract's `e = fma(s, q - p, e)`).
 #[inline(always)]
-pub fn integrate(k: &StepConsts, p: Vec2, v: Vec2, fx: f32, fy: f32) -> Vec2 {
-    let ax = fx / k.mass;
-    let ay = fy / k.mass;
-    Vec2::new(
-        (p.x + v.x * k.dt) + ax * k.half_dt2,
-        (p.y + v.y * k.dt) + ay * k.half_dt2,
-    )
+pub fn pull(s: f32, qx: f32, qy: f32, px: f32, py: f32, e: (f32, f32)) -> (f32, f32) {
+    (fma(s, qx - px, e.0), fma(s, qy - py, e.1))
 }
 
-/// Read-only view of the state a step reads.
-#[derive(Clone, Copy)]
-pub struct Frame<'a> {
-    pub cur: &'a [Vec2],
-    pub prev: &'a [Vec2],
-    /// Explicit velocities (only read when `Terms::VELOCITY`).
-    pub vel: &'a [Vec2],
-}
-
-/// The full formula for any point, edges included, with an optional user force.
-/// Pins are handled by the caller (a pinned point keeps its position).
+/// The displacement increment of damper, gravity and the random force, given this
+/// point's last displacement (dx, dy).
 #[inline(always)]
-pub fn point<T: Terms>(
+pub fn body<const EXT: bool>(
     k: &StepConsts,
-    f: Frame<'_>,
+    step: u64,
+    index: usize,
+    dx: f32,
+    dy: f32,
+) -> (f32, f32) {
+    let mut ex = k.neg_damp_gain * dx;
+    let mut ey = fma(k.neg_damp_gain, dy, k.gravity_step);
+    if EXT {
+        let i = index as u64;
+        ex = fma(k.external_gain, rng::uniform(k.seed, step, i, 0), ex);
+        ey = fma(k.external_gain, rng::uniform(k.seed, step, i, 1), ey);
+    }
+    (ex, ey)
+}
+
+/// The new position: `p + (d + e)` (the two small terms first, then one rounding at
+/// the scale of p).
+#[inline(always)]
+pub fn advance(px: f32, py: f32, dx: f32, dy: f32, e: (f32, f32)) -> (f32, f32) {
+    (px + (dx + e.0), py + (dy + e.1))
+}
+
+/// One row of one point's neighbourhood in structure-of-arrays form.
+#[derive(Clone, Copy)]
+pub struct Row<'a> {
+    pub x: &'a [f32],
+    pub y: &'a [f32],
+}
+
+/// The full formula for the point in column c of row `mid` (global row r), every spring
+/// evaluated from this point, with an optional user force (N). The row kernels give the
+/// same bits while sharing each spring between its two ends; this is the path of the
+/// few special points (pushed by the user).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn point<const EXT: bool>(
+    k: &StepConsts,
+    step: u64,
     r: usize,
     c: usize,
-    user_force: Option<Vec2>,
-) -> Vec2 {
-    let cols = k.cols;
-    let i = r * cols + c;
-    let p = f.cur[i];
-    let v = velocity::<T>(k, p, f.prev[i], if T::VELOCITY { f.vel[i] } else { p });
-    let (mut fx, mut fy) = body_force::<T>(k, v, i);
-    let mut add = |q: Vec2| {
-        let (sx, sy) = spring_force(k, p, q);
-        fx += sx;
-        fy += sy;
+    up: Option<Row<'_>>,
+    mid: Row<'_>,
+    down: Option<Row<'_>>,
+    disp: (f32, f32),
+    user: Option<(f32, f32)>,
+) -> (f32, f32) {
+    let (px, py) = (mid.x[c], mid.y[c]);
+    let (dx, dy) = disp;
+    let mut e = body::<EXT>(k, step, r * k.cols + c, dx, dy);
+    let mut spring = |qx: f32, qy: f32| {
+        let s = spring_scale(k, qx - px, qy - py);
+        e = pull(s, qx, qy, px, py, e);
     };
     if c > 0 {
-        add(f.cur[i - 1]);
+        spring(mid.x[c - 1], mid.y[c - 1]);
     }
-    if c + 1 < cols {
-        add(f.cur[i + 1]);
+    if c + 1 < k.cols {
+        spring(mid.x[c + 1], mid.y[c + 1]);
     }
-    if r > 0 {
-        add(f.cur[i - cols]);
+    if let Some(u) = up {
+        spring(u.x[c], u.y[c]);
     }
-    if r + 1 < k.rows {
-        add(f.cur[i + cols]);
+    if let Some(d) = down {
+        spring(d.x[c], d.y[c]);
     }
-    if let Some(u) = user_force {
-        fx += u.x;
-        fy += u.y;
+    if let Some((fx, fy)) = user {
+        e = (fma(k.gain, fx, e.0), fma(k.gain, fy, e.1));
     }
-    integrate(k, p, v, fx, fy)
+    advance(px, py, dx, dy, e)
 }
 
-/// The interior columns 1..cols-1 of an interior row r (all four neighbours exist),
-/// written into `out` (the row's slice of the next buffer). No pins, no user forces.
+/// True when every value is finite (a branch-free fold, so it vectorises).
 #[inline(always)]
-pub fn interior_row<T: Terms>(k: &StepConsts, f: Frame<'_>, r: usize, out: &mut [Vec2]) {
-    let cols = k.cols;
-    let base = r * cols;
-    let row = &f.cur[base..base + cols];
-    let up = &f.cur[base - cols..base];
-    let down = &f.cur[base + cols..base + 2 * cols];
-    let prev = &f.prev[base..base + cols];
-    let vel = if T::VELOCITY {
-        &f.vel[base..base + cols]
-    } else {
-        row
-    };
-    for c in 1..cols - 1 {
-        let p = row[c];
-        let v = velocity::<T>(k, p, prev[c], vel[c]);
-        let (mut fx, mut fy) = body_force::<T>(k, v, base + c);
-        for q in [row[c - 1], row[c + 1], up[c], down[c]] {
-            let (sx, sy) = spring_force(k, p, q);
-            fx += sx;
-            fy += sy;
-        }
-        out[c] = integrate(k, p, v, fx, fy);
-    }
-}
-
-/// True when every coordinate is finite.
-#[inline(always)]
-pub fn all_finite(points: &[Vec2]) -> bool {
-    // Branch-free fold so it vectorises; checked once per row while the row is in cache.
-    points
-        .iter()
-        .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+pub fn all_finite(values: &[f32]) -> bool {
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
 }

@@ -1,40 +1,119 @@
-//! Physics invariants of the engine (no Python needed).
+//! Physics invariants and the step contract (no Python needed).
+//!
+//! `reference_step` is the contract written the plain way: every point with
+//! `step::point`, all four springs evaluated from the point itself, one step per pass,
+//! one thread. The engine (shared springs, bands, temporal blocking, SIMD) must give
+//! the same bits for every thread count, band cut and blocking depth.
 
 use glam::Vec2;
 
-use crate::engine::{Engine, StepControls};
+use crate::consts::StepConsts;
+use crate::engine::{Engine, StepControls, MAX_DEPTH};
 use crate::params::Params;
-use crate::step::{spring_force, StepConsts};
+use crate::step::{self, spring_scale, Row};
 
-fn controls(gravity: bool) -> StepControls {
+fn controls(gravity: bool, external: f64) -> StepControls {
     StepControls {
         first_step: 0,
         gravity_enabled: gravity,
-        external_magnitude: 0.0,
+        external_magnitude: external,
     }
 }
 
-fn grid(rows: usize, cols: usize, threads: usize) -> Engine {
-    let p = Params {
+fn params(rows: usize, cols: usize) -> Params {
+    Params {
         rows,
         cols,
         ..Params::default()
-    };
-    Engine::with_rest_grid(p, 1.0, Some(threads)).unwrap()
+    }
+}
+
+fn grid(p: Params, threads: usize, depth: usize) -> Engine {
+    Engine::with_rest_grid(p, 1.0, Some(threads), Some(depth)).unwrap()
+}
+
+fn bits(points: &[Vec2]) -> Vec<(u32, u32)> {
+    points
+        .iter()
+        .map(|p| (p.x.to_bits(), p.y.to_bits()))
+        .collect()
+}
+
+/// The contract, point by point: (prev, cur) -> next, or None if a point is non-finite.
+struct Reference {
+    p: Params,
+    prev: Vec<Vec2>,
+    cur: Vec<Vec2>,
+    pinned: Vec<bool>,
+    forces: Vec<Option<(f32, f32)>>,
+}
+
+impl Reference {
+    fn rest(p: Params) -> Self {
+        let cur: Vec<Vec2> = (0..p.points())
+            .map(|i| Vec2::new((i % p.cols) as f32, -((i / p.cols) as f32)))
+            .collect();
+        Reference {
+            p,
+            prev: cur.clone(),
+            cur,
+            pinned: vec![false; p.points()],
+            forces: vec![None; p.points()],
+        }
+    }
+
+    fn step(&mut self, step: u64, c: StepControls) -> bool {
+        let k = StepConsts::new(&self.p, c.gravity_enabled, c.external_magnitude);
+        let (rows, cols) = (self.p.rows, self.p.cols);
+        let xs: Vec<f32> = self.cur.iter().map(|q| q.x).collect();
+        let ys: Vec<f32> = self.cur.iter().map(|q| q.y).collect();
+        let row = |r: usize| Row {
+            x: &xs[r * cols..(r + 1) * cols],
+            y: &ys[r * cols..(r + 1) * cols],
+        };
+        let mut next = self.cur.clone();
+        for r in 0..rows {
+            for col in 0..cols {
+                let i = r * cols + col;
+                if self.pinned[i] {
+                    continue;
+                }
+                let d = (
+                    self.cur[i].x - self.prev[i].x,
+                    self.cur[i].y - self.prev[i].y,
+                );
+                let up = (r > 0).then(|| row(r - 1));
+                let down = (r + 1 < rows).then(|| row(r + 1));
+                let (x, y) = if c.external_magnitude != 0.0 {
+                    step::point::<true>(&k, step, r, col, up, row(r), down, d, self.forces[i])
+                } else {
+                    step::point::<false>(&k, step, r, col, up, row(r), down, d, self.forces[i])
+                };
+                next[i] = Vec2::new(x, y);
+            }
+        }
+        if !next.iter().all(|q| q.is_finite()) {
+            return false;
+        }
+        self.prev = std::mem::replace(&mut self.cur, next);
+        true
+    }
 }
 
 #[test]
 fn grid_at_rest_without_gravity_stays_exactly_at_rest() {
-    let mut e = grid(13, 17, 3);
-    let start = e.positions().to_vec();
-    assert_eq!(e.step(500, controls(false)), 500);
-    assert_eq!(e.positions(), &start[..]);
-    assert!(e.velocities().iter().all(|v| *v == Vec2::ZERO));
+    for depth in [1, 4] {
+        let mut e = grid(params(13, 17), 3, depth);
+        let start = e.positions().to_vec();
+        assert_eq!(e.step(500, controls(false, 0.0)), 500);
+        assert_eq!(e.positions(), &start[..]);
+        assert!(e.velocities().iter().all(|v| *v == Vec2::ZERO));
+    }
 }
 
 #[test]
-fn spring_force_is_equal_and_opposite_on_its_two_ends() {
-    let k = StepConsts::new(&Params::default(), 0, 0.0);
+fn a_spring_has_the_same_scale_seen_from_either_end() {
+    let k = StepConsts::new(&Params::default(), true, 0.0);
     let pairs = [
         (Vec2::new(0.0, 0.0), Vec2::new(1.7, -0.3)),
         (Vec2::new(3.1, 2.0), Vec2::new(2.2, 2.5)),
@@ -42,36 +121,49 @@ fn spring_force_is_equal_and_opposite_on_its_two_ends() {
         (Vec2::new(0.1, 0.2), Vec2::new(0.1 + 1e-3, 0.2)),
     ];
     for (p, q) in pairs {
-        let (ax, ay) = spring_force(&k, p, q);
-        let (bx, by) = spring_force(&k, q, p);
-        assert_eq!((ax, ay), (-bx, -by), "spring {p} - {q}");
-        // Stretched springs pull the ends together, compressed ones push apart.
+        let a = spring_scale(&k, q.x - p.x, q.y - p.y);
+        let b = spring_scale(&k, p.x - q.x, p.y - q.y);
+        assert_eq!(a.to_bits(), b.to_bits(), "spring {p} - {q}");
+        // The pulls on the two ends are exactly opposite.
+        let on_p = step::pull(a, q.x, q.y, p.x, p.y, (0.0, 0.0));
+        let on_q = step::pull(b, p.x, p.y, q.x, q.y, (0.0, 0.0));
+        assert_eq!(on_p, (-on_q.0, -on_q.1));
+        // Stretched springs pull the ends together, compressed ones push them apart.
         let stretch = (q - p).length() - k.rest_length;
-        assert!(ax * (q.x - p.x) * stretch >= 0.0);
+        assert!(a * stretch >= 0.0);
     }
 }
 
 #[test]
+fn the_inverse_length_is_within_two_ulp() {
+    let mut x = 1e-20f32;
+    while x < 1e20 {
+        let y = step::inv_length(x) as f64;
+        let exact = 1.0 / (x as f64).sqrt();
+        let ulp = (exact as f32).to_bits().abs_diff((y as f32).to_bits());
+        assert!(ulp <= 2, "1/sqrt({x}) = {y}, exact {exact}");
+        x *= 1.013;
+    }
+    assert_eq!(step::inv_length(1.0), 1.0);
+    assert_eq!(step::inv_length(4.0), 0.5);
+}
+
+#[test]
 fn zero_length_spring_gives_no_force_and_no_nan() {
-    let k = StepConsts::new(&Params::default(), 0, 0.0);
+    let k = StepConsts::new(&Params::default(), true, 0.0);
+    assert_eq!(spring_scale(&k, 0.0, 0.0), 0.0);
+    assert_eq!(spring_scale(&k, 1e-16, 0.0), 0.0);
     let p = Vec2::new(2.5, -1.5);
-    assert_eq!(spring_force(&k, p, p), (0.0, 0.0));
-    // Two points on top of each other, stepped: everything stays finite.
-    let params = Params {
-        rows: 1,
-        cols: 2,
-        ..Params::default()
-    };
-    let mut e = Engine::new(params, Some(1)).unwrap();
+    let mut e = Engine::new(params(1, 2), Some(1), None).unwrap();
     e.set_state(&[p, p], &[Vec2::ZERO; 2]).unwrap();
-    assert_eq!(e.step(10, controls(true)), 10);
+    assert_eq!(e.step(10, controls(true, 0.0)), 10);
     assert!(e.positions().iter().all(|q| q.is_finite()));
     assert_eq!(e.positions()[0], e.positions()[1]);
 }
 
 #[test]
 fn pinned_points_never_move() {
-    let mut e = grid(9, 11, 2);
+    let mut e = grid(params(9, 11), 2, 3);
     let mut pins = vec![false; 99];
     for i in [0, 10, 44, 98] {
         pins[i] = true;
@@ -80,13 +172,8 @@ fn pinned_points_never_move() {
     e.set_forces(&[44, 50], &[Vec2::new(5.0, 5.0), Vec2::new(-3.0, 1.0)])
         .unwrap();
     let start = e.positions().to_vec();
-    let c = StepControls {
-        first_step: 0,
-        gravity_enabled: true,
-        external_magnitude: 0.5,
-    };
     for _ in 0..20 {
-        assert_eq!(e.step(25, c), 25);
+        assert_eq!(e.step(25, controls(true, 0.5)), 25);
         for i in [0, 10, 44, 98] {
             assert_eq!(e.positions()[i], start[i]);
             assert_eq!(e.velocities()[i], Vec2::ZERO);
@@ -95,42 +182,194 @@ fn pinned_points_never_move() {
     assert_ne!(e.positions()[50], start[50]);
 }
 
-#[test]
-fn results_are_identical_for_every_thread_count() {
-    let run = |threads| {
-        let mut e = grid(37, 29, threads);
-        e.set_forces(&[100], &[Vec2::new(0.2, 0.1)]).unwrap();
-        let c = StepControls {
-            first_step: 0,
-            gravity_enabled: true,
-            external_magnitude: 0.01,
-        };
-        e.step(300, c);
-        e.positions().to_vec()
-    };
-    let one = run(1);
-    for t in [2, 3, 5, 8, 64] {
-        assert_eq!(run(t), one, "threads = {t}");
+/// Pins on whole rows, user forces on band borders, the random force, gravity.
+fn busy(p: Params, e: &mut Engine, r: &mut Reference) {
+    let n = p.points();
+    let mut pins = vec![false; n];
+    pins[..p.cols].iter_mut().for_each(|q| *q = true); // the top row
+    pins[n - 1] = true;
+    if p.rows > 6 {
+        pins[5 * p.cols..6 * p.cols]
+            .iter_mut()
+            .for_each(|q| *q = true);
+    }
+    let forced: Vec<usize> = [n / 2, p.cols * (p.rows / 3), n - 2, 1]
+        .into_iter()
+        .filter(|&i| i < n && !pins[i])
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let f: Vec<Vec2> = forced
+        .iter()
+        .map(|&i| Vec2::new(0.01 * i as f32, -0.02))
+        .collect();
+    e.set_pinned(&pins).unwrap();
+    e.set_forces(&forced, &f).unwrap();
+    r.pinned = pins;
+    for (&i, v) in forced.iter().zip(&f) {
+        r.forces[i] = Some((v.x, v.y));
     }
 }
 
 #[test]
-fn a_divergent_step_is_not_committed() {
-    let params = Params {
-        rows: 4,
-        cols: 4,
-        spring_coeff: 1e9,
-        dt: 1.0,
-        ..Params::default()
+fn the_engine_matches_the_contract_for_every_shape_thread_count_and_depth() {
+    let shapes = [(1, 1), (1, 9), (9, 1), (2, 2), (3, 5), (37, 29), (64, 64)];
+    for (rows, cols) in shapes {
+        let p = Params {
+            seed: 7,
+            ..params(rows, cols)
+        };
+        let mut reference = Reference::rest(p);
+        let mut dummy = grid(p, 1, 1);
+        busy(p, &mut dummy, &mut reference);
+        let c = controls(true, 0.02);
+        let steps = 60;
+        for s in 0..steps {
+            assert!(reference.step(s, c));
+        }
+        for threads in [1, 2, 3, 5, 8, 64] {
+            for depth in 1..=MAX_DEPTH {
+                let mut e = grid(p, threads, depth);
+                e.set_min_band_rows(1);
+                let mut unused = Reference::rest(p);
+                busy(p, &mut e, &mut unused);
+                // Uneven calls, so passes start at every offset.
+                let mut done = 0;
+                for n in [1, 7, 2, 50] {
+                    done += e.step(
+                        n,
+                        StepControls {
+                            first_step: done,
+                            ..c
+                        },
+                    );
+                }
+                assert_eq!(done, steps);
+                assert_eq!(
+                    bits(e.positions()),
+                    bits(&reference.cur),
+                    "{rows}x{cols}, {threads} threads, depth {depth}"
+                );
+                assert_eq!(bits(e.previous_positions().unwrap()), bits(&reference.prev));
+            }
+        }
+    }
+}
+
+#[test]
+fn results_are_identical_for_threads_1_to_64_and_depths_1_to_8() {
+    let p = Params {
+        seed: 3,
+        ..params(97, 61)
     };
-    let mut e = Engine::with_rest_grid(params, 1.0, Some(2)).unwrap();
-    e.set_pinned(&[true; 16].map(|_| false)).unwrap();
-    let mut pos = e.positions().to_vec();
-    pos[5].x += 0.5;
-    e.set_state(&pos, &[Vec2::ZERO; 16]).unwrap();
-    let done = e.step(1000, controls(true));
-    assert!(done < 1000);
-    assert!(e.positions().iter().all(|p| p.is_finite()));
+    let run = |threads: usize, depth: usize| {
+        let mut e = grid(p, threads, depth);
+        e.set_min_band_rows(1);
+        e.set_forces(&[100, 3000], &[Vec2::new(0.2, 0.1), Vec2::new(-0.1, 0.0)])
+            .unwrap();
+        assert_eq!(e.step(203, controls(true, 0.01)), 203);
+        bits(e.positions())
+    };
+    let one = run(1, 1);
+    for threads in 1..=64 {
+        for depth in 1..=MAX_DEPTH {
+            if threads % 7 == 1 || depth == 1 || threads == 2 {
+                assert_eq!(run(threads, depth), one, "{threads} threads, depth {depth}");
+            }
+        }
+    }
+}
+
+/// A grid that blows up after a known number of steps (far too stiff for its dt).
+fn unstable() -> Params {
+    Params {
+        spring_coeff: 1e7,
+        dt: 0.05,
+        ..params(23, 19)
+    }
+}
+
+#[test]
+fn divergence_inside_a_fused_pass_stops_at_the_same_step_as_one_step_per_pass() {
+    let reference = {
+        let mut e = grid(unstable(), 1, 1);
+        let done = e.step(10_000, controls(true, 0.0));
+        assert!(done > 3 && done < 10_000, "diverges after {done} steps");
+        (
+            done,
+            bits(e.positions()),
+            bits(e.previous_positions().unwrap()),
+        )
+    };
+    for depth in 2..=MAX_DEPTH {
+        for threads in [1, 2, 3] {
+            let mut e = grid(unstable(), threads, depth);
+            e.set_min_band_rows(1);
+            let done = e.step(10_000, controls(true, 0.0));
+            assert_eq!(done, reference.0, "depth {depth}, {threads} threads");
+            assert_eq!(bits(e.positions()), reference.1);
+            assert_eq!(bits(e.previous_positions().unwrap()), reference.2);
+            assert!(e.positions().iter().all(|q| q.is_finite()));
+            // The diverging step is not committed: asking again completes nothing.
+            assert_eq!(
+                e.step(
+                    5,
+                    StepControls {
+                        first_step: done,
+                        ..controls(true, 0.0)
+                    }
+                ),
+                0
+            );
+        }
+    }
+}
+
+#[test]
+fn a_state_set_with_velocities_takes_them_in_the_first_step() {
+    let p = params(3, 4);
+    let mut e = grid(p, 2, 4);
+    let pos = e.positions().to_vec();
+    let vel = vec![Vec2::new(0.5, -0.25); 12];
+    e.set_state(&pos, &vel).unwrap();
+    assert_eq!(e.velocities(), vel);
+    assert!(e.previous_positions().is_none());
+    e.step(1, controls(false, 0.0));
+    // Moving rigidly, no spring stretches: only the damper acts on d = v dt.
+    let k = StepConsts::new(&p, false, 0.0);
+    let d = 0.5 * k.dt;
+    let expected = pos[5].x + (d + k.neg_damp_gain * d);
+    assert_eq!(e.positions()[5].x, expected);
+}
+
+#[test]
+fn a_pair_of_positions_continues_exactly() {
+    let p = Params {
+        seed: 5,
+        ..params(8, 9)
+    };
+    let mut a = grid(p, 2, 4);
+    a.step(17, controls(true, 0.1));
+    let (prev, cur) = (
+        a.previous_positions().unwrap().to_vec(),
+        a.positions().to_vec(),
+    );
+    let mut b = grid(p, 1, 3);
+    b.set_positions_pair(&prev, &cur).unwrap();
+    let c = StepControls {
+        first_step: 17,
+        ..controls(true, 0.1)
+    };
+    a.step(40, c);
+    b.step(40, c);
+    assert_eq!(bits(a.positions()), bits(b.positions()));
+}
+
+#[test]
+fn duplicate_force_indices_are_refused() {
+    let mut e = grid(params(3, 3), 1, 1);
+    let err = e.set_forces(&[4, 4], &[Vec2::ONE, Vec2::ONE]).unwrap_err();
+    assert!(err.to_string().contains("more than once"));
 }
 
 #[test]
@@ -139,7 +378,9 @@ fn bad_parameters_name_the_field() {
         mass: 0.0,
         ..Params::default()
     };
-    let err = Engine::new(p, None).err().unwrap();
+    let err = Engine::new(p, None, None).err().unwrap();
     assert!(err.to_string().contains("mass"));
-    assert!(Engine::new(Params::default(), Some(0)).is_err());
+    assert!(Engine::new(Params::default(), Some(0), None).is_err());
+    let err = Engine::new(Params::default(), None, Some(9)).err().unwrap();
+    assert!(err.to_string().contains("steps_per_pass"));
 }

@@ -5,9 +5,17 @@ from typing import final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Engine", "__version__", "cuda_source", "simd_level"]
+__all__ = [
+    "Engine",
+    "__version__",
+    "build_commit",
+    "cuda_source",
+    "simd_level",
+    "step_constants",
+]
 
 __version__: str
+build_commit: str
 
 @final
 class Engine:
@@ -25,11 +33,18 @@ class Engine:
         dt: float,
         seed: int,
         threads: int | None = None,
+        steps_per_pass: int | None = None,
     ) -> Engine: ...
     @property
     def threads(self) -> int: ...
+    @property
+    def steps_per_pass(self) -> int: ...
     def positions(self) -> npt.NDArray[np.float32]: ...
     def velocities(self) -> npt.NDArray[np.float32]: ...
+    def previous_positions(self) -> npt.NDArray[np.float32] | None: ...
+    def set_positions_pair(
+        self, previous: npt.NDArray[np.float32], positions: npt.NDArray[np.float32]
+    ) -> None: ...
     def set_state(
         self, positions: npt.NDArray[np.float32], velocities: npt.NDArray[np.float32]
     ) -> None: ...
@@ -43,3 +58,16 @@ class Engine:
 
 def cuda_source() -> str: ...
 def simd_level() -> str: ...
+def step_constants(
+    rows: int,
+    cols: int,
+    spring_coeff: float,
+    rest_length: float,
+    damping_coeff: float,
+    mass: float,
+    gravity: float,
+    dt: float,
+    seed: int,
+    gravity_enabled: bool,
+    external_magnitude: float,
+) -> list[tuple[str, float]]: ...

@@ -13,8 +13,10 @@ from .backends import check_backend, check_steps_per_pass, create_engine
 from .config import PIN_MODES, Config
 from .errors import ConfigError, SimulationDiverged, StateError
 
-SAVE_FORMAT = 1
-SAVE_KEYS = frozenset(
+#: Format 2 adds the positions one step ago (when the state has them), so a loaded run
+#: continues bit for bit; format 1 files (no previous positions) still load.
+SAVE_FORMAT = 2
+_FORMAT_1_KEYS = frozenset(
     {
         "format",
         "config",
@@ -27,6 +29,7 @@ SAVE_KEYS = frozenset(
         "external_magnitude",
     }
 )
+SAVE_KEYS = {1: (_FORMAT_1_KEYS,), 2: (_FORMAT_1_KEYS, _FORMAT_1_KEYS | {"previous_positions"})}
 MAX_STEPS_PER_CALL = 1 << 40
 MAX_THREADS = 4096
 #: Largest force component accepted; float32 overflows a little above 3.4e38.
@@ -145,6 +148,12 @@ class Simulation:
     def pinned(self) -> np.ndarray:
         """bool (rows, cols) copy of the pin mask."""
         return self._pinned.copy()
+
+    @property
+    def previous_positions(self) -> np.ndarray | None:
+        """float32 (rows, cols, 2) copy of the positions one step ago, or None right after
+        a state was set with velocities (before its first step)."""
+        return self._engine.previous_positions()
 
     @property
     def forces(self) -> np.ndarray:
@@ -282,9 +291,12 @@ class Simulation:
     def save(self, path: str | os.PathLike) -> None:
         """Write the whole state to an .npz file (at exactly ``path``) that load() restores
         bit for bit."""
+        previous = self.previous_positions
+        extra = {} if previous is None else {"previous_positions": previous}
         with open(Path(path), "wb") as f:
             np.savez(
                 f,
+                **extra,
                 format=np.int64(SAVE_FORMAT),
                 config=np.array(json.dumps(self._config.to_dict())),
                 positions=self.positions,
@@ -306,13 +318,14 @@ class Simulation:
     ) -> Simulation:
         """Restore a simulation written by save(), on any backend."""
         with np.load(Path(path), allow_pickle=False) as data:
-            if set(data.files) != SAVE_KEYS:
+            if "format" not in data.files or int(data["format"]) not in SAVE_KEYS:
+                raise StateError(f"{path} is not a softbody save of format 1 or {SAVE_FORMAT}")
+            expected = SAVE_KEYS[int(data["format"])]
+            if set(data.files) not in expected:
                 raise StateError(
                     f"{path} is not a softbody save: it holds {sorted(data.files)}, "
-                    f"expected {sorted(SAVE_KEYS)}"
+                    f"expected {' or '.join(str(sorted(k)) for k in expected)}"
                 )
-            if int(data["format"]) != SAVE_FORMAT:
-                raise StateError(f"{path}: save format {int(data['format'])} is not {SAVE_FORMAT}")
             fields = json.loads(str(data["config"]))
             if not isinstance(fields, dict) or set(fields) != set(Config.field_names()):
                 raise StateError(f"{path}: its config does not have the fields of Config")
@@ -329,6 +342,9 @@ class Simulation:
                 step_count=step_count,
                 gravity_enabled=bool(data["gravity_enabled"]),
                 external_magnitude=float(data["external_magnitude"]),
+                previous_positions=(
+                    data["previous_positions"] if "previous_positions" in data.files else None
+                ),
             )
         return sim
 
@@ -342,6 +358,7 @@ class Simulation:
             step_count=src._step_count,
             gravity_enabled=src._gravity_enabled,
             external_magnitude=src._external_magnitude,
+            previous_positions=src.previous_positions,
         )
 
     def _restore(
@@ -354,8 +371,15 @@ class Simulation:
         step_count,
         gravity_enabled,
         external_magnitude,
+        previous_positions=None,
     ) -> None:
-        self.set_state(positions, velocities)
+        if previous_positions is None:
+            self.set_state(positions, velocities)
+        else:
+            self._engine.set_positions_pair(
+                self._state_array("previous_positions", previous_positions),
+                self._state_array("positions", positions),
+            )
         self.set_pinned(pinned)
         self._forces = self._state_array("forces", forces).copy()
         self._push_forces()

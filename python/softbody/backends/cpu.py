@@ -7,7 +7,7 @@ import numpy as np
 from ..config import Config
 
 #: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
-STEPS_PER_PASS: tuple[int, ...] = (1,)
+STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 9))
 
 
 class CpuEngine:
@@ -36,6 +36,7 @@ class CpuEngine:
             cfg.dt,
             cfg.seed,
             threads,
+            steps_per_pass,
         )
         self._core.set_state(positions, velocities)
         self._core.set_pinned(pinned)
@@ -46,7 +47,7 @@ class CpuEngine:
 
     @property
     def steps_per_pass(self) -> int:
-        return 1
+        return self._core.steps_per_pass
 
     @property
     def device_positions(self) -> np.ndarray:
@@ -62,8 +63,14 @@ class CpuEngine:
     def velocities(self) -> np.ndarray:
         return self._core.velocities()
 
+    def previous_positions(self) -> np.ndarray | None:
+        return self._core.previous_positions()
+
     def set_state(self, positions: np.ndarray, velocities: np.ndarray) -> None:
         self._core.set_state(positions, velocities)
+
+    def set_positions_pair(self, previous: np.ndarray, positions: np.ndarray) -> None:
+        self._core.set_positions_pair(previous, positions)
 
     def set_pinned(self, pinned: np.ndarray) -> None:
         self._core.set_pinned(pinned)

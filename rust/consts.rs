@@ -1,0 +1,67 @@
+//! The float32 constants of a step, derived once from the float64 parameters.
+//!
+//! This is the one place they are computed: the Rust engine uses them directly, the CUDA
+//! host code and the NumPy baseline get them through `softbody._core.step_constants`.
+//! docs/step-contract.md gives their meaning; each is computed in float64 from the
+//! parameters and rounded once to float32.
+
+use crate::params::Params;
+
+/// What one step multiplies by. Forces (N) enter a step as displacement increments (m):
+/// `a dt^2 / 2 = f * dt^2 / (2 m)`, so every force coefficient is pre-multiplied by
+/// `gain = dt^2 / (2 m)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepConsts {
+    pub rows: usize,
+    pub cols: usize,
+    /// dt, s: turns an explicit velocity into a displacement (`d = v * dt`).
+    pub dt: f32,
+    /// dt^2 / (2 m), m/N: a user force's displacement per step.
+    pub gain: f32,
+    /// spring_coeff * dt^2 / (2 m), 1: a spring's displacement per metre of stretch.
+    pub spring_gain: f32,
+    /// Spring rest length, m.
+    pub rest_length: f32,
+    /// -damping_coeff * dt / (2 m), 1: the damper's share of the last displacement.
+    pub neg_damp_gain: f32,
+    /// -gravity * dt^2 / 2 when gravity is on, else 0, m.
+    pub gravity_step: f32,
+    /// external_magnitude * dt^2 / (2 m), m: scale of the random displacement.
+    pub external_gain: f32,
+    pub seed: u64,
+}
+
+impl StepConsts {
+    pub fn new(p: &Params, gravity_enabled: bool, external_magnitude: f64) -> Self {
+        let gain = p.dt * p.dt / (2.0 * p.mass);
+        StepConsts {
+            rows: p.rows,
+            cols: p.cols,
+            dt: p.dt as f32,
+            gain: gain as f32,
+            spring_gain: (p.spring_coeff * gain) as f32,
+            rest_length: p.rest_length as f32,
+            neg_damp_gain: (-p.damping_coeff * p.dt / (2.0 * p.mass)) as f32,
+            gravity_step: if gravity_enabled {
+                (-p.gravity * p.dt * p.dt / 2.0) as f32
+            } else {
+                0.0
+            },
+            external_gain: (external_magnitude * gain) as f32,
+            seed: p.seed,
+        }
+    }
+
+    /// The named float32 values, in a fixed order (for the Python side).
+    pub fn named(&self) -> [(&'static str, f32); 7] {
+        [
+            ("dt", self.dt),
+            ("gain", self.gain),
+            ("spring_gain", self.spring_gain),
+            ("rest_length", self.rest_length),
+            ("neg_damp_gain", self.neg_damp_gain),
+            ("gravity_step", self.gravity_step),
+            ("external_gain", self.external_gain),
+        ]
+    }
+}

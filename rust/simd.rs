@@ -1,0 +1,104 @@
+//! Run-time choice of vector instructions for the band kernel.
+//!
+//! Every variant evaluates the same IEEE float32 operations (the fused multiply-adds are
+//! explicit `mul_add`s, a hardware FMA or libm's correctly rounded `fmaf`), so results
+//! are identical at every width; only speed differs. A variant is chosen only when the
+//! CPU reports every feature it is compiled with.
+
+use crate::wavefront::{self, BandOut, PassInput, Scratch};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Simd {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    /// The widest variant this CPU runs (`SOFTBODY_SIMD=baseline|avx2` caps it).
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let cap = std::env::var("SOFTBODY_SIMD").unwrap_or_default();
+            let avx2 = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+            let avx512 = avx2
+                && is_x86_feature_detected!("avx512f")
+                && is_x86_feature_detected!("avx512dq")
+                && is_x86_feature_detected!("avx512vl");
+            match cap.as_str() {
+                "baseline" => {}
+                "avx2" if avx2 => return Simd::Avx2,
+                _ if avx512 => return Simd::Avx512,
+                _ if avx2 => return Simd::Avx2,
+                _ => {}
+            }
+        }
+        Simd::Baseline
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Baseline => "baseline",
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => "avx512",
+        }
+    }
+
+    /// One band of a pass, with the random force (`ext`) and velocity-mode (`vel`)
+    /// variants chosen here so the hot loop tests neither.
+    pub fn band(
+        self,
+        ext: bool,
+        vel: bool,
+        inp: PassInput<'_>,
+        out: BandOut<'_>,
+        s: &mut Scratch,
+    ) -> Option<usize> {
+        match (ext, vel) {
+            (false, false) => self.band_with::<false, false>(inp, out, s),
+            (false, true) => self.band_with::<false, true>(inp, out, s),
+            (true, false) => self.band_with::<true, false>(inp, out, s),
+            (true, true) => self.band_with::<true, true>(inp, out, s),
+        }
+    }
+
+    fn band_with<const EXT: bool, const VEL: bool>(
+        self,
+        inp: PassInput<'_>,
+        out: BandOut<'_>,
+        s: &mut Scratch,
+    ) -> Option<usize> {
+        match self {
+            Simd::Baseline => wavefront::band::<EXT, VEL>(inp, out, s),
+            // SAFETY: detect() picks a variant only when the CPU has all its features.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { band_avx2::<EXT, VEL>(inp, out, s) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { band_avx512::<EXT, VEL>(inp, out, s) },
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn band_avx2<const EXT: bool, const VEL: bool>(
+    inp: PassInput<'_>,
+    out: BandOut<'_>,
+    s: &mut Scratch,
+) -> Option<usize> {
+    wavefront::band::<EXT, VEL>(inp, out, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn band_avx512<const EXT: bool, const VEL: bool>(
+    inp: PassInput<'_>,
+    out: BandOut<'_>,
+    s: &mut Scratch,
+) -> Option<usize> {
+    wavefront::band::<EXT, VEL>(inp, out, s)
+}
