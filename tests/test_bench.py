@@ -583,20 +583,29 @@ def test_plots_are_written(tmp_path, all_docs):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_findings_state_what_the_data_show(all_docs, cpu_doc):
-    lead = facts.engines_lead(all_docs, "test")
-    assert "CUDA bit-exact 10×" in lead and "CUDA fast mode 45×" in lead  # 30 x 1.5 (K=4)
+def test_findings_state_what_the_data_show(all_docs):
+    lead = facts.gpu_lead(all_docs, "test")
+    assert lead == "At 8², CUDA bit-exact 10× and CUDA fast mode 45× as fast as the best CPU run"
     cpu_only = [d for d in all_docs if d["kind"] in ("cpu", "baseline")]
-    assert "NumPy" in facts.engines_lead(cpu_only, "test")
-    assert "GPU" in facts.engines_lead(cpu_only, "test")  # says there is no GPU data
-    assert "GPU runs" not in facts.engines_lead(cpu_only, "test")
+    assert facts.gpu_lead(cpu_only, "test") is None  # no GPU claimed without GPU data
+    assert "as fast as the NumPy baseline" in facts.numpy_lead(cpu_only, "test")
     assert facts.threads(1) == "1 thread" and facts.threads(2) == "2 threads"
     rec = {"backend": "cuda-fast", "steps_per_pass_asked": 4, "threads": None}
     assert facts.engine(rec) == "CUDA fast mode, 4 steps/launch"
+    assert facts.engine({**rec, "steps_per_pass_asked": 1}) == "CUDA fast mode, 1 step/launch"
     egl = {"records": [{"gl_renderer": "NVIDIA H100 80GB HBM3/PCIe/SSE2 (EGL, no Qt)"}]}
-    assert "through EGL (moderngl" in facts.drawn_by(
-        egl
-    ) and "NVIDIA H100 80GB HBM3," in facts.drawn_by(egl)
+    assert facts.drawn_by(egl) == (
+        "Drawn through EGL (moderngl, no Qt window) on NVIDIA H100 80GB HBM3, a compute card"
+    )
+
+
+def test_cpu_scaling_reads_the_thread_experiment(machine):
+    doc = sweeps.cpu_sweep([(4, 4)], "1,2,4,8", cores=2, bandwidth=False, machine=machine, **FAST)
+    for rec, rate in zip(doc["records"], (1.0, 1.8, 1.5, 0.9), strict=True):
+        rec["point_steps_per_s"] = rate
+    assert facts.cpu_scaling([doc], doc["label"]) == (
+        "One thread per core (2) runs 1.8× one thread at 4²; 4 and 8 threads run 0.50–0.83× as fast as 2"
+    )
 
 
 def test_report_fills_marked_blocks(tmp_path, all_docs):
@@ -612,8 +621,8 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
     assert "CUDA bit-exact is faster than the best CPU run" in text
     assert "| CUDA bit-exact | CUDA fast mode |" in text
-    assert "| cuda K=1 | cuda K=4 | cuda-fast K=1 | cuda-fast K=4 |" in text  # every variant
-    assert "**" in text  # the default's cell
+    variants = "| cuda K=1 (default) | cuda K=4 | cuda-fast K=1 | cuda-fast K=4 (default) |"
+    assert variants in text  # every variant, the defaults named
     assert "| cuda | 64² | 1 | 30.00 | 3.00 | 2.50 |" in text  # the call pattern
     assert "one-pass bound is the copy bandwidth" in text
     assert "1 threads" not in text

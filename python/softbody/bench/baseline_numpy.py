@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import grid
+from .. import _core, grid
 from ..config import Config
 from ..errors import SimulationDiverged, StateError
 
@@ -28,40 +28,48 @@ def uniform(seed: int, step: int, shape: tuple[int, int]) -> np.ndarray:
 
 
 class NumpyCloth:
-    """A Config's grid stepped with NumPy; the parts of the Simulation API a benchmark uses."""
+    """A Config's grid stepped with NumPy; the parts of the Simulation API a benchmark uses.
+
+    The state is the positions and the last step's displacement ``d = p - p_prev``
+    (``v * dt``); the step's float32 constants are the engines' own
+    (``softbody._core.step_constants``, docs/step-contract.md).
+    """
 
     backend, threads, steps_per_pass, stream = "numpy", 1, 1, None
 
     def __init__(self, config: Config | None = None, positions=None, velocities=None) -> None:
         self.config = cfg = Config() if config is None else config
         self.shape = cfg.shape
-        f32 = np.float32
-        # TODO(lead): derived constants from _core (one place for half_dt2, gravity force)
-        self._dt, self._mass, self._k = f32(cfg.dt), f32(cfg.mass), f32(cfg.spring_coeff)
-        self._rest, self._damping = f32(cfg.rest_length), f32(cfg.damping_coeff)
-        self._half_dt2 = (f32(0.5) * self._dt) * self._dt
-        self._gravity_force = -(f32(cfg.gravity) * self._mass)
         self._pinned = grid.pin_mask(*self.shape, cfg.pin)
         self.reset()
         if positions is not None:
             self._p = np.array(positions, dtype=np.float32)
-            self._v = (
-                np.zeros_like(self._p) if velocities is None else np.array(velocities, np.float32)
-            )
-            if self._p.shape != (*self.shape, 2) or self._v.shape != self._p.shape:
+            vel = np.zeros_like(self._p) if velocities is None else velocities
+            self._d = np.asarray(vel, np.float32) * self._constants()["dt"]
+            if self._p.shape != (*self.shape, 2) or self._d.shape != self._p.shape:
                 raise StateError(f"positions and velocities must have shape {(*self.shape, 2)}")
+            self._v0 = np.array(vel, np.float32)  # read back exactly until the first step
 
     def reset(self) -> None:
         """Back to the rest grid, at rest, with no user forces."""
         self._p = grid.rest_positions(self.config)
-        self._v = np.zeros_like(self._p)
+        self._d, self._v0 = np.zeros_like(self._p), np.zeros_like(self._p)
         self._forces = np.zeros_like(self._p)
         self.gravity_enabled = self.config.gravity_enabled
         self.external_magnitude = self.config.external_magnitude
         self.step_count = 0
 
+    def _constants(self) -> dict[str, np.float32]:
+        c = self.config
+        names = ("spring_coeff", "rest_length", "damping_coeff", "mass", "gravity", "dt", "seed")
+        args = [getattr(c, n) for n in names] + [self.gravity_enabled, self.external_magnitude]
+        return {k: np.float32(v) for k, v in _core.step_constants(c.rows, c.cols, *args)}
+
     positions = property(lambda self: self._p.copy())
-    velocities = property(lambda self: self._v.copy())
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._v0.copy() if self._v0 is not None else self._d / self._constants()["dt"]
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
         self._forces[row, col] += np.float32((fx, fy))
@@ -69,34 +77,34 @@ class NumpyCloth:
     def clear_forces(self) -> None:
         self._forces[:] = 0
 
-    def _springs(self, d: np.ndarray) -> np.ndarray:
-        """Force of each spring (d = far end - near end) on its near end."""
-        dist = np.sqrt((d * d).sum(axis=-1, keepdims=True))
-        s = np.divide(self._k * (dist - self._rest), dist, out=np.zeros_like(dist), where=dist > 0)
-        return s * d
-
     def step(self, n: int = 1) -> None:
         """Advance n steps; raises SimulationDiverged (state kept) on a non-finite position."""
+        k = self._constants()
+
+        def springs(d: np.ndarray) -> np.ndarray:  # each spring's pull on its near end
+            dist = np.sqrt((d * d).sum(axis=-1, keepdims=True))
+            stretch = np.divide(
+                dist - k["rest_length"], dist, out=np.zeros_like(dist), where=dist > 0
+            )
+            return k["spring_gain"] * stretch * d
+
         for _ in range(int(n)):
-            p, v = self._p, self._v
-            f = -self._damping * v
-            if self.gravity_enabled:
-                f[..., 1] += self._gravity_force
+            p = self._p
+            move = self._d + k["neg_damp_gain"] * self._d  # the last step's, damped
+            move[..., 1] += k["gravity_step"]
             if self.external_magnitude:
-                u = uniform(self.config.seed, self.step_count, self.shape)
-                f += np.float32(self.external_magnitude) * u
-            s = self._springs(p[:, 1:] - p[:, :-1])  # between neighbours in a row
-            f[:, :-1] += s
-            f[:, 1:] -= s
-            s = self._springs(p[1:] - p[:-1])  # between neighbours in a column
-            f[:-1] += s
-            f[1:] -= s
-            f += self._forces
-            new = (p + v * self._dt) + (f / self._mass) * self._half_dt2
+                move += k["external_gain"] * uniform(self.config.seed, self.step_count, self.shape)
+            s = springs(p[:, 1:] - p[:, :-1])  # between neighbours in a row
+            move[:, :-1] += s
+            move[:, 1:] -= s
+            s = springs(p[1:] - p[:-1])  # between neighbours in a column
+            move[:-1] += s
+            move[1:] -= s
+            new = p + (move + k["gain"] * self._forces)
             new[self._pinned] = p[self._pinned]
             if not np.isfinite(new).all():
                 raise SimulationDiverged(
                     self.step_count, f"step {self.step_count} diverged (numpy)"
                 )
-            self._p, self._v = new, (new - p) / self._dt
+            self._p, self._d, self._v0 = new, new - p, None
             self.step_count += 1

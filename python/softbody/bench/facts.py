@@ -23,14 +23,19 @@ def threads(n: int | None) -> str:
     return f"{n} thread" + ("" if n == 1 else "s")
 
 
+def steps(k: int, per: str) -> str:
+    return f"{k} step{'s' * (k != 1)}/{per}"
+
+
 def engine(rec: dict, variant: bool = True) -> str:
     """``CPU (Rust), 16 threads``, ``CUDA fast mode, 4 steps/launch``, ``NumPy baseline``."""
     name = BACKEND_NAMES.get(rec["backend"], rec["backend"])
     if rec.get("threads") and rec["backend"] in ("cpu", "cpu-native"):
         name += f", {threads(rec['threads'])}"
     if variant and rec.get("steps_per_pass_asked") is not None:
-        per = "pass" if rec["backend"] == "cpu" else "launch"
-        name += f", {rec['steps_per_pass_asked']} steps/{per}"
+        name += ", " + steps(
+            rec["steps_per_pass_asked"], "pass" if rec["backend"] == "cpu" else "launch"
+        )
     return name
 
 
@@ -89,33 +94,47 @@ def cpu_scaling(docs: list[dict], label: str) -> str | None:
     return text[:1].upper() + text[1:] if parts else None
 
 
-def engines_lead(docs: list[dict], label: str) -> str | None:
-    """How far the fastest engine is ahead of the best CPU run (or the CPU of NumPy)."""
+def gpu_lead(docs: list[dict], label: str) -> str | None:
+    """How far each GPU engine is ahead of the best CPU run, at the largest common size."""
     cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
-    base = by_points(R.records(docs, "baseline", label))
     gpus = [(b, by_points(gpu_default(docs, label, b))) for b in GPU_BACKENDS]
     gpus = [(b, g) for b, g in gpus if set(g) & set(cpu)]
-    if gpus:
-        p = max(set(cpu) & set.intersection(*(set(g) for _, g in gpus)))
-        lead = ", ".join(f"{BACKEND_NAMES[b]} {ratio(g[p], cpu[p]):.0f}×" for b, g in gpus)
-        return f"At {size(cpu[p])} the GPU runs {lead} the best CPU run"
-    if common := sorted(set(cpu) & set(base)):
-        xs = [ratio(cpu[p], base[p]) for p in common]
-        return f"The CPU engine runs {_range(xs, 1)} the NumPy baseline (no GPU measured here)"
+    if not gpus:
+        return None
+    p = max(set(cpu).intersection(*(g for _, g in gpus)))
+    lead = " and ".join(f"{BACKEND_NAMES[b]} {ratio(g[p], cpu[p]):.0f}×" for b, g in gpus)
+    return f"At {size(cpu[p])}, {lead} as fast as the best CPU run"
+
+
+def numpy_lead(docs: list[dict], label: str) -> str | None:
+    cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
+    base = by_points(R.records(docs, "baseline", label))
+    xs = [ratio(cpu[p], base[p]) for p in sorted(set(cpu) & set(base))]
+    return f"The CPU engine runs {_range(xs, 1)} as fast as the NumPy baseline" if xs else None
+
+
+def groups(recs, key) -> dict:
+    """Records by ``key(record)``, keys in the order first seen, each list by size."""
+    out: dict = {}
+    for r in recs:
+        out.setdefault(key(r), []).append(r)
+    return {k: sorted(v, key=lambda r: r["points"]) for k, v in out.items()}
+
+
+def extra_s(base: dict | None, rec: dict | None) -> float | None:
+    """Seconds a frame of ``rec`` takes beyond the same frame of ``base``."""
+    if base and rec:
+        return rec["median_s"] / rec["frames"] - base["median_s"] / base["frames"]
     return None
 
 
 def draw_shares(doc: dict) -> dict[tuple, float]:
-    """Share of each drawn frame spent beyond the same frame without drawing, by
-    (backend, points, substeps)."""
-    frame = {
-        (r["backend"], r["points"], r["substeps"], r["mode"]): r["median_s"] / r["frames"]
-        for r in doc["records"]
-    }
+    """Share of each drawn frame spent drawing, by (backend, points, substeps)."""
+    index = {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
     return {
-        k[:3]: (t - frame[(*k[:3], "physics")]) / t
-        for k, t in frame.items()
-        if k[3] == "draw" and (*k[:3], "physics") in frame
+        k[:3]: extra_s(index[(*k[:3], "physics")], r) / (r["median_s"] / r["frames"])
+        for k, r in index.items()
+        if k[3] == "draw" and (*k[:3], "physics") in index
     }
 
 
@@ -133,7 +152,7 @@ def graphics_lead(docs: list[dict], label: str) -> str | None:
             drawn.setdefault((r["points"], r["substeps"]), []).append(r["fps"])
     spreads = [max(v) / min(v) for v in drawn.values() if len(v) > 1]
     if spreads and max(spreads) < 1.5:
-        text += ", so drawn, every engine gives about the same frame rate"
+        text += ", so with drawing every engine gives about the same frame rate"
     return text
 
 
@@ -144,10 +163,10 @@ def drawn_by(doc: dict) -> str | None:
         return None
     if "(EGL" in renderer:
         name = renderer.split("(EGL")[0].split("/")[0].strip()
-        return f"drawn through EGL (moderngl, no Qt window) on {name}, a compute card"
+        return f"Drawn through EGL (moderngl, no Qt window) on {name}, a compute card"
     if "llvmpipe" in renderer:
-        return f"drawn by the viewer (Qt) on {renderer}: OpenGL in software, on the CPU"
-    return f"drawn by the viewer (Qt) on {renderer}"
+        return f"Drawn by the viewer (Qt) on {renderer}: OpenGL in software, on the CPU"
+    return f"Drawn by the viewer (Qt) on {renderer}"
 
 
 def machine(doc: dict) -> str:

@@ -74,13 +74,12 @@ def _axes(ax, recs: list[dict], ylabel: str) -> None:
     ax.grid(True, which="both", alpha=0.3)
 
 
-def _save(fig, title: str, subtitle: str, path: Path, loc: str = "outside right upper") -> Path:
+def _save(fig, title: str, subtitle: str, path: Path, ncols: int = 2) -> Path:
     entries: dict = {}  # one legend for the figure, beside the axes, each label once
     for ax in fig.axes:
         for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
             entries.setdefault(text, handle)
-    ncols = 1 if "right" in loc else len(entries)
-    fig.legend(list(entries.values()), list(entries), loc=loc, fontsize=8, ncols=ncols)
+    fig.legend(entries.values(), entries, loc="outside lower center", fontsize=8, ncols=ncols)
     fig.suptitle(f"{title}\n{subtitle}", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
@@ -96,12 +95,18 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     cores = doc["parameters"].get("cores")
     counts = sorted({r["threads"] for r in doc["records"]})
     colour = {t: f"C{i}" for i, t in enumerate(counts)}
-    for (t, k), recs in _groups(doc["records"], "threads", "steps_per_pass_asked").items():
-        name = facts.engine(recs[0]) + (f" ({t / cores:g}x cores)" if cores else "")
+    for (t, k), recs in facts.groups(
+        doc["records"], lambda r: (r["threads"], r.get("steps_per_pass_asked"))
+    ).items():
+        name = facts.engine(recs[0])
+        if cores and t % cores == 0:
+            name += " (one per core)" if t == cores else f" ({t // cores}x cores)"
         style = {"color": colour[t], "ls": "-" if k is None else "--"}
         ax_t.plot(*_xy(recs, "step_s"), marker="o", ms=4, **style)
         _line(ax_r, recs, name, **style)
-    for (t,), recs in _groups(R.records(docs, "criterion", label), "threads").items():
+    for (t,), recs in facts.groups(
+        R.records(docs, "criterion", label), lambda r: (r["threads"],)
+    ).items():
         recs = [r for r in recs if "point_steps_per_s" in r]
         ax_r.plot(*_xy(recs), "x", ms=7, color=colour.get(t, "k"), label=facts.engine(recs[0]))
     _bound(ax_r, doc, "CPU", "--")
@@ -109,13 +114,6 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _axes(ax_r, doc["records"], "point-steps per second")
     title = facts.cpu_scaling(docs, label) or "The CPU engine at each thread count"
     return _save(fig, title, facts.machine(doc), out_dir / f"cpu-{label}.png")
-
-
-def _groups(recs: list[dict], *keys: str) -> dict[tuple, list[dict]]:
-    out: dict[tuple, list[dict]] = {}
-    for r in recs:
-        out.setdefault(tuple(r.get(k) for k in keys), []).append(r)
-    return {k: sorted(v, key=lambda r: r["points"]) for k, v in sorted(out.items(), key=str)}
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
@@ -143,7 +141,9 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
         name = facts.BACKEND_NAMES[backend]
         default = facts.gpu_default(docs, label, backend)
         if default:
-            _line(ax, default, f"{name}, default steps/launch", color=colour)
+            ks = sorted({r["steps_per_pass"] for r in default})
+            per = facts.steps(ks[0], "launch") if len(ks) == 1 else "the engine's choice"
+            _line(ax, default, f"{name} (default: {per})", color=colour)
         fastest = R.best_per_size(facts.gpu_variants(docs, label, backend))
         if fastest:  # the best steps_per_pass at each size, not a mode of its own
             _line(
@@ -159,7 +159,9 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax, cpu, "CPU", "--")
     _bound(ax, gpu, "GPU", ":")
     _axes(ax, every, "point-steps per second")
-    title = facts.engines_lead(docs, label) or "The engines side by side"
+    title = (
+        facts.gpu_lead(docs, label) or facts.numpy_lead(docs, label) or "The engines side by side"
+    )
     return _save(fig, title, facts.machine(cpu or gpu or base), out_dir / f"engines-{label}.png")
 
 
@@ -167,13 +169,13 @@ def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     doc = R.document(docs, "graphics", label)
     if doc is None or not doc["records"]:
         return None
-    panels = _groups(doc["records"], "substeps", "backend")
+    panels = facts.groups(doc["records"], lambda r: (r["substeps"], r["backend"]))
     substeps = sorted({k for k, _ in panels})
     backends = [b for b in facts.BACKEND_NAMES if any(k[1] == b for k in panels)]
     fig, axes = _pyplot().subplots(
         len(substeps),
         len(backends),
-        figsize=(3.8 * len(backends) + 1, 3.2 * len(substeps) + 1.2),
+        figsize=(max(9, 3.8 * len(backends) + 1), 3.2 * len(substeps) + 1.4),
         squeeze=False,
         sharey=True,
         layout="constrained",
@@ -188,11 +190,9 @@ def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
         ax.set_title(
             f"{facts.engine(recs[0], variant=False)}, {k} step{'s' * (k != 1)}/frame", fontsize=9
         )
-    subtitle = "; ".join(filter(None, [facts.machine(doc), facts.drawn_by(doc)]))
+    subtitle = "\n".join(filter(None, [facts.machine(doc), facts.drawn_by(doc)]))
     title = facts.graphics_lead(docs, label) or "Frame rates with and without drawing"
-    return _save(
-        fig, title, subtitle, out_dir / f"graphics-{label}.png", loc="outside lower center"
-    )
+    return _save(fig, title, subtitle, out_dir / f"graphics-{label}.png", ncols=3)
 
 
 def plot_all(docs: list[dict], out_dir: str | Path = FIGURES_DIR) -> list[Path]:
