@@ -271,6 +271,7 @@ def fake_cupy(monkeypatch):
         __version__="fake",
         cuda=cuda,
         ones=np.ones,
+        copyto=np.copyto,
         empty_like=np.empty_like,
         float64=np.float64,
         get_default_memory_pool=lambda: types.SimpleNamespace(free_all_blocks=lambda: None),
@@ -619,7 +620,7 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     text = doc.read_text()
     assert "kept line" in text and "left alone" in text and "\nold\n" not in text
     assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
-    assert "CUDA bit-exact is faster than the best CPU run" in text
+    assert "CUDA bit-exact beats the best CPU run from 6x10 (10.0x there)" in text
     assert "| CUDA bit-exact | CUDA fast mode |" in text
     variants = "| cuda K=1 (default) | cuda K=4 | cuda-fast K=1 | cuda-fast K=4 (default) |"
     assert variants in text  # every variant, the defaults named

@@ -14,6 +14,11 @@ from pathlib import Path
 
 from .. import Config, steps_per_pass_options
 from ..errors import ConfigError, SoftbodyError
+from . import gpu, measure, sweeps
+from .criterion import CRITERION_DIR, criterion_document
+from .plot import FIGURES_DIR, plot_all
+from .report import update_document
+from .results import RESULTS_DIR, load_all, write
 
 EPILOG = """\
 examples:
@@ -37,7 +42,6 @@ def _usage(parse):
         except (ConfigError, ValueError) as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
-    check.__name__ = parse.__name__  # argparse names the type in its message
     return check
 
 
@@ -56,21 +60,6 @@ def _setting(pair: str) -> tuple[str, object]:
 
 
 @_usage
-def _sizes(text: str):
-    from .sweeps import parse_sizes
-
-    return parse_sizes(text)
-
-
-@_usage
-def _threads(text: str) -> str:
-    from .sweeps import parse_threads
-
-    parse_threads(text, 1)  # the syntax now; what "Nx" means waits for --cores
-    return text
-
-
-@_usage
 def _cpu_depths(text: str) -> list[int | None]:
     """``all``, or ``default`` and integers among the CPU engine's options."""
     allowed = steps_per_pass_options("cpu")
@@ -86,30 +75,21 @@ def _words(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
-@_usage
-def _ints(text: str) -> list[int]:
-    return [int(s) for s in _words(text)]
+_ints = _usage(lambda text: [int(s) for s in _words(text)])
+_sizes = _usage(sweeps.parse_sizes)
+_threads = _usage(lambda text: sweeps.parse_threads(text, 1) and text)  # "Nx" waits for --cores
 
 
 def cmd_sweep(args) -> int:
-    """Run ``args.sweep`` with the sweep's own options and the shared ones; save it."""
-    from .results import write
-
-    settings = {n: getattr(args, n) for n in ("repeats", "min_repeat_s", "warmup_s", "label")}
-    settings |= {
-        "config": Config(**dict(args.set)),
-        "steps": args.units,
-        "progress": not args.quiet,
-    }
-    doc = args.sweep(args.sizes, **{n: getattr(args, n) for n in args.own}, **settings)
+    """Run ``args.sweep`` with its options (each a keyword of the sweep's); save it."""
+    opts = {n: getattr(args, n) for n in args.own}
+    doc = args.sweep(config=Config(**dict(opts.pop("set"))), **opts)
     doc["parameters"]["argv"] = sys.argv[1:]
     json_path, csv_path = write(doc, args.out)
     print(f"{doc['kind']} on {doc['label']}:")
     for r in doc["records"]:
         what = f"{r['backend']} {r['rows']}x{r['cols']} threads={r['threads']}"
-        what += f" K={r['steps_per_pass']}" + (
-            f" {r['mode']} x{r['substeps']}" if "mode" in r else ""
-        )
+        what += f" K={r['steps_per_pass']} {r.get('mode', '')} {r.get('substeps', '')}"
         print(f"  {what:<52} {r['point_steps_per_s'] / 1e6:>12,.1f} M point-steps/s")
     for c in doc.get("calls", []):
         calls = ", ".join(f"{x:.2f}" for x in c["us_per_step"])
@@ -121,25 +101,15 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_criterion(args) -> int:
-    from .criterion import criterion_document
-    from .results import write
-
     doc = criterion_document(args.dir, label=args.label)
     print(f"wrote {write(doc, args.out)[0]} ({len(doc['records'])} criterion benchmarks)")
     return 0
 
 
 def cmd_plot(args) -> int:
-    from .plot import plot_all
-    from .report import update_document
-    from .results import load_all
-
     docs = load_all(args.results)
     if not docs:
-        print(
-            f"softbody bench plot: no results in {', '.join(map(str, args.results))}",
-            file=sys.stderr,
-        )
+        print(f"softbody bench plot: no results in {args.results}", file=sys.stderr)
         return 1
     for path in plot_all(docs, args.out):
         print(f"wrote {path}")
@@ -150,45 +120,32 @@ def cmd_plot(args) -> int:
 
 # --- parser -----------------------------------------------------------------------------
 def _sweep(sub, name: str, text: str, sweep, sizes, unit: str = "steps"):
-    """A sweep's parser with the options every sweep shares; returns an add_argument
-    for the sweep's own options, which reach ``sweep`` as keywords of their names."""
-    from . import measure
-    from .results import RESULTS_DIR
-
+    """A sweep's parser with the options every sweep shares; returns its add_argument.
+    Every option reaches ``sweep`` as the keyword its ``dest`` names."""
     p = sub.add_parser(
         name, help=text, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     own: list[str] = []
     p.set_defaults(func=cmd_sweep, sweep=sweep, own=own)
-    listed = ",".join(f"{r}x{c}" for r, c in sizes)
-    p.add_argument("--sizes", type=_sizes, default=list(sizes), help=f"N, RxC or lo..hi ({listed})")
-    t = p.add_argument_group("timing").add_argument
-    t(f"--{unit}", type=int, dest="units", help=f"{unit} per repeat (default: calibrated)")
-    t("--repeats", type=int, default=measure.REPEATS, help="timed repeats (default %(default)s)")
-    t("--min-repeat-s", type=float, default=measure.MIN_REPEAT_S, help="shortest repeat, s")
-    t("--warmup-s", type=float, default=measure.WARMUP_S, help="untimed warm-up per point, s")
-    o = p.add_argument_group("output").add_argument
-    o(
-        "--set",
-        type=_setting,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="Config field",
-    )
-    o("--label", help="machine name in file names (default: CPU model, cores, GPU)")
-    o("--out", type=Path, default=RESULTS_DIR, help="results folder (default: %(default)s)")
-    o("--quiet", action="store_true", help="no progress bar")
-    return lambda *flags, **kw: own.append(p.add_argument(*flags, **kw).dest)
+
+    def add(*flags, **kw) -> None:
+        own.append(p.add_argument(*flags, **kw).dest)
+
+    listed = ",".join(str(r) if r == c else f"{r}x{c}" for r, c in sizes)
+    add("--sizes", type=_sizes, default=list(sizes), help=f"N, RxC or lo..hi (default {listed})")
+    add(f"--{unit}", type=int, dest="units", help=f"{unit} per timed repeat (default: calibrated)")
+    add("--repeats", type=int, default=measure.REPEATS, help="timed repeats (default 5)")
+    add("--min-repeat-s", type=float, default=measure.MIN_REPEAT_S, help="shortest repeat, s")
+    add("--warmup-s", type=float, default=measure.WARMUP_S, help="untimed warm-up per point, s")
+    add("--set", type=_setting, action="append", default=[], metavar="FIELD=VALUE", help="Config")
+    add("--label", help="machine name in file names (default: CPU model, cores, GPU)")
+    add("--quiet", action="store_false", dest="progress", help="no progress bar")
+    p.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (%(default)s)")
+    return add
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add ``bench`` and its sub-commands to the package CLI's subparsers."""
-    from . import gpu, sweeps
-    from .criterion import CRITERION_DIR
-    from .plot import FIGURES_DIR
-    from .results import RESULTS_DIR
-
     bench = subparsers.add_parser(
         "bench",
         help="benchmark sweeps and figures",

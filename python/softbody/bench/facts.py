@@ -32,10 +32,8 @@ def engine(rec: dict, variant: bool = True) -> str:
     name = BACKEND_NAMES.get(rec["backend"], rec["backend"])
     if rec.get("threads") and rec["backend"] in ("cpu", "cpu-native"):
         name += f", {threads(rec['threads'])}"
-    if variant and rec.get("steps_per_pass_asked") is not None:
-        name += ", " + steps(
-            rec["steps_per_pass_asked"], "pass" if rec["backend"] == "cpu" else "launch"
-        )
+    if variant and (k := rec.get("steps_per_pass_asked")) is not None:
+        name += ", " + steps(k, "pass" if rec["backend"] == "cpu" else "launch")
     return name
 
 
@@ -47,13 +45,27 @@ def by_points(recs) -> dict[int, dict]:
     return {r["points"]: r for r in recs}
 
 
+def groups(recs, key) -> dict:
+    """Records by ``key(record)``, keys in the order first seen, each list by size."""
+    out: dict = {}
+    for r in recs:
+        out.setdefault(key(r), []).append(r)
+    return {k: sorted(v, key=lambda r: r["points"]) for k, v in out.items()}
+
+
+def per_size(recs: list[dict], field: str) -> str:
+    return ", ".join(f"{size(r)} {r[field]}" for r in recs)
+
+
+def _range(xs: list[float], digits: int = 2) -> str:
+    lo, hi = f"{min(xs):.{digits}f}", f"{max(xs):.{digits}f}"
+    return f"{lo}×" if lo == hi else f"{lo}–{hi}×"
+
+
 def cpu_threads(docs: list[dict], label: str) -> dict[int, dict[int, dict]]:
     """CPU records at the engine's default depth: {threads: {points: record}}."""
-    out: dict[int, dict[int, dict]] = {}
-    for r in R.records(docs, "cpu", label):
-        if R.is_default(r):
-            out.setdefault(r["threads"], {})[r["points"]] = r
-    return out
+    recs = [r for r in R.records(docs, "cpu", label) if R.is_default(r)]
+    return {t: by_points(v) for (t,), v in groups(recs, lambda r: (r["threads"],)).items()}
 
 
 def gpu_default(docs: list[dict], label: str, backend: str) -> list[dict]:
@@ -64,46 +76,40 @@ def gpu_variants(docs: list[dict], label: str, backend: str) -> list[dict]:
     return [r for r in R.records(docs, "gpu", label, backend=backend) if not R.is_default(r)]
 
 
-def _range(xs: list[float], digits: int = 2) -> str:
-    lo, hi = min(xs), max(xs)
-    return (
-        f"{lo:.{digits}f}×"
-        if f"{lo:.{digits}f}" == f"{hi:.{digits}f}"
-        else f"{lo:.{digits}f}–{hi:.{digits}f}×"
-    )
-
-
 def cpu_scaling(docs: list[dict], label: str) -> str | None:
     """One thread per core against one thread, and more threads against one per core."""
-    doc, by_t = R.document(docs, "cpu", label), cpu_threads(docs, label)
-    cores = (doc or {}).get("parameters", {}).get("cores")
+    by_t, parts = cpu_threads(docs, label), []
+    cores = (R.document(docs, "cpu", label) or {}).get("parameters", {}).get("cores")
     if cores not in by_t:
         return None
-    at_cores, parts = by_t[cores], []
-    if 1 in by_t and cores != 1 and (common := sorted(set(by_t[1]) & set(at_cores))):
-        p = common[-1]
-        parts.append(
-            f"one thread per core ({cores}) runs {ratio(at_cores[p], by_t[1][p]):.1f}× one thread at {size(at_cores[p])}"
-        )
+    if 1 in by_t and cores != 1 and (common := sorted(set(by_t[1]) & set(by_t[cores]))):
+        x, p = ratio(by_t[cores][common[-1]], by_t[1][common[-1]]), by_t[1][common[-1]]
+        parts.append(f"One thread per core ({cores}) runs {x:.1f}× one thread at {size(p)}")
     more = [t for t in sorted(by_t) if t > cores]
-    ratios = [ratio(by_t[t][p], at_cores[p]) for t in more for p in by_t[t] if p in at_cores]
-    if ratios:
-        names = " and ".join(str(t) for t in more)
-        parts.append(f"{names} threads run {_range(ratios)} as fast as {cores}")
-    text = "; ".join(parts)
-    return text[:1].upper() + text[1:] if parts else None
+    if xs := [ratio(by_t[t][p], by_t[cores][p]) for t in more for p in by_t[t] if p in by_t[cores]]:
+        parts.append(f"{' and '.join(map(str, more))} threads run {_range(xs)} as fast as {cores}")
+    return "; ".join(parts) or None
 
 
 def gpu_lead(docs: list[dict], label: str) -> str | None:
     """How far each GPU engine is ahead of the best CPU run, at the largest common size."""
     cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
     gpus = [(b, by_points(gpu_default(docs, label, b))) for b in GPU_BACKENDS]
-    gpus = [(b, g) for b, g in gpus if set(g) & set(cpu)]
-    if not gpus:
+    if not (gpus := [(b, g) for b, g in gpus if set(g) & set(cpu)]):
         return None
     p = max(set(cpu).intersection(*(g for _, g in gpus)))
     lead = " and ".join(f"{BACKEND_NAMES[b]} {ratio(g[p], cpu[p]):.0f}×" for b, g in gpus)
     return f"At {size(cpu[p])}, {lead} as fast as the best CPU run"
+
+
+def gpu_ahead(docs: list[dict], label: str, backend: str) -> str | None:
+    """From which size on a GPU engine beats the best CPU run."""
+    cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
+    g = by_points(gpu_default(docs, label, backend))
+    if ahead := [p for p in sorted(set(g) & set(cpu)) if ratio(g[p], cpu[p]) > 1]:
+        there = f"{ratio(g[ahead[0]], cpu[ahead[0]]):.1f}x there"
+        return f"{BACKEND_NAMES[backend]} beats the best CPU run from {size(g[ahead[0]])} ({there})"
+    return None
 
 
 def numpy_lead(docs: list[dict], label: str) -> str | None:
@@ -111,14 +117,6 @@ def numpy_lead(docs: list[dict], label: str) -> str | None:
     base = by_points(R.records(docs, "baseline", label))
     xs = [ratio(cpu[p], base[p]) for p in sorted(set(cpu) & set(base))]
     return f"The CPU engine runs {_range(xs, 1)} as fast as the NumPy baseline" if xs else None
-
-
-def groups(recs, key) -> dict:
-    """Records by ``key(record)``, keys in the order first seen, each list by size."""
-    out: dict = {}
-    for r in recs:
-        out.setdefault(key(r), []).append(r)
-    return {k: sorted(v, key=lambda r: r["points"]) for k, v in out.items()}
 
 
 def extra_s(base: dict | None, rec: dict | None) -> float | None:
@@ -140,18 +138,18 @@ def draw_shares(doc: dict) -> dict[tuple, float]:
 
 def graphics_lead(docs: list[dict], label: str) -> str | None:
     doc = R.document(docs, "graphics", label)
-    shares = draw_shares(doc) if doc else {}
-    if not shares:
+    if not (shares := draw_shares(doc) if doc else {}):
         return None
     text = (
         f"Drawing takes {_range([100 * x for x in shares.values()], 0)[:-1]}% of each drawn frame"
     )
-    drawn: dict[tuple, list[float]] = {}
-    for r in doc["records"]:
-        if r["mode"] == "draw":
-            drawn.setdefault((r["points"], r["substeps"]), []).append(r["fps"])
-    spreads = [max(v) / min(v) for v in drawn.values() if len(v) > 1]
-    if spreads and max(spreads) < 1.5:
+    drawn = groups([r for r in doc["records"] if r["mode"] == "draw"], lambda r: r["substeps"])
+    fps = [
+        [r["fps"] for r in recs if r["points"] == p]
+        for recs in drawn.values()
+        for p in by_points(recs)
+    ]
+    if all(len(v) > 1 and max(v) / min(v) < 1.5 for v in fps):  # several engines, alike
         text += ", so with drawing every engine gives about the same frame rate"
     return text
 
@@ -164,13 +162,11 @@ def drawn_by(doc: dict) -> str | None:
     if "(EGL" in renderer:
         name = renderer.split("(EGL")[0].split("/")[0].strip()
         return f"Drawn through EGL (moderngl, no Qt window) on {name}, a compute card"
-    if "llvmpipe" in renderer:
-        return f"Drawn by the viewer (Qt) on {renderer}: OpenGL in software, on the CPU"
-    return f"Drawn by the viewer (Qt) on {renderer}"
+    software = ": OpenGL in software, on the CPU" if "llvmpipe" in renderer else ""
+    return f"Drawn by the viewer (Qt) on {renderer}{software}"
 
 
 def machine(doc: dict) -> str:
-    hw = doc.get("hardware") or {}
-    cpu, gpu = hw.get("cpu") or {}, hw.get("gpu") or {}
+    cpu, gpu = doc["hardware"].get("cpu") or {}, doc["hardware"].get("gpu") or {}
     text = f"{cpu.get('model', '?')}, {cpu.get('available_cpus', '?')} CPUs"
     return text + (f"; {gpu['name']}" if gpu.get("name") else "")

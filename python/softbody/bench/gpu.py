@@ -11,30 +11,16 @@ from __future__ import annotations
 from collections.abc import Iterable
 from functools import partial
 
-from .. import Config, Simulation, available_backends, steps_per_pass_options
-from ..errors import BackendUnavailableError
+from .. import Config, Simulation, steps_per_pass_options
 from . import hardware
 from .measure import EventClock, summarise, timed_call
-from .sweeps import Run, Size, asked, engine_point, free_memory, skip, time_points
+from .sweeps import RECOVERABLE, Run, Size, engine_point, free_memory, skip, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
 GPU_BACKENDS = ("cuda", "cuda-fast")
 #: The call pattern of a user on a small grid (issue 10): a fresh simulation, one
 #: warm-up call, then CALLS calls of step(CALL_STEPS), each timed on its own.
 CALL_SIZES, CALL_STEPS, CALLS = (64, 256), 2000, 5
-
-
-def unavailable_reason(backends: Iterable[str]) -> str | None:
-    """Why one of ``backends`` cannot run here (the Simulation API's words), or None."""
-    have = available_backends()
-    for backend in backends:
-        if backend not in have:
-            try:
-                Simulation(Config(rows=2, cols=2), backend=backend)
-            except BackendUnavailableError as exc:
-                return str(exc)
-            return f"backend {backend!r} is not available here"
-    return None
 
 
 def variants(backend: str) -> list[int | None]:
@@ -67,36 +53,28 @@ def gpu_sweep(
     """Every variant of ``backends`` at every size, plus the call pattern on the small
     grids; raises BackendUnavailableError where one of them cannot run."""
     backends = list(backends)
-    reason = unavailable_reason(backends)
-    if reason is not None:
-        raise BackendUnavailableError(reason)
+    for b in backends:  # raises BackendUnavailableError, saying why, where one cannot run
+        Simulation(Config(rows=2, cols=2), backend=b)
     run, sizes = Run(**settings), list(sizes)
     table = {b: variants(b) for b in backends}
     doc = run.document("gpu", sizes=sizes, backends=backends, steps_per_pass=table)
     copy = hardware.device_copy_bandwidth(copy_bytes) if bandwidth else None
     doc["bandwidth"]["device_copy"] = copy
-    points = [
-        (
-            f"{b} {r}x{c} steps_per_pass={asked(k)}",
-            engine_point(
-                partial(Simulation, run.grid(r, c), b, steps_per_pass=k),
-                events=True,
-                steps_per_pass_asked=k,
-                copy_gbps=copy and copy["gbps"],
-            ),
-        )
-        for r, c in sizes
-        for b in backends
-        for k in table[b]
-    ]
-    time_points(run, doc, "bench gpu", points)
+
+    def point(r: int, c: int, b: str, k: int | None):
+        make = partial(Simulation, run.grid(r, c), b, steps_per_pass=k)
+        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
+        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
+
+    time_points(
+        run, doc, "bench gpu", [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
+    )
     doc["calls"] = []
-    for b in backends if calls else ():
-        for n in CALL_SIZES:
-            try:
-                doc["calls"].append(call_pattern(run.config, b, n))
-            except (MemoryError, RuntimeError, ValueError) as exc:
-                skip(doc, f"{b} {n}x{n} call pattern", exc)
-            finally:
-                free_memory()
+    for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
+        try:
+            doc["calls"].append(call_pattern(run.config, b, n))
+        except RECOVERABLE as exc:
+            skip(doc, f"{b} {n}x{n} call pattern", exc)
+        finally:
+            free_memory()
     return doc

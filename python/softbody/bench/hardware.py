@@ -12,13 +12,13 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 
 import numpy as np
 
 from ..machine import cpu_model
-from .measure import EventClock, summarise
+from .measure import EventClock, summarise, timed_call
 
 MIB = 1 << 20
 HOST_COPY_BYTES = 512 * MIB  # per array: beyond any last-level cache (some VMs report 300 MB)
@@ -50,13 +50,8 @@ def cpu_info() -> dict[str, object]:
         memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
         memory = None
-    return {
-        "model": cpu_model(),
-        "logical_cpus": os.cpu_count(),
-        "available_cpus": available_cores(),
-        "arch": platform.machine(),
-        "memory_bytes": memory,
-    }
+    cpu = {"model": cpu_model(), "logical_cpus": os.cpu_count(), "arch": platform.machine()}
+    return cpu | {"available_cpus": available_cores(), "memory_bytes": memory}
 
 
 def gpu_info() -> dict[str, object] | None:
@@ -68,16 +63,12 @@ def gpu_info() -> dict[str, object] | None:
         props = rt.getDeviceProperties(0)
     except Exception:  # noqa: BLE001 - no CuPy, no driver, no device: no GPU to report
         return None
-    name = props["name"]
-    return {
-        "name": name.decode() if isinstance(name, bytes) else str(name),
-        "driver": _run("nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader"),
-        "compute_capability": f"{props['major']}.{props['minor']}",
-        "multiprocessors": props["multiProcessorCount"],
-        "memory_bytes": props["totalGlobalMem"],
-        "cuda_runtime": rt.runtimeGetVersion(),
-        "cuda_driver_api": rt.driverGetVersion(),
-    }
+    name = props["name"].decode() if isinstance(props["name"], bytes) else str(props["name"])
+    driver = _run("nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader")
+    gpu = {"name": name, "driver": driver, "memory_bytes": props["totalGlobalMem"]}
+    gpu |= {"compute_capability": f"{props['major']}.{props['minor']}"}
+    gpu |= {"multiprocessors": props["multiProcessorCount"], "cuda_runtime": rt.runtimeGetVersion()}
+    return gpu | {"cuda_driver_api": rt.driverGetVersion()}
 
 
 def software_info() -> dict[str, object]:
@@ -87,22 +78,17 @@ def software_info() -> dict[str, object]:
         from .. import _core
 
         engine = {"version": _core.__version__, "simd": _core.simd_level()}
+        engine["build_commit"] = getattr(_core, "build_commit", None)
     except (ImportError, AttributeError):
         engine = None
     cupy = sys.modules.get("cupy")
     here = os.path.dirname(__file__)
     commit = _run("git", "-C", here, "rev-parse", "HEAD")
     dirty = _run("git", "-C", here, "status", "--porcelain", "--untracked-files=no")
-    return {
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "softbody": softbody.__version__,
-        "backends": softbody.available_backends(),
-        "engine": engine,
-        "cupy": getattr(cupy, "__version__", None),
-        "os": f"{platform.system()} {platform.release()}",
-        "git": {"commit": commit, "dirty": dirty is not None} if commit else None,
-    }
+    info = {"python": platform.python_version(), "numpy": np.__version__, "engine": engine}
+    info |= {"softbody": softbody.__version__, "backends": softbody.available_backends()}
+    info |= {"cupy": getattr(cupy, "__version__", None), "os": platform.platform(terse=True)}
+    return info | {"git": {"commit": commit, "dirty": dirty is not None} if commit else None}
 
 
 def _slug(text: str) -> str:
@@ -125,40 +111,30 @@ def describe_machine() -> dict[str, object]:
     return {"label": machine_label(cpu, gpu), "hardware": hardware, "software": software_info()}
 
 
-# --- copy bandwidth: GB/s of bytes read + written (as STREAM's copy, and as the 24 B
-# per point-step are counted); ``gbps`` from the fastest repeat, a bound.
-def _bandwidth(nbytes: int, times: list[float], **extra) -> dict[str, object]:
-    return {
-        "bytes": nbytes,
-        **extra,
-        "times_s": times,
-        **summarise(times),
-        "gbps": 2 * nbytes / min(times) / 1e9,
-        "gbps_median": 2 * nbytes / float(np.median(times)) / 1e9,
-    }
+# --- copy bandwidth ---------------------------------------------------------------
+def _bandwidth(nbytes: int, copy, events: EventClock | None = None, **extra) -> dict:
+    """Times ``copy()`` after one untimed call (pages in, starts workers): GB/s of bytes
+    read + written, as STREAM's copy and the 24 B per point-step count; ``gbps`` from
+    the fastest repeat (a bound)."""
+    copy()
+    times = [timed_call(copy, events)[events is not None] for _ in range(COPY_REPEATS)]
+    stats = {"times_s": times, **summarise(times), "gbps": 2 * nbytes / min(times) / 1e9}
+    return {"bytes": nbytes, **extra, **stats, "gbps_median": 2 * nbytes / stats["median_s"] / 1e9}
 
 
-def host_copy_bandwidth(
-    nbytes: int = HOST_COPY_BYTES, threads: int = 1, repeats: int = COPY_REPEATS
-) -> dict[str, object]:
+def host_copy_bandwidth(nbytes: int = HOST_COPY_BYTES, threads: int = 1) -> dict:
     """A large NumPy copy, cut into ``threads`` chunks copied in parallel."""
     src = np.ones(nbytes // 8, dtype=np.float64)
-    dst = np.zeros_like(src)
-    bounds = np.linspace(0, src.size, threads + 1).astype(np.int64)
-    chunks = [(dst[a:b], src[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    dsts, srcs = np.array_split(np.zeros_like(src), threads), np.array_split(src, threads)
     with ThreadPoolExecutor(threads) as pool:  # np.copyto releases the GIL
-
-        def copy() -> float:
-            start = time.perf_counter()
-            list(pool.map(lambda pair: np.copyto(*pair), chunks))
-            return time.perf_counter() - start
-
-        copy()  # page both arrays in, start the workers
-        times = [copy() for _ in range(repeats)]
-    return _bandwidth(src.nbytes, times, threads=threads)
+        return _bandwidth(src.nbytes, partial(_parallel, pool, dsts, srcs), threads=threads)
 
 
-def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict[str, object]:
+def _parallel(pool: ThreadPoolExecutor, dsts: list, srcs: list) -> None:
+    list(pool.map(np.copyto, dsts, srcs))
+
+
+def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict:
     """The copy on one thread and on one thread per core; ``gbps`` is the better."""
     single = host_copy_bandwidth(nbytes, 1)
     multi = host_copy_bandwidth(nbytes, cores) if cores > 1 else None
@@ -166,24 +142,14 @@ def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict[str, objec
     return {"single_thread": single, "all_cores": multi, "gbps": best}
 
 
-def device_copy_bandwidth(
-    nbytes: int = DEVICE_COPY_BYTES, repeats: int = COPY_REPEATS
-) -> dict[str, object]:
-    """A device-to-device CuPy copy, timed with CUDA events."""
+def device_copy_bandwidth(nbytes: int = DEVICE_COPY_BYTES) -> dict:
+    """A device-to-device CuPy copy on a stream of its own, timed with CUDA events."""
     import cupy
 
-    stream = cupy.cuda.Stream(non_blocking=True)
-    with stream:
+    with (stream := cupy.cuda.Stream(non_blocking=True)):
         src = cupy.ones(nbytes // 8, dtype=cupy.float64)
         dst = cupy.empty_like(src)
-        events = EventClock(stream)
-        dst[...] = src
-        times = []
-        for _ in range(repeats):
-            events.start()
-            dst[...] = src
-            times.append(events.stop())
-        size = int(src.nbytes)
+        result = _bandwidth(int(src.nbytes), partial(cupy.copyto, dst, src), EventClock(stream))
         del src, dst
     cupy.get_default_memory_pool().free_all_blocks()
-    return _bandwidth(size, times)
+    return result

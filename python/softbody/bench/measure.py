@@ -13,7 +13,7 @@ from ..errors import ConfigError, SimulationDiverged
 
 MIN_REPEAT_S = 0.2  # each timed repeat runs at least this long
 WARMUP_S = 0.2  # untimed running before the first timed repeat
-#: Untimed calls at the chosen length, at least: the CUDA engine captures one graph per
+#: Untimed calls at the chosen length, at least: the CUDA engine captures a graph per
 #: buffer rotation (3 or 4 buffers), so every rotation is seen before timing.
 WARMUP_CALLS = 4
 REPEATS = 5
@@ -24,11 +24,12 @@ MAX_RESETS = 3  # divergences tolerated per point before giving up
 def summarise(samples, unit: str = "s") -> dict[str, float]:
     """Median, quartiles, min, max and the relative spread ((max - min) / median)."""
     x = np.asarray(samples, dtype=np.float64)
-    q1, median, q3 = (float(v) for v in np.percentile(x, [25, 50, 75]))
+    q1, med, q3 = (float(v) for v in np.percentile(x, [25, 50, 75]))
     lo, hi = float(x.min()), float(x.max())
-    out = {f"median_{unit}": median, f"q1_{unit}": q1, f"q3_{unit}": q3}
-    out |= {f"min_{unit}": lo, f"max_{unit}": hi, "spread": (hi - lo) / median if median else 0.0}
-    return out
+    stats = {"median": med, "q1": q1, "q3": q3, "min": lo, "max": hi}
+    return {f"{k}_{unit}": v for k, v in stats.items()} | {
+        "spread": (hi - lo) / med if med else 0.0
+    }
 
 
 class EventClock:
@@ -44,7 +45,7 @@ class EventClock:
         self._start.record(self._stream)
 
     def stop(self) -> float:
-        """Seconds from start() to now on the stream (waits for the stream to get here)."""
+        """Seconds from start() to here on the stream (waits for the stream to get here)."""
         self._stop.record(self._stream)
         self._stop.synchronize()
         return self._cupy.cuda.get_elapsed_time(self._start, self._stop) / 1e3
@@ -88,9 +89,9 @@ def measure(
 ) -> Timing:
     """Time ``run(n)``, which advances n steps (or frames) and returns with them done.
 
-    With ``units`` unset, n is chosen so that one repeat takes at least
-    ``min_repeat_s``. ``reset`` puts the state back when a run diverges (that repeat
-    is run again). With a CUDA ``stream``, each repeat is also timed by events on it.
+    With ``units`` unset, n is chosen so that one repeat takes at least ``min_repeat_s``.
+    ``reset`` puts the state back when a run diverges (that repeat is run again). With a
+    CUDA ``stream``, each repeat is also timed by events on it.
     """
     if repeats < 1:
         raise ConfigError("repeats", repeats, "at least 1")
@@ -108,23 +109,22 @@ def measure(
                 resets += 1
                 reset()
 
-    calibrate = units is None
+    def length(n: int, t: float) -> int:  # units for a repeat of min_repeat_s, with margin
+        return min(MAX_UNITS, max(1, math.ceil(1.1 * min_repeat_s * n / max(t, 1e-9))))
+
     spent = timed(1)[0]  # one-off costs: kernel compilation, thread-pool start, first touch
     n, t = 1, timed(1)[0]
-    warm, spent = 2, spent + t
+    warm, spent, calibrate = 2, spent + t, units is None
     while calibrate and t < min_repeat_s / 4 and n < MAX_UNITS:
         n = min(MAX_UNITS, n * min(16, max(2, math.ceil(min_repeat_s / 4 / max(t, 1e-7)))))
         t = timed(n)[0]
         warm, spent = warm + n, spent + t
-    if calibrate:
-        units = min(MAX_UNITS, max(1, math.ceil(1.1 * min_repeat_s * n / max(t, 1e-9))))
-    calls = 0
+    units, calls = length(n, t) if calibrate else units, 0
     while calls < WARMUP_CALLS or spent < warmup_s:  # warm up at the chosen length
         t = timed(units)[0]
         warm, spent, calls = warm + units, spent + t, calls + 1
-        if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:  # warm is faster
-            units = min(MAX_UNITS, math.ceil(1.1 * min_repeat_s * units / max(t, 1e-9)))
-            calls = 0
+        if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:  # warm runs faster
+            units, calls = length(units, t), 0
     pairs = [timed(units) for _ in range(repeats)]
     event_s = [e for _, e in pairs] if events is not None else None
     return Timing(units, warm, [h for h, _ in pairs], event_s, resets)

@@ -59,23 +59,15 @@ def _per_label(make: Callable[[list[dict], str], str | None], what: str):
 def _machines(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        # the document that knows most about the machine: one that saw its GPU
-        doc = max(
-            (d for d in docs if d["label"] == label), key=lambda d: bool(d["hardware"].get("gpu"))
-        )
-        cpu, gpu = doc["hardware"].get("cpu") or {}, doc["hardware"].get("gpu") or {}
-        host = ((R.document(docs, "cpu", label) or {}).get("bandwidth", {}).get("host_copy")) or {}
-        one = (host.get("single_thread") or {}).get("gbps")
-        mem = cpu.get("memory_bytes")
-        rows.append(
-            [f"`{label}`", str(cpu.get("model", "?")), str(cpu.get("available_cpus", "?"))]
-            + [f"{mem / 2**30:,.0f} GiB" if mem else "?"]
-            + [f"{gpu['name']} (driver {gpu.get('driver') or '?'})" if gpu.get("name") else "–"]
-            + [
-                f"{_num(one)} / {_num(host.get('gbps'))}",
-                _num(R.copy_gbps(R.document(docs, "gpu", label))),
-            ]
-        )
+        mine = [d for d in docs if d["label"] == label]
+        hw = max(mine, key=lambda d: bool(d["hardware"].get("gpu")))["hardware"]  # saw the GPU
+        cpu, gpu, mem = hw.get("cpu") or {}, hw.get("gpu") or {}, hw["cpu"].get("memory_bytes")
+        host = (R.document(docs, "cpu", label) or {}).get("bandwidth", {}).get("host_copy") or {}
+        copies = f"{_num((host.get('single_thread') or {}).get('gbps'))} / {_num(host.get('gbps'))}"
+        card = f"{gpu['name']} (driver {gpu.get('driver') or '?'})" if gpu.get("name") else "–"
+        cells = [f"`{label}`", str(cpu.get("model")), str(cpu.get("available_cpus"))]
+        cells += [_num(mem and mem / 2**30, " GiB", 0), card, copies]
+        rows.append(cells + [_num(R.copy_gbps(R.document(docs, "gpu", label)))])
     head = ["label", "CPU", "CPUs", "memory", "GPU", "host copy GB/s (1 thread / best)"]
     return _table([*head, "GPU copy GB/s"], rows) if rows else "_No results yet._"
 
@@ -85,10 +77,10 @@ def _cpu(docs: list[dict], label: str) -> str | None:
     if doc is None or not doc["records"]:
         return None
     columns = F.groups(doc["records"], lambda r: F.engine(r).removeprefix("CPU (Rust), "))
-    title = (
-        f"`{label}`, million point-steps/s (median of {doc['parameters'].get('repeats')} repeats)"
+    repeats = doc["parameters"].get("repeats")
+    return f"`{label}`, million point-steps/s (median of {repeats} repeats):\n\n" + _grid_table(
+        columns
     )
-    return f"{title}:\n\n" + _grid_table(columns)
 
 
 def _engines(docs: list[dict], label: str) -> str | None:
@@ -101,11 +93,9 @@ def _engines(docs: list[dict], label: str) -> str | None:
     rows = []
     for p in sorted(set().union(*by)):
         c, g, f, b = (d.get(p) for d in by)
-        rows.append(
-            [F.size(c or g or f or b), _m(c) + (f" ({c['threads']})" if c else "")]
-            + [_m(g), _m(f), _m(b)]
-            + [_num(F.ratio(*pair), "x") for pair in ((g, c), (f, c), (c, b))]
-        )
+        cells = [F.size(c or g or f or b), _m(c) + (f" ({c['threads']})" if c else "")]
+        cells += [_m(g), _m(f), _m(b)] + [_num(F.ratio(*x), "x") for x in ((g, c), (f, c), (c, b))]
+        rows.append(cells)
     head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast mode", "NumPy"]
     head += ["bit-exact / CPU", "fast mode / CPU", "CPU / NumPy"]
     note = "CUDA columns: each backend at its default steps per launch"
@@ -116,8 +106,8 @@ def _variants(docs: list[dict], label: str) -> str | None:
     columns = {}
     for b in F.GPU_BACKENDS:
         default = {r["steps_per_pass"] for r in F.gpu_default(docs, label, b)}
-        for (k,), recs in F.groups(
-            F.gpu_variants(docs, label, b), lambda r: (r["steps_per_pass"],)
+        for k, recs in F.groups(
+            F.gpu_variants(docs, label, b), lambda r: r["steps_per_pass"]
         ).items():
             columns[f"{b} K={k}" + (" (default)" if default == {k} else "")] = recs
     if not columns:
@@ -149,27 +139,17 @@ def _graphics(docs: list[dict], label: str) -> str | None:
     shares, rows = F.draw_shares(doc), []
     for key in sorted({k[:3] for k in index}):
         recs = [index.get((*key, m)) for m in modes]
-        extra = [
-            F.extra_s(index.get((*key, "physics")), index.get((*key, m)))
-            for m in ("readback", "draw")
-        ]
-        rows.append(
-            [key[0], F.size(next(r for r in recs if r)), str(key[2])]
-            + [_num(r and r["fps"], digits=0) for r in recs]
-            + ["–" if x is None else f"{x * 1e3:,.3f}" for x in extra]
-            + [_num(shares.get(key, 0) * 100, "%", 0)]
-        )
+        extra = [F.extra_s(index.get((*key, "physics")), index.get((*key, m))) for m in modes[1:]]
+        cells = [key[0], F.size(next(r for r in recs if r)), str(key[2])]
+        cells += [_num(r and r["fps"], digits=0) for r in recs]
+        cells += ["–" if x is None else f"{x * 1e3:,.3f}" for x in extra]
+        rows.append(cells + [_num(shares.get(key, 0) * 100, "%", 0)])
     head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
-    head += ["readback ms/frame", "drawing ms/frame", "drawing share"]
+    head += [f"{m} ms/frame" for m in modes[1:]] + ["drawing share"]
     skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
-    how = "; ".join(
-        filter(None, ["ms/frame: beyond the same frame without drawing", F.drawn_by(doc)])
-    )
-    return (
-        f"`{label}` ({how}):\n\n"
-        + _table(head, rows)
-        + (f"\n\nNot measured: {skipped}" if skipped else "")
-    )
+    how = "; ".join(filter(None, ["ms/frame: beyond the frame without them", F.drawn_by(doc)]))
+    table = _table(head, rows) + (f"\n\nNot measured: {skipped}" if skipped else "")
+    return f"`{label}` ({how}):\n\n{table}"
 
 
 def _limits(docs: list[dict]) -> str:
@@ -180,16 +160,11 @@ def _limits(docs: list[dict]) -> str:
         for b in F.GPU_BACKENDS:
             chosen += [(gpu, F.gpu_default(docs, label, b)), (gpu, F.gpu_variants(docs, label, b))]
         for doc, recs in (c for c in chosen if c[1]):
-            rec = max(
-                (r for r in recs if r["points"] == recs[-1]["points"]),
-                key=lambda r: r["point_steps_per_s"],
-            )
-            limit, name = R.copy_gbps(doc), F.engine(rec)
+            rec = R.best_per_size(recs)[-1]  # the fastest at the largest size
+            limit, name, gbps = R.copy_gbps(doc), F.engine(rec), rec["effective_gbps"]
             name += " (fastest variant)" if rec.get("steps_per_pass_asked") else ""
-            share = _num(limit and 100 * rec["effective_gbps"] / limit, "%", 0)
-            rows.append(
-                [f"`{label}`", name, F.size(rec), _num(rec["effective_gbps"]), _num(limit), share]
-            )
+            share = _num(limit and 100 * gbps / limit, "%", 0)
+            rows.append([f"`{label}`", name, F.size(rec), _num(gbps), _num(limit), share])
     head = ["machine", "engine", "largest grid", "effective GB/s (24 B/point-step)", "copy GB/s"]
     return (_table([*head, "of copy"], rows) + f"\n\n{BOUND}") if rows else "_No results yet._"
 
@@ -198,53 +173,39 @@ def _findings(docs: list[dict]) -> str:
     """Facts read off the results, one bullet each (the prose explains them)."""
     out = []
     for label in R.labels(docs):
+        best = R.best_per_size(R.records(docs, "cpu", label))
         lines = [F.cpu_scaling(docs, label), F.gpu_lead(docs, label), F.numpy_lead(docs, label)]
-        if best := R.best_per_size(R.records(docs, "cpu", label)):
-            lines.append(
-                "Fastest thread count per grid: "
-                + ", ".join(f"{F.size(r)} {r['threads']}" for r in best)
-            )
+        lines.append(best and "Fastest thread count per grid: " + F.per_size(best, "threads"))
         for b in F.GPU_BACKENDS:
-            cpu, g = F.by_points(best), F.by_points(F.gpu_default(docs, label, b))
-            if ahead := [p for p in sorted(set(g) & set(cpu)) if F.ratio(g[p], cpu[p]) > 1]:
-                there = f"{F.ratio(g[ahead[0]], cpu[ahead[0]]):.1f}x there"
-                lines.append(
-                    f"{F.BACKEND_NAMES[b]} is faster than the best CPU run from {F.size(g[ahead[0]])} on ({there})"
-                )
+            lines.append(F.gpu_ahead(docs, label, b))
             if fastest := R.best_per_size(F.gpu_variants(docs, label, b)):
-                text = ", ".join(f"{F.size(r)} {r['steps_per_pass']}" for r in fastest)
-                lines.append(f"{F.BACKEND_NAMES[b]}, fastest steps per launch per grid: {text}")
+                lines.append(
+                    f"{b}, fastest steps per launch: " + F.per_size(fastest, "steps_per_pass")
+                )
         for c in (R.document(docs, "gpu", label) or {}).get("calls") or []:
             took = f"{min(c['us_per_step']):.2f}–{c['max_us_per_step']:.2f} µs per step"
             lines.append(
-                f"{c['backend']} at {F.size(c)}, calls of step({c['steps_per_call']}) after a warm-up call: {took}"
+                f"{c['backend']} {F.size(c)}, step({c['steps_per_call']}) calls after one: {took}"
             )
         lines.append(F.graphics_lead(docs, label))
         out += [f"- `{label}`: {line}." for line in lines if line]
     return "\n".join(out) or "_No results yet._"
 
 
-FIGURES = {
-    "cpu": (
-        ("cpu",),
-        "Left: time per step; right: point-steps per second (bars: slowest to fastest repeat; crosses: criterion's native timings). "
-        + BOUND,
-    ),
-    "engines": (
-        ("cpu", "gpu", "baseline"),
-        "Solid: each engine at its default settings; dashed: the fastest steps per launch at each size (a setting chosen per size, not a mode of its own). "
-        + BOUND,
-    ),
-    "graphics": (
-        ("graphics",),
-        "Frames of 1 or 10 steps: physics only, then with the positions copied to the host, then with one frame drawn.",
-    ),
+CAPTION = {
+    "cpu": "Left: time per step; right: point-steps per second (bars: slowest to fastest "
+    "repeat; crosses: criterion's native timings). " + BOUND,
+    "engines": "Solid: each engine at its default settings; dashed: the fastest steps per "
+    "launch at each size (a setting chosen per size, not a mode of its own). " + BOUND,
+    "graphics": "Frames of 1 or 10 steps: physics only, then with the positions copied to "
+    "the host, then with one frame drawn.",
 }
+KINDS = {"cpu": ("cpu",), "engines": ("cpu", "gpu", "baseline"), "graphics": ("graphics",)}
 
 
 def _figure(stem: str):
     """Each machine's figure ``stem``, with its caption."""
-    kinds, caption = FIGURES[stem]
+    kinds, caption = KINDS[stem], CAPTION[stem]
 
     def block(docs: list[dict]) -> str:
         labels = [lb for lb in R.labels(docs) if any(R.document(docs, k, lb) for k in kinds)]
@@ -263,7 +224,7 @@ BLOCKS: dict[str, Callable[[list[dict]], str]] = {
     "gpu-calls": _per_label(_calls, "GPU call-pattern"),
     "graphics": _per_label(_graphics, "graphics"),
     "limits": _limits,
-    **{f"figures-{stem}": _figure(stem) for stem in FIGURES},
+    **{f"figures-{stem}": _figure(stem) for stem in KINDS},
 }
 
 

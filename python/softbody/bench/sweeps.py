@@ -73,7 +73,7 @@ class Run:
     """What every sweep shares: the Config, the timing options and the machine stamp."""
 
     config: Config = field(default_factory=Config)
-    steps: int | None = None  # per timed repeat; None: calibrated to min_repeat_s
+    units: int | None = None  # steps (frames) per timed repeat; None: calibrated
     repeats: int = measure.REPEATS
     min_repeat_s: float = measure.MIN_REPEAT_S
     warmup_s: float = measure.WARMUP_S
@@ -81,9 +81,11 @@ class Run:
     progress: bool = True
     machine: dict | None = None
 
+    def timing(self) -> dict:
+        return {k: getattr(self, k) for k in ("units", "repeats", "min_repeat_s", "warmup_s")}
+
     def document(self, kind: str, **parameters) -> dict:
-        timing = {k: getattr(self, k) for k in ("steps", "repeats", "min_repeat_s", "warmup_s")}
-        params = {"config": self.config.to_dict(), **timing, **parameters}
+        params = {"config": self.config.to_dict(), **self.timing(), **parameters}
         params["bytes_per_point_step"] = BYTES_PER_POINT_STEP
         return new_document(kind, params, self.machine or hardware.describe_machine(), self.label)
 
@@ -91,15 +93,7 @@ class Run:
         return self.config.replace(rows=rows, cols=cols)
 
     def time(self, advance: Callable[[int], None], reset, stream=None) -> measure.Timing:
-        return measure.measure(
-            advance,
-            units=self.steps,
-            repeats=self.repeats,
-            min_repeat_s=self.min_repeat_s,
-            warmup_s=self.warmup_s,
-            reset=reset,
-            stream=stream,
-        )
+        return measure.measure(advance, reset=reset, stream=stream, **self.timing())
 
 
 def point_record(sim, timing: measure.Timing, **fields) -> dict:
@@ -110,29 +104,18 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
     """
     rows, cols = sim.shape
     steps = timing.units * fields.get("substeps", 1)
-    st = measure.summarise(timing.times_s)
-    rate = rows * cols * steps / st["median_s"]
-    rec = {
-        "backend": sim.backend,
-        "threads": sim.threads,
-        "steps_per_pass": sim.steps_per_pass,
-        **fields,
-        "rows": rows,
-        "cols": cols,
-        "points": rows * cols,
-        "steps": steps,
-        "repeats": len(timing.times_s),
-        "warmup_steps": timing.warmup_units * steps // timing.units,
-        "clock": "host" if timing.event_s is None else "cuda-events",
-        "times_s": timing.times_s,
-        **st,
-        "step_s": st["median_s"] / steps,
-        "point_steps_per_s": rate,
-        "point_steps_per_s_min": rows * cols * steps / st["max_s"],
-        "point_steps_per_s_max": rows * cols * steps / st["min_s"],
-        "effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9,
-        "resets": timing.resets,
+    st, work = measure.summarise(timing.times_s), rows * cols * steps  # point-steps a repeat
+    rate, warm = work / st["median_s"], timing.warmup_units * steps // timing.units
+    rec = {"backend": sim.backend, "threads": sim.threads, "steps_per_pass": sim.steps_per_pass}
+    rec |= fields | {"rows": rows, "cols": cols, "points": rows * cols, "steps": steps}
+    rec |= {"repeats": len(timing.times_s), "warmup_steps": warm, "times_s": timing.times_s}
+    rec |= {"clock": "host" if timing.event_s is None else "cuda-events", **st}
+    rec |= {"step_s": st["median_s"] / steps, "point_steps_per_s": rate}
+    rec |= {
+        "point_steps_per_s_min": work / st["max_s"],
+        "point_steps_per_s_max": work / st["min_s"],
     }
+    rec |= {"effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9, "resets": timing.resets}
     if timing.event_s is not None:
         rec["host_times_s"] = timing.host_s
         rec["host_median_s"] = measure.summarise(timing.host_s)["median_s"]
@@ -190,10 +173,6 @@ def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE
             bar.set_postfix_str(f"{what}: {rec['point_steps_per_s'] / 1e6:,.1f} Mpt-steps/s")
 
 
-def asked(value: int | None) -> str:
-    return "default" if value is None else str(value)
-
-
 # --- the sweeps -------------------------------------------------------------------------
 def cpu_sweep(
     sizes: Iterable[Size] = CPU_SIZES,
@@ -210,21 +189,18 @@ def cpu_sweep(
     run, cores = Run(**settings), cores or hardware.available_cores()
     sizes, depths, counts = list(sizes), list(steps_per_pass), parse_threads(threads, cores)
     doc = run.document("cpu", sizes=sizes, threads=counts, cores=cores, steps_per_pass=depths)
-    copy = hardware.host_bandwidth(cores, copy_bytes) if bandwidth else None
-    doc["bandwidth"]["host_copy"] = copy
-    points = [
-        (
-            f"cpu {r}x{c} threads={t} steps_per_pass={asked(k)}",
-            engine_point(
-                partial(Simulation, run.grid(r, c), "cpu", threads=t, steps_per_pass=k),
-                steps_per_pass_asked=k,
-                copy_gbps=copy and copy["gbps"],
-            ),
+    copy = doc["bandwidth"]["host_copy"] = (
+        hardware.host_bandwidth(cores, copy_bytes) if bandwidth else None
+    )
+
+    def point(r: int, c: int, t: int, k: int | None):
+        make = partial(Simulation, run.grid(r, c), "cpu", threads=t, steps_per_pass=k)
+        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
+        return f"cpu {r}x{c} threads={t} steps_per_pass={k or 'default'}", engine_point(
+            make, **fields
         )
-        for r, c in sizes
-        for t in counts
-        for k in depths
-    ]
+
+    points = [point(r, c, t, k) for r, c in sizes for t in counts for k in depths]
     time_points(run, doc, "bench cpu", points)
     return doc
 
@@ -252,47 +228,37 @@ def graphics_sweep(
 ) -> dict:
     """Frames of ``substeps`` steps each, without and with drawing, on every backend.
 
-    Modes: ``physics`` (steps only), ``readback`` (then the positions copied to the
-    host, as any viewer must) and ``draw`` (then one frame rendered offscreen by
-    bench/graphics.py). ``draw`` is skipped, with the reason recorded, where no
-    renderer can run.
+    Modes: ``physics`` (steps only), ``readback`` (then the positions copied to the host,
+    as any viewer must) and ``draw`` (then one frame rendered offscreen by
+    bench/graphics.py); ``draw`` is skipped, saying why, where no renderer can run.
     """
     from . import graphics
 
     run, sizes, substeps = Run(**settings), list(sizes), list(substeps)
     modes = [m for m in GRAPHICS_MODES if m in set(modes)]
     wanted, have = list(backends or ("cpu", "cuda")), available_backends()
-    backend_list = [b for b in wanted if b in have]
-    factory, why = None, None
-    if "draw" in modes:
-        factory, why = graphics.find_offscreen_renderer()
-        if factory is None:
-            modes.remove("draw")
-            print(f"bench graphics: not drawing: {why}", file=sys.stderr)
-    doc = run.document(
-        "graphics",
-        sizes=sizes,
-        backends=backend_list,
-        substeps=substeps,
-        modes=modes,
-        threads=threads,
-        viewport=list(viewport),
-        qt_platform=os.environ.get("QT_QPA_PLATFORM"),
-    )
+    factory, why = graphics.find_offscreen_renderer() if "draw" in modes else (None, None)
+    if factory is None and "draw" in modes:
+        modes.remove("draw")
+        print(f"bench graphics: not drawing: {why}", file=sys.stderr)
+    used = [b for b in wanted if b in have]
+    params = {"sizes": sizes, "backends": used, "substeps": substeps, "modes": modes}
+    params |= {"threads": threads, "viewport": list(viewport)}
+    doc = run.document("graphics", **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
     missing = [b for b in wanted if b not in have]
     doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in missing]
-    if why:
-        doc["skipped"].append({"what": "mode draw", "reason": why})
+    doc["skipped"] += [{"what": "mode draw", "reason": why}] if why else []
 
     @contextmanager
     def frame_point(backend: str, size: Size, k: int, mode: str):
-        sim = Simulation(
-            run.grid(*size), backend=backend, threads=threads if backend == "cpu" else None
-        )
+        sim = Simulation(run.grid(*size), backend, threads=threads if backend == "cpu" else None)
         renderer = factory(sim, width=viewport[0], height=viewport[1]) if mode == "draw" else None
         try:
-            fields = {"mode": mode, "substeps": k}
-            fields["gl_renderer"] = getattr(renderer, "gl_renderer", None)
+            fields = {
+                "mode": mode,
+                "substeps": k,
+                "gl_renderer": getattr(renderer, "gl_renderer", None),
+            }
             yield sim, graphics.frame_function(sim, k, mode, renderer), None, fields
         finally:
             if renderer is not None:
@@ -300,11 +266,10 @@ def graphics_sweep(
 
     points = [
         (f"{b} {s[0]}x{s[1]} substeps={k} {m}", partial(frame_point, b, s, k, m))
-        for b in backend_list
+        for b in used
         for s in sizes
         for k in substeps
         for m in modes
     ]
-    # a GL or Qt failure skips the point, not the run
-    time_points(run, doc, "bench graphics", points, errors=Exception)
+    time_points(run, doc, "bench graphics", points, errors=Exception)  # GL/Qt: skip the point
     return doc
