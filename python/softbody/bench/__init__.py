@@ -4,10 +4,3 @@
 benches/results; ``softbody bench plot`` turns result files into docs/figures (and,
 with ``--doc``, fills the tables of docs/performance.md). See docs/performance.md.
 """
-
-from __future__ import annotations
-
-from .baseline_numpy import NumpyCloth
-from .results import BYTES_PER_POINT_STEP, SCHEMA
-
-__all__ = ["BYTES_PER_POINT_STEP", "SCHEMA", "NumpyCloth"]

@@ -53,10 +53,6 @@ def groups(recs, key) -> dict:
     return {k: sorted(v, key=lambda r: r["points"]) for k, v in out.items()}
 
 
-def per_size(recs: list[dict], field: str) -> str:
-    return ", ".join(f"{size(r)} {r[field]}" for r in recs)
-
-
 def _range(xs: list[float], digits: int = 2) -> str:
     lo, hi = f"{min(xs):.{digits}f}", f"{max(xs):.{digits}f}"
     return f"{lo}×" if lo == hi else f"{lo}–{hi}×"
@@ -152,6 +148,15 @@ def graphics_lead(docs: list[dict], label: str) -> str | None:
     if all(len(v) > 1 and max(v) / min(v) < 1.5 for v in fps):  # several engines, alike
         text += ", so with drawing every engine gives about the same frame rate"
     return text
+
+
+def title(stem: str, docs: list[dict], label: str) -> str:
+    """What figure ``stem`` of ``label`` shows: its finding."""
+    if stem == "cpu":
+        return cpu_scaling(docs, label) or "The CPU engine at each thread count"
+    if stem == "engines":
+        return gpu_lead(docs, label) or numpy_lead(docs, label) or "The engines side by side"
+    return graphics_lead(docs, label) or "Frame rates with and without drawing"
 
 
 def drawn_by(doc: dict) -> str | None:

@@ -13,7 +13,7 @@ from functools import partial
 
 from .. import Config, Simulation, steps_per_pass_options
 from . import hardware
-from .measure import EventClock, summarise, timed_call
+from .measure import summarise, timed_call
 from .sweeps import RECOVERABLE, Run, Size, engine_point, free_memory, skip, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
@@ -30,13 +30,12 @@ def variants(backend: str) -> list[int | None]:
 def call_pattern(config: Config, backend: str, n: int) -> dict:
     """µs per step of each call of step(CALL_STEPS) on a fresh n x n simulation."""
     sim = Simulation(config.replace(rows=n, cols=n), backend=backend)
-    events = EventClock(sim.stream) if sim.stream is not None else None
-    times = [timed_call(partial(sim.step, CALL_STEPS), events) for _ in range(1 + CALLS)]
+    times = [timed_call(partial(sim.step, CALL_STEPS), sim.stream) for _ in range(1 + CALLS)]
     host_us = [1e6 * h / CALL_STEPS for h, _ in times]
     rec = {"backend": sim.backend, "steps_per_pass": sim.steps_per_pass, "rows": n, "cols": n}
     rec |= {"steps_per_call": CALL_STEPS, "warmup_us_per_step": host_us[0]}
     rec |= {"us_per_step": host_us[1:], "max_us_per_step": max(host_us[1:])}
-    if events is not None:
+    if sim.stream is not None:
         rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:]]
     return rec | summarise(host_us[1:], unit="us")
 

@@ -18,7 +18,7 @@ from functools import partial
 import numpy as np
 
 from ..machine import cpu_model
-from .measure import EventClock, summarise, timed_call
+from .measure import summarise, timed_call
 
 MIB = 1 << 20
 HOST_COPY_BYTES = 512 * MIB  # per array: beyond any last-level cache (some VMs report 300 MB)
@@ -28,10 +28,8 @@ COPY_REPEATS = 5
 
 def available_cores() -> int:
     """Logical CPUs this process may run on (what rayon's default pool uses)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+    affinity = getattr(os, "sched_getaffinity", None)  # Linux; elsewhere every CPU
+    return len(affinity(0)) if affinity else os.cpu_count() or 1
 
 
 def _run(*cmd: str) -> str | None:
@@ -112,12 +110,12 @@ def describe_machine() -> dict[str, object]:
 
 
 # --- copy bandwidth ---------------------------------------------------------------
-def _bandwidth(nbytes: int, copy, events: EventClock | None = None, **extra) -> dict:
+def _bandwidth(nbytes: int, copy, stream=None, **extra) -> dict:
     """Times ``copy()`` after one untimed call (pages in, starts workers): GB/s of bytes
     read + written, as STREAM's copy and the 24 B per point-step count; ``gbps`` from
     the fastest repeat (a bound)."""
     copy()
-    times = [timed_call(copy, events)[events is not None] for _ in range(COPY_REPEATS)]
+    times = [timed_call(copy, stream)[stream is not None] for _ in range(COPY_REPEATS)]
     stats = {"times_s": times, **summarise(times), "gbps": 2 * nbytes / min(times) / 1e9}
     return {"bytes": nbytes, **extra, **stats, "gbps_median": 2 * nbytes / stats["median_s"] / 1e9}
 
@@ -149,7 +147,7 @@ def device_copy_bandwidth(nbytes: int = DEVICE_COPY_BYTES) -> dict:
     with (stream := cupy.cuda.Stream(non_blocking=True)):
         src = cupy.ones(nbytes // 8, dtype=cupy.float64)
         dst = cupy.empty_like(src)
-        result = _bandwidth(int(src.nbytes), partial(cupy.copyto, dst, src), EventClock(stream))
+        result = _bandwidth(int(src.nbytes), partial(cupy.copyto, dst, src), stream)
         del src, dst
     cupy.get_default_memory_pool().free_all_blocks()
     return result

@@ -32,33 +32,21 @@ def summarise(samples, unit: str = "s") -> dict[str, float]:
     }
 
 
-class EventClock:
-    """CUDA events recorded on ``stream`` around a call: the device's own time for it."""
+def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | None]:
+    """(host seconds, seconds by CUDA events on ``stream`` or None) of one ``run()``."""
+    if stream is None:
+        t0 = time.perf_counter()
+        run()
+        return time.perf_counter() - t0, None
+    import cupy
 
-    def __init__(self, stream) -> None:
-        import cupy
-
-        self._cupy, self._stream = cupy, stream
-        self._start, self._stop = cupy.cuda.Event(), cupy.cuda.Event()
-
-    def start(self) -> None:
-        self._start.record(self._stream)
-
-    def stop(self) -> float:
-        """Seconds from start() to here on the stream (waits for the stream to get here)."""
-        self._stop.record(self._stream)
-        self._stop.synchronize()
-        return self._cupy.cuda.get_elapsed_time(self._start, self._stop) / 1e3
-
-
-def timed_call(run: Callable[[], None], events: EventClock | None) -> tuple[float, float | None]:
-    """(host seconds, event seconds or None) of one call of ``run``."""
+    start, stop = cupy.cuda.Event(), cupy.cuda.Event()
     t0 = time.perf_counter()
-    if events is not None:
-        events.start()
+    start.record(stream)
     run()
-    event_s = events.stop() if events is not None else None
-    return time.perf_counter() - t0, event_s
+    stop.record(stream)
+    stop.synchronize()  # the host waits for the stream to get here
+    return time.perf_counter() - t0, cupy.cuda.get_elapsed_time(start, stop) / 1e3
 
 
 @dataclass
@@ -95,14 +83,13 @@ def measure(
     """
     if repeats < 1:
         raise ConfigError("repeats", repeats, "at least 1")
-    events = EventClock(stream) if stream is not None else None
     resets = 0
 
     def timed(n: int) -> tuple[float, float | None]:
         nonlocal resets
         while True:
             try:
-                return timed_call(lambda: run(n), events)
+                return timed_call(lambda: run(n), stream)
             except SimulationDiverged:
                 if reset is None or resets >= MAX_RESETS:
                     raise
@@ -126,5 +113,5 @@ def measure(
         if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:  # warm runs faster
             units, calls = length(units, t), 0
     pairs = [timed(units) for _ in range(repeats)]
-    event_s = [e for _, e in pairs] if events is not None else None
+    event_s = [e for _, e in pairs] if stream is not None else None
     return Timing(units, warm, [h for h, _ in pairs], event_s, resets)

@@ -96,8 +96,9 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax_r, doc, "CPU", "--")
     _axes(ax_t, doc["records"], "time per step (s)")
     _axes(ax_r, doc["records"], "point-steps per second")
-    title = facts.cpu_scaling(docs, label) or "The CPU engine at each thread count"
-    return _save(fig, title, facts.machine(doc), out_dir / f"cpu-{label}.png")
+    return _save(
+        fig, facts.title("cpu", docs, label), facts.machine(doc), out_dir / f"cpu-{label}.png"
+    )
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
@@ -127,7 +128,7 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax, cpu, "CPU", "--")
     _bound(ax, gpu, "GPU", ":")
     _axes(ax, every, "point-steps per second")
-    title = facts.gpu_lead(docs, label) or facts.numpy_lead(docs, label) or "The engines"
+    title = facts.title("engines", docs, label)
     return _save(fig, title, facts.machine(cpu or gpu or base), out_dir / f"engines-{label}.png")
 
 
@@ -152,7 +153,7 @@ def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
             f"{facts.engine(recs[0], variant=False)}, {facts.steps(k, 'frame')}", fontsize=9
         )
     subtitle = "\n".join(filter(None, [facts.machine(doc), facts.drawn_by(doc)]))
-    title = facts.graphics_lead(docs, label) or "Frame rates with and without drawing"
+    title = facts.title("graphics", docs, label)
     return _save(fig, title, subtitle, out_dir / f"graphics-{label}.png", ncols=3)
 
 

@@ -48,10 +48,13 @@ def _grid_table(columns: dict[str, list[dict]], cell=_m) -> str:
     return _table(["grid", *columns], rows)
 
 
-def _per_label(make: Callable[[list[dict], str], str | None], what: str):
+def _per_label(make: Callable[[list[dict], str], tuple[str, str] | None], what: str):
+    """A block of one ``(title, table)`` per machine label, from ``make(docs, label)``."""
+
     def block(docs: list[dict]) -> str:
-        parts = [p for p in (make(docs, label) for label in R.labels(docs)) if p]
-        return "\n\n".join(parts) or f"_No {what} results yet._"
+        parts = [(lb, part) for lb in R.labels(docs) if (part := make(docs, lb))]
+        text = "\n\n".join(f"`{lb}`, {title}:\n\n{table}" for lb, (title, table) in parts)
+        return text or f"_No {what} results yet._"
 
     return block
 
@@ -72,18 +75,16 @@ def _machines(docs: list[dict]) -> str:
     return _table([*head, "GPU copy GB/s"], rows) if rows else "_No results yet._"
 
 
-def _cpu(docs: list[dict], label: str) -> str | None:
+def _cpu(docs: list[dict], label: str) -> tuple[str, str] | None:
     doc = R.document(docs, "cpu", label)
     if doc is None or not doc["records"]:
         return None
     columns = F.groups(doc["records"], lambda r: F.engine(r).removeprefix("CPU (Rust), "))
     repeats = doc["parameters"].get("repeats")
-    return f"`{label}`, million point-steps/s (median of {repeats} repeats):\n\n" + _grid_table(
-        columns
-    )
+    return f"million point-steps/s, median of {repeats} repeats", _grid_table(columns)
 
 
-def _engines(docs: list[dict], label: str) -> str | None:
+def _engines(docs: list[dict], label: str) -> tuple[str, str] | None:
     cpu = R.best_per_size(R.records(docs, "cpu", label))
     exact, fast = (F.gpu_default(docs, label, b) for b in F.GPU_BACKENDS)
     base = R.records(docs, "baseline", label)
@@ -98,24 +99,23 @@ def _engines(docs: list[dict], label: str) -> str | None:
         rows.append(cells)
     head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast mode", "NumPy"]
     head += ["bit-exact / CPU", "fast mode / CPU", "CPU / NumPy"]
-    note = "CUDA columns: each backend at its default steps per launch"
-    return f"`{label}`, million point-steps/s ({note}):\n\n" + _table(head, rows)
+    title = "million point-steps/s (CUDA: each backend at its default steps per launch)"
+    return title, _table(head, rows)
 
 
-def _variants(docs: list[dict], label: str) -> str | None:
+def _variants(docs: list[dict], label: str) -> tuple[str, str] | None:
     columns = {}
     for b in F.GPU_BACKENDS:
         default = {r["steps_per_pass"] for r in F.gpu_default(docs, label, b)}
-        for k, recs in F.groups(
-            F.gpu_variants(docs, label, b), lambda r: r["steps_per_pass"]
-        ).items():
+        variants = F.gpu_variants(docs, label, b)
+        for k, recs in F.groups(variants, lambda r: r["steps_per_pass"]).items():
             columns[f"{b} K={k}" + (" (default)" if default == {k} else "")] = recs
     if not columns:
         return None
-    return f"`{label}`, million point-steps/s at K steps per launch:\n\n" + _grid_table(columns)
+    return "million point-steps/s at K steps per launch", _grid_table(columns)
 
 
-def _calls(docs: list[dict], label: str) -> str | None:
+def _calls(docs: list[dict], label: str) -> tuple[str, str] | None:
     calls = (R.document(docs, "gpu", label) or {}).get("calls") or []
     if not calls:
         return None
@@ -127,10 +127,10 @@ def _calls(docs: list[dict], label: str) -> str | None:
         for c in calls
     ]
     what = f"µs per step of each `step({calls[0]['steps_per_call']})` call on a fresh simulation"
-    return f"`{label}`, {what} (host clock):\n\n" + _table(head, rows)
+    return f"{what} (host clock)", _table(head, rows)
 
 
-def _graphics(docs: list[dict], label: str) -> str | None:
+def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
     doc = R.document(docs, "graphics", label)
     if doc is None or not doc["records"]:
         return None
@@ -147,9 +147,10 @@ def _graphics(docs: list[dict], label: str) -> str | None:
     head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
     head += [f"{m} ms/frame" for m in modes[1:]] + ["drawing share"]
     skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
-    how = "; ".join(filter(None, ["ms/frame: beyond the frame without them", F.drawn_by(doc)]))
+    how = "frames/s, and the ms a frame takes beyond the same frame without readback or drawing"
+    how += f". {F.drawn_by(doc)}" if F.drawn_by(doc) else ""
     table = _table(head, rows) + (f"\n\nNot measured: {skipped}" if skipped else "")
-    return f"`{label}` ({how}):\n\n{table}"
+    return how, table
 
 
 def _limits(docs: list[dict]) -> str:
@@ -170,25 +171,12 @@ def _limits(docs: list[dict]) -> str:
 
 
 def _findings(docs: list[dict]) -> str:
-    """Facts read off the results, one bullet each (the prose explains them)."""
+    """Facts read off the results, one bullet each (the tables hold the details)."""
     out = []
     for label in R.labels(docs):
-        best = R.best_per_size(R.records(docs, "cpu", label))
         lines = [F.cpu_scaling(docs, label), F.gpu_lead(docs, label), F.numpy_lead(docs, label)]
-        lines.append(best and "Fastest thread count per grid: " + F.per_size(best, "threads"))
-        for b in F.GPU_BACKENDS:
-            lines.append(F.gpu_ahead(docs, label, b))
-            if fastest := R.best_per_size(F.gpu_variants(docs, label, b)):
-                lines.append(
-                    f"{b}, fastest steps per launch: " + F.per_size(fastest, "steps_per_pass")
-                )
-        for c in (R.document(docs, "gpu", label) or {}).get("calls") or []:
-            took = f"{min(c['us_per_step']):.2f}–{c['max_us_per_step']:.2f} µs per step"
-            lines.append(
-                f"{c['backend']} {F.size(c)}, step({c['steps_per_call']}) calls after one: {took}"
-            )
-        lines.append(F.graphics_lead(docs, label))
-        out += [f"- `{label}`: {line}." for line in lines if line]
+        lines += [F.gpu_ahead(docs, label, b) for b in F.GPU_BACKENDS]
+        out += [f"- `{label}`: {x}." for x in (*lines, F.graphics_lead(docs, label)) if x]
     return "\n".join(out) or "_No results yet._"
 
 
@@ -209,7 +197,7 @@ def _figure(stem: str):
 
     def block(docs: list[dict]) -> str:
         labels = [lb for lb in R.labels(docs) if any(R.document(docs, k, lb) for k in kinds)]
-        links = [f"![{stem}, {lb}](figures/{stem}-{lb}.png)" for lb in labels]
+        links = [f"![{F.title(stem, docs, lb)}](figures/{stem}-{lb}.png)" for lb in labels]
         return "\n\n".join(links) + f"\n\n*{caption}*" if links else "_No figures yet._"
 
     return block

@@ -33,18 +33,10 @@ def new_document(kind: str, parameters: dict, machine: dict, label: str | None =
     """An empty result document of a sweep, stamped with the machine and the time."""
     if kind not in KINDS:
         raise ConfigError("kind", kind, f"one of {', '.join(KINDS)}")
-    return {
-        "schema": SCHEMA,
-        "kind": kind,
-        "label": label or machine["label"],
-        "timestamp": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "hardware": machine["hardware"],
-        "software": machine["software"],
-        "parameters": parameters,
-        "bandwidth": {},
-        "records": [],
-        "skipped": [],
-    }
+    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    doc = {"schema": SCHEMA, "kind": kind, "label": label or machine["label"], "timestamp": now}
+    doc |= {"hardware": machine["hardware"], "software": machine["software"]}
+    return doc | {"parameters": parameters, "bandwidth": {}, "records": [], "skipped": []}
 
 
 def write(doc: dict, out_dir: str | Path = RESULTS_DIR) -> tuple[Path, Path]:
@@ -99,11 +91,8 @@ def document(docs: Iterable[dict], kind: str, label: str) -> dict | None:
 
 def records(docs: Iterable[dict], kind: str, label: str, **match) -> list[dict]:
     """Records of one kind and label with every given field equal, by grid size."""
-    doc = document(docs, kind, label)
-    recs = [
-        r for r in (doc or {}).get("records", []) if all(r.get(k) == v for k, v in match.items())
-    ]
-    return sorted(recs, key=lambda r: r["points"])
+    recs = (document(docs, kind, label) or {}).get("records", [])
+    return sorted((r for r in recs if match.items() <= r.items()), key=lambda r: r["points"])
 
 
 def is_default(rec: dict) -> bool:
@@ -114,10 +103,8 @@ def is_default(rec: dict) -> bool:
 def best_per_size(recs: Iterable[dict]) -> list[dict]:
     """The fastest record at each grid size (e.g. the best thread count), by size."""
     best: dict[int, dict] = {}
-    for rec in recs:
-        old = best.get(rec["points"])
-        if old is None or rec["point_steps_per_s"] > old["point_steps_per_s"]:
-            best[rec["points"]] = rec
+    for rec in sorted(recs, key=lambda r: r["point_steps_per_s"]):
+        best[rec["points"]] = rec  # the fastest comes last
     return [best[p] for p in sorted(best)]
 
 
