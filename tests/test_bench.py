@@ -151,7 +151,7 @@ def test_summarise_is_the_one_statistics_summary():
 def test_measure_calibrates_and_counts():
     done = []
     timing = measure.measure(done.append, repeats=3, min_repeat_s=0.0005, warmup_s=0.0)
-    assert len(timing.times_s) == 3 and timing.units >= 1 and timing.event_s is None
+    assert len(timing.host_s) == 3 and timing.units >= 1 and timing.event_s is None
     assert sum(done) == timing.warmup_units + 3 * timing.units
     assert done[-4 - 3 : -3] == [timing.units] * measure.WARMUP_CALLS  # every rotation warm
     fixed = measure.measure(lambda n: None, units=7, repeats=2, min_repeat_s=1.0, warmup_s=0.0)
@@ -172,7 +172,7 @@ def test_measure_resets_after_divergence():
         calls["resets"] += 1
 
     timing = measure.measure(run, units=1, repeats=3, warmup_s=0.0, reset=reset)
-    assert timing.resets == calls["resets"] == 1 and len(timing.times_s) == 3
+    assert timing.resets == calls["resets"] == 1 and len(timing.host_s) == 3
 
 
 # --- sweeps --------------------------------------------------------------------------
@@ -312,7 +312,7 @@ def test_gpu_sweep_times_every_variant_with_events(fake_cupy, machine):
         assert rec["median_s"] < rec["host_median_s"]  # the rate is the events' (half the host's)
     assert [(c["rows"], len(c["us_per_step"])) for c in doc["calls"]] == [(64, 5), (256, 5)]
     for c in doc["calls"]:
-        assert c["steps_per_call"] == 20 and c["max_us_per_step"] == max(c["us_per_step"])
+        assert c["steps_per_call"] == 20 and c["max_us"] == max(c["us_per_step"])
         assert all(e < h for e, h in zip(c["event_us_per_step"], c["us_per_step"], strict=True))
 
 
@@ -547,7 +547,7 @@ def fake_gpu_doc(cpu_doc: dict, old: bool = False) -> dict:
                 "cols": 64,
                 "steps_per_pass": 1,
                 "warmup_us_per_step": 30.0,
-                "max_us_per_step": 3.0,
+                "max_us": 3.0,
                 **calls,
             }
         ]
@@ -620,7 +620,7 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     text = doc.read_text()
     assert "kept line" in text and "left alone" in text and "\nold\n" not in text
     assert "| 8² |" in text and "figures/cpu-test.png" in text and "graphics-test.png" in text
-    assert "CUDA bit-exact beats the best CPU run from 6x10 (10.0x there)" in text
+    assert "- `test`: At 8², CUDA bit-exact 10× and CUDA fast mode 45× as fast" in text
     assert "| CUDA bit-exact | CUDA fast mode |" in text
     variants = "| cuda K=1 (default) | cuda K=4 | cuda-fast K=1 | cuda-fast K=4 (default) |"
     assert variants in text  # every variant, the defaults named

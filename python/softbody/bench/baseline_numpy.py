@@ -83,9 +83,8 @@ class NumpyCloth:
 
         def springs(d: np.ndarray) -> np.ndarray:  # each spring's pull on its near end
             dist = np.sqrt((d * d).sum(axis=-1, keepdims=True))
-            stretch = np.divide(
-                dist - k["rest_length"], dist, out=np.zeros_like(dist), where=dist > 0
-            )
+            out = np.zeros_like(dist)  # a spring of zero length pulls nowhere
+            stretch = np.divide(dist - k["rest_length"], dist, out=out, where=dist > 0)
             return k["spring_gain"] * stretch * d
 
         for _ in range(int(n)):
@@ -103,8 +102,6 @@ class NumpyCloth:
             new = p + (move + k["gain"] * self._forces)
             new[self._pinned] = p[self._pinned]
             if not np.isfinite(new).all():
-                raise SimulationDiverged(
-                    self.step_count, f"step {self.step_count} diverged (numpy)"
-                )
+                raise SimulationDiverged(self.step_count, f"step {self.step_count} diverged")
             self._p, self._d, self._v0 = new, new - p, None
             self.step_count += 1

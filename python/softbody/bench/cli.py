@@ -1,8 +1,5 @@
 """``softbody bench ...``: the sweeps, the criterion import and the figures.
-
-``register(subparsers)`` adds the ``bench`` command to the package CLI; each leaf
-command's ``func(args)`` returns the exit status. ``main`` runs the same commands
-standalone: ``python -m softbody.bench cpu --sizes 64..1024``.
+``register`` adds them to the package CLI; ``main`` runs them standalone.
 """
 
 from __future__ import annotations
@@ -63,12 +60,12 @@ def _setting(pair: str) -> tuple[str, object]:
 def _cpu_depths(text: str) -> list[int | None]:
     """``all``, or ``default`` and integers among the CPU engine's options."""
     allowed = steps_per_pass_options("cpu")
-    items = [s.strip() for s in text.split(",")]
     if text == "all":
         return list(allowed)
-    if not all(s == "default" or (s.isdigit() and int(s) in allowed) for s in items):
+    asked = [None if s.strip() == "default" else int(s) for s in text.split(",")]
+    if not set(asked) <= {None, *allowed}:
         raise ConfigError("--steps-per-pass", text, f"'all' or 'default' and some of {allowed}")
-    return [None if s == "default" else int(s) for s in items]
+    return asked
 
 
 def _words(text: str) -> list[str]:

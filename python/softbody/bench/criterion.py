@@ -1,6 +1,4 @@
-"""Native timings from ``cargo bench --bench step`` (criterion) as a ``criterion`` document.
-
-criterion leaves ``target/criterion/<group>/<size>/<threads>/new/{benchmark,estimates}.json``;
+"""Native timings from ``cargo bench --bench step`` (criterion) as a ``criterion`` document;
 import them on the machine that ran the bench: the document names this machine.
 """
 
@@ -26,23 +24,15 @@ def _record(bench: dict, estimates: dict, full_id: str) -> dict | None:
     interval = estimates["median"].get("confidence_interval", {})
     rec = {"backend": "cpu-native", "id": full_id, "threads": threads and int(threads.group(1))}
     rec |= {"rows": rows, "cols": cols, "points": rows * cols, "median_s": ns * 1e-9}
-    rec |= {
-        k: interval.get(f"{b}_bound", ns) * 1e-9
-        for k, b in (("min_s", "lower"), ("max_s", "upper"))
-    }
+    lo, hi = (interval.get(f"{b}_bound", ns) * 1e-9 for b in ("lower", "upper"))
+    rec |= {"min_s": lo, "max_s": hi}
     rec["spread"] = "95% confidence interval of criterion's median"
     elements = (bench.get("throughput") or {}).get("Elements")  # point-steps per iteration
     if elements:
-        rate = elements / rec["median_s"]
-        rec |= {
-            "steps": elements / (rows * cols),
-            "step_s": rec["median_s"] * rows * cols / elements,
-        }
-        rec |= {"point_steps_per_s": rate, "effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9}
-        rec |= {
-            "point_steps_per_s_min": elements / rec["max_s"],
-            "point_steps_per_s_max": elements / rec["min_s"],
-        }
+        rate, steps = elements / rec["median_s"], elements / (rows * cols)
+        rec |= {"steps": steps, "step_s": rec["median_s"] / steps, "point_steps_per_s": rate}
+        rec |= {"point_steps_per_s_min": elements / hi, "point_steps_per_s_max": elements / lo}
+        rec["effective_gbps"] = rate * BYTES_PER_POINT_STEP / 1e9
     return rec
 
 
@@ -59,8 +49,7 @@ def criterion_document(
             recs.append(_record(bench, json.loads(estimates.read_text()), full_id))
     if not any(recs):
         raise ConfigError("--dir", str(root), "criterion results (run cargo bench --bench step)")
-    doc = new_document(
-        "criterion", {"source": str(root)}, machine or hardware.describe_machine(), label
-    )
+    machine = machine or hardware.describe_machine()
+    doc = new_document("criterion", {"source": str(root)}, machine, label)
     doc["records"] = [r for r in recs if r]
     return doc

@@ -64,12 +64,10 @@ def cpu_threads(docs: list[dict], label: str) -> dict[int, dict[int, dict]]:
     return {t: by_points(v) for (t,), v in groups(recs, lambda r: (r["threads"],)).items()}
 
 
-def gpu_default(docs: list[dict], label: str, backend: str) -> list[dict]:
-    return [r for r in R.records(docs, "gpu", label, backend=backend) if R.is_default(r)]
-
-
-def gpu_variants(docs: list[dict], label: str, backend: str) -> list[dict]:
-    return [r for r in R.records(docs, "gpu", label, backend=backend) if not R.is_default(r)]
+def gpu_default(docs: list[dict], label: str, backend: str, default: bool = True) -> list[dict]:
+    """GPU records of ``backend`` at its default settings (or, not ``default``, the others)."""
+    recs = R.records(docs, "gpu", label, backend=backend)
+    return [r for r in recs if R.is_default(r) == default]
 
 
 def cpu_scaling(docs: list[dict], label: str) -> str | None:
@@ -96,16 +94,6 @@ def gpu_lead(docs: list[dict], label: str) -> str | None:
     p = max(set(cpu).intersection(*(g for _, g in gpus)))
     lead = " and ".join(f"{BACKEND_NAMES[b]} {ratio(g[p], cpu[p]):.0f}×" for b, g in gpus)
     return f"At {size(cpu[p])}, {lead} as fast as the best CPU run"
-
-
-def gpu_ahead(docs: list[dict], label: str, backend: str) -> str | None:
-    """From which size on a GPU engine beats the best CPU run."""
-    cpu = by_points(R.best_per_size(R.records(docs, "cpu", label)))
-    g = by_points(gpu_default(docs, label, backend))
-    if ahead := [p for p in sorted(set(g) & set(cpu)) if ratio(g[p], cpu[p]) > 1]:
-        there = f"{ratio(g[ahead[0]], cpu[ahead[0]]):.1f}x there"
-        return f"{BACKEND_NAMES[backend]} beats the best CPU run from {size(g[ahead[0]])} ({there})"
-    return None
 
 
 def numpy_lead(docs: list[dict], label: str) -> str | None:
@@ -136,18 +124,12 @@ def graphics_lead(docs: list[dict], label: str) -> str | None:
     doc = R.document(docs, "graphics", label)
     if not (shares := draw_shares(doc) if doc else {}):
         return None
-    text = (
-        f"Drawing takes {_range([100 * x for x in shares.values()], 0)[:-1]}% of each drawn frame"
-    )
+    share = _range([100 * x for x in shares.values()], 0)[:-1]
     drawn = groups([r for r in doc["records"] if r["mode"] == "draw"], lambda r: r["substeps"])
-    fps = [
-        [r["fps"] for r in recs if r["points"] == p]
-        for recs in drawn.values()
-        for p in by_points(recs)
-    ]
-    if all(len(v) > 1 and max(v) / min(v) < 1.5 for v in fps):  # several engines, alike
-        text += ", so with drawing every engine gives about the same frame rate"
-    return text
+    fps = [[r["fps"] for r in v if r["points"] == p] for v in drawn.values() for p in by_points(v)]
+    alike = all(len(v) > 1 and max(v) / min(v) < 1.5 for v in fps)  # several engines, alike
+    same = ", so with drawing every engine gives about the same frame rate" if alike else ""
+    return f"Drawing takes {share}% of each drawn frame{same}"
 
 
 def title(stem: str, docs: list[dict], label: str) -> str:

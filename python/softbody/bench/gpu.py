@@ -1,9 +1,6 @@
-"""The GPU sweep: every CUDA variant at every grid size, and the small-grid call pattern.
-
-Variants are the backends ``cuda`` (bit-exact) and ``cuda-fast``, each with every
-``steps_per_pass`` the engine accepts and with the default (None, which the engine
-resolves; records carry both). Each repeat is timed by CUDA events on ``sim.stream``
-around ``sim.step(n)`` (the rate's clock) and by the host clock.
+"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x each ``steps_per_pass``
+and the default) at every size, timed by CUDA events on ``sim.stream`` and the host clock;
+and the small-grid call pattern.
 """
 
 from __future__ import annotations
@@ -34,7 +31,7 @@ def call_pattern(config: Config, backend: str, n: int) -> dict:
     host_us = [1e6 * h / CALL_STEPS for h, _ in times]
     rec = {"backend": sim.backend, "steps_per_pass": sim.steps_per_pass, "rows": n, "cols": n}
     rec |= {"steps_per_call": CALL_STEPS, "warmup_us_per_step": host_us[0]}
-    rec |= {"us_per_step": host_us[1:], "max_us_per_step": max(host_us[1:])}
+    rec["us_per_step"] = host_us[1:]
     if sim.stream is not None:
         rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:]]
     return rec | summarise(host_us[1:], unit="us")
@@ -65,9 +62,8 @@ def gpu_sweep(
         fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
         return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
 
-    time_points(
-        run, doc, "bench gpu", [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
-    )
+    points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
+    time_points(run, doc, "bench gpu", points)
     doc["calls"] = []
     for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
         try:

@@ -1,7 +1,5 @@
-"""What a result was measured on, and the machine's copy bandwidths (host and device).
-
-Hostname-free: a result names its machine by a label built from the CPU model and
-core count (and the GPU), never by its host name.
+"""What a result was measured on (named by a hostname-free label) and the machine's copy
+bandwidths, host and device.
 """
 
 from __future__ import annotations

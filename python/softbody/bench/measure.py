@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,9 +27,8 @@ def summarise(samples, unit: str = "s") -> dict[str, float]:
     q1, med, q3 = (float(v) for v in np.percentile(x, [25, 50, 75]))
     lo, hi = float(x.min()), float(x.max())
     stats = {"median": med, "q1": q1, "q3": q3, "min": lo, "max": hi}
-    return {f"{k}_{unit}": v for k, v in stats.items()} | {
-        "spread": (hi - lo) / med if med else 0.0
-    }
+    spread = (hi - lo) / med if med else 0.0
+    return {f"{k}_{unit}": v for k, v in stats.items()} | {"spread": spread}
 
 
 def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | None]:
@@ -49,20 +48,14 @@ def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | Non
     return time.perf_counter() - t0, cupy.cuda.get_elapsed_time(start, stop) / 1e3
 
 
-@dataclass
-class Timing:
+class Timing(NamedTuple):
     """Per-repeat host (and, on CUDA, event) times of ``units`` steps (or frames) each."""
 
     units: int
     warmup_units: int
     host_s: list[float]
-    event_s: list[float] | None
+    event_s: list[float] | None  # the clock a rate is computed from, where there is one
     resets: int = 0
-
-    @property
-    def times_s(self) -> list[float]:
-        """The clock a rate is computed from: CUDA events where there are any."""
-        return self.event_s if self.event_s is not None else self.host_s
 
 
 def measure(

@@ -1,10 +1,5 @@
-"""Figures from result documents (matplotlib, Agg): ``softbody bench plot``.
-
-Per machine label: ``cpu-<label>.png`` (time per step and point-steps/s per thread
-count, with criterion's native timings), ``engines-<label>.png`` (every engine the
-report compares) and ``graphics-<label>.png`` (frames/s with and without drawing).
-Titles state the finding (bench/facts.py), a second line the machine; one legend sits
-below the axes; every bound line says in it what it is.
+"""Figures (matplotlib, Agg): per machine label ``cpu-``, ``engines-`` and ``graphics-<label>.png``.
+Titles state the finding (facts.py), a second line the machine; one legend below the axes.
 """
 
 from __future__ import annotations
@@ -48,7 +43,7 @@ def _line(ax, recs: list[dict], label: str, **style) -> None:
 def _bound(ax, doc: dict | None, what: str, ls) -> None:
     """The one-pass memory bound: the run's copy bandwidth over 24 B per point-step."""
     if gbps := R.copy_gbps(doc):
-        label = f"{what} one-pass bound: {gbps:,.0f} GB/s copy ÷ {R.BYTES_PER_POINT_STEP} B"
+        label = f"{what} one-pass bound: {gbps:,.0f} GB/s copy ÷ 24 B per point-step"
         ax.axhline(gbps * 1e9 / R.BYTES_PER_POINT_STEP, color="0.35", ls=ls, lw=1, label=label)
 
 
@@ -96,9 +91,8 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax_r, doc, "CPU", "--")
     _axes(ax_t, doc["records"], "time per step (s)")
     _axes(ax_r, doc["records"], "point-steps per second")
-    return _save(
-        fig, facts.title("cpu", docs, label), facts.machine(doc), out_dir / f"cpu-{label}.png"
-    )
+    title = facts.title("cpu", docs, label)
+    return _save(fig, title, facts.machine(doc), out_dir / f"cpu-{label}.png")
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
@@ -110,16 +104,14 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     if best := R.best_per_size(R.records(docs, "cpu", label)):
         _line(ax, best, "CPU (Rust), best thread count per size", color="C0")
     if one := facts.cpu_threads(docs, label).get(1):
-        _line(
-            ax, sorted(one.values(), key=lambda r: r["points"]), "CPU (Rust), 1 thread", color="C9"
-        )
+        _line(ax, list(one.values()), "CPU (Rust), 1 thread", color="C9")
     for backend, colour in zip(facts.GPU_BACKENDS, ("C3", "C1"), strict=True):
         name = facts.BACKEND_NAMES[backend]
         if default := facts.gpu_default(docs, label, backend):
             ks = sorted({r["steps_per_pass"] for r in default})
             per = facts.steps(ks[0], "launch") if len(ks) == 1 else "the engine's choice"
             _line(ax, default, f"{name} (default: {per})", color=colour)
-        if fastest := R.best_per_size(facts.gpu_variants(docs, label, backend)):
+        if fastest := R.best_per_size(facts.gpu_default(docs, label, backend, default=False)):
             # the best steps_per_pass at each size: a setting per size, not a mode of its own
             name += ", fastest steps/launch at each size"
             _line(ax, fastest, name, color=colour, ls="--", mfc="none")
@@ -149,9 +141,8 @@ def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
             if sel := [r for r in recs if r["mode"] == mode]:
                 ax.plot(*_xy(sel, "fps"), color=colour, marker=marker, ms=5, label=text)
         _axes(ax, recs, "frames per second" if cols.index(backend) == 0 else "")
-        ax.set_title(
-            f"{facts.engine(recs[0], variant=False)}, {facts.steps(k, 'frame')}", fontsize=9
-        )
+        name = facts.engine(recs[0], variant=False)
+        ax.set_title(f"{name}, {facts.steps(k, 'frame')}", fontsize=9)
     subtitle = "\n".join(filter(None, [facts.machine(doc), facts.drawn_by(doc)]))
     title = facts.title("graphics", docs, label)
     return _save(fig, title, subtitle, out_dir / f"graphics-{label}.png", ncols=3)

@@ -1,9 +1,5 @@
-"""Markdown tables, findings and figure captions from result documents, written into
-docs/performance.md.
-
-The document holds marker pairs ``<!-- bench:NAME -->`` ... ``<!-- /bench:NAME -->``;
-:func:`update_document` replaces what lies between each pair with block NAME (see
-:data:`BLOCKS`) and leaves every other line as it was.
+"""Markdown blocks for docs/performance.md: :func:`update_document` replaces what lies
+between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` with block NAME of :data:`BLOCKS`.
 """
 
 from __future__ import annotations
@@ -107,7 +103,7 @@ def _variants(docs: list[dict], label: str) -> tuple[str, str] | None:
     columns = {}
     for b in F.GPU_BACKENDS:
         default = {r["steps_per_pass"] for r in F.gpu_default(docs, label, b)}
-        variants = F.gpu_variants(docs, label, b)
+        variants = F.gpu_default(docs, label, b, default=False)
         for k, recs in F.groups(variants, lambda r: r["steps_per_pass"]).items():
             columns[f"{b} K={k}" + (" (default)" if default == {k} else "")] = recs
     if not columns:
@@ -121,11 +117,10 @@ def _calls(docs: list[dict], label: str) -> tuple[str, str] | None:
         return None
     head = ["backend", "grid", "K", "warm-up call"]
     head += [f"call {i + 1}" for i in range(len(calls[0]["us_per_step"]))] + ["slowest"]
-    rows = [
-        [c["backend"], F.size(c), str(c["steps_per_pass"])]
-        + [f"{x:,.2f}" for x in (c["warmup_us_per_step"], *c["us_per_step"], c["max_us_per_step"])]
-        for c in calls
-    ]
+    rows = []
+    for c in calls:
+        us = (c["warmup_us_per_step"], *c["us_per_step"], c["max_us"])
+        rows.append([c["backend"], F.size(c), str(c["steps_per_pass"]), *(f"{x:,.2f}" for x in us)])
     what = f"µs per step of each `step({calls[0]['steps_per_call']})` call on a fresh simulation"
     return f"{what} (host clock)", _table(head, rows)
 
@@ -157,9 +152,8 @@ def _limits(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
         cpu, gpu = R.document(docs, "cpu", label), R.document(docs, "gpu", label)
-        chosen = [(cpu, R.records(docs, "cpu", label))]
-        for b in F.GPU_BACKENDS:
-            chosen += [(gpu, F.gpu_default(docs, label, b)), (gpu, F.gpu_variants(docs, label, b))]
+        gpus = [F.gpu_default(docs, label, b, d) for b in F.GPU_BACKENDS for d in (True, False)]
+        chosen = [(cpu, R.records(docs, "cpu", label))] + [(gpu, recs) for recs in gpus]
         for doc, recs in (c for c in chosen if c[1]):
             rec = R.best_per_size(recs)[-1]  # the fastest at the largest size
             limit, name, gbps = R.copy_gbps(doc), F.engine(rec), rec["effective_gbps"]
@@ -171,13 +165,10 @@ def _limits(docs: list[dict]) -> str:
 
 
 def _findings(docs: list[dict]) -> str:
-    """Facts read off the results, one bullet each (the tables hold the details)."""
-    out = []
-    for label in R.labels(docs):
-        lines = [F.cpu_scaling(docs, label), F.gpu_lead(docs, label), F.numpy_lead(docs, label)]
-        lines += [F.gpu_ahead(docs, label, b) for b in F.GPU_BACKENDS]
-        out += [f"- `{label}`: {x}." for x in (*lines, F.graphics_lead(docs, label)) if x]
-    return "\n".join(out) or "_No results yet._"
+    """What the results show, one bullet each: the figures' findings (the tables hold the rest)."""
+    facts = (F.cpu_scaling, F.gpu_lead, F.numpy_lead, F.graphics_lead)
+    lines = [f"- `{lb}`: {x}." for lb in R.labels(docs) for f in facts if (x := f(docs, lb))]
+    return "\n".join(lines) or "_No results yet._"
 
 
 CAPTION = {

@@ -1,7 +1,4 @@
-"""Result documents: one JSON file (and a CSV of its records) per sweep and machine.
-
-A document is ``{"schema", "kind", "label", "timestamp", "hardware", "software",
-"parameters", "bandwidth", "records", "skipped"}`` (a GPU sweep adds ``calls``);
+"""Result documents: one JSON file (and a CSV of its records) per sweep and machine;
 benches/results/README.md describes every field.
 """
 

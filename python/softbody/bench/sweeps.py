@@ -1,7 +1,5 @@
-"""The sweeps' shared loop, and the CPU, NumPy-baseline and graphics sweeps.
-
-Every engine is driven through the one ``softbody.Simulation`` API (the baseline through
-its own class with the same members); nothing here imports a backend.
+"""The sweeps' shared loop, and the CPU, NumPy-baseline and graphics sweeps, each driving
+its engine through the ``Simulation`` API (the baseline through the same members).
 """
 
 from __future__ import annotations
@@ -13,6 +11,7 @@ from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
+from itertools import product
 
 from .. import Config, Simulation, available_backends
 from ..errors import ConfigError
@@ -51,15 +50,10 @@ def parse_sizes(text: str) -> list[Size]:
 
 def parse_threads(text: str | Iterable, cores: int) -> list[int]:
     """``"1,1x,2x,4x"`` (``Nx`` = N per core, ``cores`` = 1x) -> sorted distinct counts."""
-
-    def count(item: str) -> int:
-        if item == "cores":
-            return cores
-        return cores * int(item[:-1]) if item.endswith("x") else int(item)
-
-    items = text.split(",") if isinstance(text, str) else text
+    items = text.split(",") if isinstance(text, str) else map(str, text)
+    items = [i.strip().replace("cores", "1x") for i in items]
     try:
-        counts = [count(str(i).strip()) for i in items]
+        counts = [cores * int(i[:-1]) if i.endswith("x") else int(i) for i in items]
     except ValueError:
         counts = []
     if not counts or min(counts) < 1:
@@ -104,17 +98,16 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
     """
     rows, cols = sim.shape
     steps = timing.units * fields.get("substeps", 1)
-    st, work = measure.summarise(timing.times_s), rows * cols * steps  # point-steps a repeat
+    times = timing.event_s or timing.host_s  # CUDA events where there are any
+    st, work = measure.summarise(times), rows * cols * steps  # point-steps a repeat
     rate, warm = work / st["median_s"], timing.warmup_units * steps // timing.units
     rec = {"backend": sim.backend, "threads": sim.threads, "steps_per_pass": sim.steps_per_pass}
     rec |= fields | {"rows": rows, "cols": cols, "points": rows * cols, "steps": steps}
-    rec |= {"repeats": len(timing.times_s), "warmup_steps": warm, "times_s": timing.times_s}
+    rec |= {"repeats": len(times), "warmup_steps": warm, "times_s": times}
     rec |= {"clock": "host" if timing.event_s is None else "cuda-events", **st}
     rec |= {"step_s": st["median_s"] / steps, "point_steps_per_s": rate}
-    rec |= {
-        "point_steps_per_s_min": work / st["max_s"],
-        "point_steps_per_s_max": work / st["min_s"],
-    }
+    slowest, fastest = work / st["max_s"], work / st["min_s"]
+    rec |= {"point_steps_per_s_min": slowest, "point_steps_per_s_max": fastest}
     rec |= {"effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9, "resets": timing.resets}
     if timing.event_s is not None:
         rec["host_times_s"] = timing.host_s
@@ -142,35 +135,27 @@ def free_memory() -> None:
         sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
 
 
-def skip(doc: dict, what: str, exc: BaseException, say=None) -> None:
-    reason = f"{type(exc).__name__}: {exc}"
-    doc["skipped"].append({"what": what, "reason": reason})
-    (say or partial(print, file=sys.stderr))(f"skipped {what}: {reason}")
+def skip(doc: dict, what: str, exc: BaseException) -> None:
+    doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
+    print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
 
 
 def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE) -> None:
     """Time each ``(what, point)`` into ``doc``; ``point()`` is a context giving ``(sim,
     advance, stream, fields)``. A point that fails is skipped with its reason."""
-    bar = None
-    if run.progress:
-        try:
-            from tqdm import tqdm  # the bench extra
-
-            bar = tqdm(points, desc=desc, unit="point", file=sys.stderr, dynamic_ncols=True)
-        except ImportError:
-            pass
-    for what, point in bar if bar is not None else points:
+    for i, (what, point) in enumerate(points, 1):
         try:
             with point() as (sim, advance, stream, fields):
                 rec = point_record(sim, run.time(advance, sim.reset, stream), **fields)
         except errors as exc:
-            skip(doc, what, exc, bar.write if bar is not None else None)
+            skip(doc, what, exc)
             continue
         finally:
             free_memory()
         doc["records"].append(rec)
-        if bar is not None:
-            bar.set_postfix_str(f"{what}: {rec['point_steps_per_s'] / 1e6:,.1f} Mpt-steps/s")
+        if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
+            rate = rec["point_steps_per_s"] / 1e6
+            print(f"{desc} {i}/{len(points)} {what}: {rate:,.1f} M point-steps/s", file=sys.stderr)
 
 
 # --- the sweeps -------------------------------------------------------------------------
@@ -189,18 +174,15 @@ def cpu_sweep(
     run, cores = Run(**settings), cores or hardware.available_cores()
     sizes, depths, counts = list(sizes), list(steps_per_pass), parse_threads(threads, cores)
     doc = run.document("cpu", sizes=sizes, threads=counts, cores=cores, steps_per_pass=depths)
-    copy = doc["bandwidth"]["host_copy"] = (
-        hardware.host_bandwidth(cores, copy_bytes) if bandwidth else None
-    )
+    copy = hardware.host_bandwidth(cores, copy_bytes) if bandwidth else None
+    doc["bandwidth"]["host_copy"] = copy
 
     def point(r: int, c: int, t: int, k: int | None):
         make = partial(Simulation, run.grid(r, c), "cpu", threads=t, steps_per_pass=k)
         fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
-        return f"cpu {r}x{c} threads={t} steps_per_pass={k or 'default'}", engine_point(
-            make, **fields
-        )
+        return f"cpu {r}x{c} threads={t} K={k or 'default'}", engine_point(make, **fields)
 
-    points = [point(r, c, t, k) for r, c in sizes for t in counts for k in depths]
+    points = [point(r, c, t, k) for (r, c), t, k in product(sizes, counts, depths)]
     time_points(run, doc, "bench cpu", points)
     return doc
 
@@ -245,8 +227,8 @@ def graphics_sweep(
     params = {"sizes": sizes, "backends": used, "substeps": substeps, "modes": modes}
     params |= {"threads": threads, "viewport": list(viewport)}
     doc = run.document("graphics", **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
-    missing = [b for b in wanted if b not in have]
-    doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in missing]
+    absent = [b for b in wanted if b not in have]
+    doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in absent]
     doc["skipped"] += [{"what": "mode draw", "reason": why}] if why else []
 
     @contextmanager
@@ -254,22 +236,15 @@ def graphics_sweep(
         sim = Simulation(run.grid(*size), backend, threads=threads if backend == "cpu" else None)
         renderer = factory(sim, width=viewport[0], height=viewport[1]) if mode == "draw" else None
         try:
-            fields = {
-                "mode": mode,
-                "substeps": k,
-                "gl_renderer": getattr(renderer, "gl_renderer", None),
-            }
+            gl = getattr(renderer, "gl_renderer", None)
+            fields = {"mode": mode, "substeps": k, "gl_renderer": gl}
             yield sim, graphics.frame_function(sim, k, mode, renderer), None, fields
         finally:
             if renderer is not None:
                 graphics.close_renderer(renderer)
 
-    points = [
-        (f"{b} {s[0]}x{s[1]} substeps={k} {m}", partial(frame_point, b, s, k, m))
-        for b in used
-        for s in sizes
-        for k in substeps
-        for m in modes
-    ]
+    combos = product(used, sizes, substeps, modes)
+    name = "{} {}x{} substeps={} {}".format
+    points = [(name(b, *s, k, m), partial(frame_point, b, s, k, m)) for b, s, k, m in combos]
     time_points(run, doc, "bench graphics", points, errors=Exception)  # GL/Qt: skip the point
     return doc
