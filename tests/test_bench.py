@@ -20,7 +20,7 @@ import softbody
 from softbody.bench import criterion, facts, gpu, graphics, hardware, measure, report, sweeps
 from softbody.bench import results as R
 from softbody.bench.baseline_numpy import NumpyCloth, uniform
-from softbody.bench.cli import main
+from softbody.cli import main as softbody_main
 from softbody.errors import BackendUnavailableError, ConfigError, SoftbodyError
 
 FAST = {"repeats": 2, "min_repeat_s": 0.002, "warmup_s": 0.0, "progress": False}
@@ -536,22 +536,9 @@ def fake_gpu_doc(cpu_doc: dict, old: bool = False) -> dict:
                     del new["steps_per_pass_asked"]
                 recs.append(new)
     doc["records"] = recs
-    calls = {"steps_per_call": 2000, "us_per_step": [3.0, 2.5, 2.0, 2.0, 2.0]}
-    doc["calls"] = (
-        []
-        if old
-        else [
-            {
-                "backend": "cuda",
-                "rows": 64,
-                "cols": 64,
-                "steps_per_pass": 1,
-                "warmup_us_per_step": 30.0,
-                "max_us": 3.0,
-                **calls,
-            }
-        ]
-    )
+    call = {"backend": "cuda", "rows": 64, "cols": 64, "steps_per_pass": 1, "max_us": 3.0}
+    call |= {"steps_per_call": 2000, "warmup_us_per_step": 30.0, "us_per_step": [3, 2.5, 2, 2, 2]}
+    doc["calls"] = [] if old else [call]
     return doc
 
 
@@ -631,6 +618,10 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
 
 
 # --- the command line and the errors -------------------------------------------------------
+def main(argv: list[str]) -> int:
+    return softbody_main(["bench", *argv])
+
+
 def test_cli_bench_commands(tmp_path):
     fast = [*FAST_ARGV, "--label", "cli", "--out", str(tmp_path)]
     assert main(["cpu", "--sizes", "6,4x9", "--threads", "1,cores", "--no-bandwidth", *fast]) == 0
@@ -654,6 +645,7 @@ def test_cli_bench_commands(tmp_path):
     )
     assert main(["baseline", "--sizes", "6", "--set", "external_magnitude=0.01", *fast]) == 0
     assert main(["graphics", "--sizes", "6", "--substeps", "2", "--modes", "physics", *fast]) == 0
+    assert main(["graphics", "--sizes", "6", "--backends", "nonesuch", *fast]) == 1  # nothing ran
     base = R.read(tmp_path / "baseline-cli.json")
     assert base["parameters"]["config"]["external_magnitude"] == 0.01
     cpu = R.read(tmp_path / "cpu-cli.json")

@@ -1,9 +1,7 @@
-"""``python -m softbody.bench SWEEP ...``: the ``softbody bench`` commands, standalone."""
-
-from __future__ import annotations
+"""``python -m softbody.bench SWEEP ...``: ``softbody bench SWEEP ...``."""
 
 import sys
 
-from .cli import main
+from ..cli import main
 
-sys.exit(main())
+sys.exit(main(["bench", *sys.argv[1:]]))

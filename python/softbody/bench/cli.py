@@ -1,6 +1,5 @@
-"""``softbody bench ...``: the sweeps, the criterion import and the figures.
-``register`` adds them to the package CLI; ``main`` runs them standalone.
-"""
+"""``softbody bench ...``: the sweeps, the criterion import and the figures, which
+``register`` adds to the package CLI (softbody.cli: its errors and exit status)."""
 
 from __future__ import annotations
 
@@ -10,7 +9,7 @@ import sys
 from pathlib import Path
 
 from .. import Config, steps_per_pass_options
-from ..errors import ConfigError, SoftbodyError
+from ..errors import ConfigError
 from . import gpu, measure, sweeps
 from .criterion import CRITERION_DIR, criterion_document
 from .plot import FIGURES_DIR, plot_all
@@ -187,14 +186,3 @@ def register(subparsers) -> argparse.ArgumentParser:
     a("--doc", type=Path, help="also fill the marked blocks of this Markdown file")
     sub.choices["plot"].set_defaults(func=cmd_plot)
     return bench
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m softbody")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except SoftbodyError as exc:
-        print(f"softbody bench: error: {exc}", file=sys.stderr)
-        return 1

@@ -11,7 +11,7 @@ from functools import partial
 from .. import Config, Simulation, steps_per_pass_options
 from . import hardware
 from .measure import summarise, timed_call
-from .sweeps import RECOVERABLE, Run, Size, engine_point, free_memory, skip, time_points
+from .sweeps import Run, Size, engine_point, free_memory, skip, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
 GPU_BACKENDS = ("cuda", "cuda-fast")
@@ -63,12 +63,12 @@ def gpu_sweep(
         return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
 
     points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
-    time_points(run, doc, "bench gpu", points)
+    time_points(run, doc, "bench gpu", points, errors=Exception)  # a variant must not sink the run
     doc["calls"] = []
     for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
         try:
             doc["calls"].append(call_pattern(run.config, b, n))
-        except RECOVERABLE as exc:
+        except Exception as exc:  # noqa: BLE001 - recorded under skipped, the run goes on
             skip(doc, f"{b} {n}x{n} call pattern", exc)
         finally:
             free_memory()

@@ -151,6 +151,7 @@ def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE
             skip(doc, what, exc)
             continue
         finally:
+            sim = advance = None  # so that the grid's memory can go before the next one
             free_memory()
         doc["records"].append(rec)
         if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
