@@ -58,10 +58,15 @@ def _axes(ax, recs: list[dict], ylabel: str) -> None:
 
 
 def _save(fig, title: str, subtitle: str, path: Path, ncols: int = 2) -> Path:
+    from matplotlib.container import Container
+
     entries: dict = {}  # one legend for the figure, below the axes, each label once
     for ax in fig.axes:
         for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
             entries.setdefault(text, handle)
+    entries = dict(
+        sorted(entries.items(), key=lambda e: not isinstance(e[1], Container))
+    )  # data first
     fig.legend(entries.values(), entries, loc="outside lower center", fontsize=8, ncols=ncols)
     fig.suptitle(f"{title}\n{subtitle}", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
