@@ -1,53 +1,77 @@
-// softbody GPU engine: the mass-spring step of docs/step-contract.md as CUDA kernels.
+// softbody GPU engine: the mass-spring step of docs/step-contract.md (v2) as CUDA kernels.
 //
-// Compiled at run time by NVRTC through CuPy (python/softbody/backends/cuda_loader.py)
-// in one of two modes, chosen by SOFTBODY_FAST:
-//   0 (parity): -fmad=false, IEEE sqrt and division, no flush to zero. Every point
-//     evaluates the contract's expressions in the contract's order, so the result is
-//     bit-identical to the Rust engine (rust/step.rs) after any number of steps.
-//   1 (fast): --use_fast_math. The same physics rearranged for speed (reciprocals,
-//     rsqrt, the damper folded into one constant); checked against a float64 reference.
+// Compiled at run time by NVRTC through CuPy (python/softbody/backends/cuda_loader.py),
+// which also passes every shape and flag constant below as -D options or template
+// arguments from its one table. Two arithmetic modes, chosen by SOFTBODY_FAST:
+//   0 (exact): -fmad=false; only the contract's explicit fused multiply-adds
+//     (__fmaf_rn), every other operation a correctly rounded IEEE add/sub/mul, the
+//     contract's 1/sqrt from its bit-pattern guess. Bit-identical to rust/step.rs.
+//   1 (fast): --use_fast_math and the hardware rsqrt; checked against a float64
+//     reference instead.
 //
-// Kernels (every one reads only the previous state and writes a buffer nobody reads
-// in the same launch, so threads never race and no locks or atomics are needed):
-//   step_kernel    one thread per point on a 2D grid of 32x8 blocks; one step, with
-//                  pins and user forces ignored.
-//   fixup_kernel   one thread per special point (pinned or pushed by the user): the
-//                  full formula, written over step_kernel's value. Launched after it.
-//   fused_kernel   one block per tile: loads the tile plus a halo of K points into
-//                  shared memory and advances it K steps there (pins and user forces
-//                  included), then writes the last two states of the tile's interior.
-//   velocity_kernel  v = (cur - prev) / dt, IEEE-rounded in both modes.
+// Kernels (each reads only its input state and writes buffers nobody reads during it,
+// so threads never race and need no locks or atomics for the physics):
+//   stream_kernel    K steps per launch over strips of the grid. A warp owns a strip
+//                    of 32*P columns and a segment of rows; each lane keeps P columns
+//                    and sweeps the rows, computing step t of row w-t when row w
+//                    arrives (a wavefront), with three rows per step level in
+//                    registers. Row neighbours come from the next lanes by warp
+//                    shuffles: no shared memory, no barriers. Strips overlap by K
+//                    columns on each side and segments by K rows (the halo, recomputed).
+//   resident_kernel  all n steps of a small grid in one launch: one block per tile
+//                    (at most one per multiprocessor), K steps per pass in shared
+//                    memory, a grid-wide barrier between passes.
+//   velocity_kernel  v = (cur - prev) / dt for reading, IEEE-rounded in both modes.
+//   set_control      writes the control block before a batch (one thread).
 //
-// Divergence: a kernel that produces a non-finite coordinate for a real point stores
-// op+1 in status[0] and 1 in status[1 + inner_step]; every later op sees status[0]
-// naming an earlier op and writes nothing, so the buffers holding the state before
-// the diverging op are left intact. All writers store the same values.
+// Divergence: a kernel that produces a non-finite coordinate for a point it owns
+// records it in `status` (see each kernel); later work of the batch then writes
+// nothing, so the buffers holding the state before the failed step stay intact.
 
 #ifndef SOFTBODY_FAST
 #define SOFTBODY_FAST 0
 #endif
+#if !defined(SOFTBODY_SPECIAL_PINNED) || !defined(SOFTBODY_SPECIAL_FORCED)
+#error "the loader passes the special-point flag bits as -D options"
+#endif
+#if !defined(SOFTBODY_VELOCITY_BLOCK) || !defined(SOFTBODY_BARRIER_SPINS)
+#error "the loader passes the block sizes as -D options"
+#endif
 
 namespace softbody {
 
-// --- counter-based random force (DESIGN.md) -------------------------------------------
+// --- what every kernel is given -----------------------------------------------------------
+// The float32 constants of a run (consts.rs computes them; the host passes this struct
+// by value). Field order gives a layout without padding; the host's NumPy dtype matches.
+struct Phys {
+    unsigned long long seed;
+    int rows, cols;
+    float dt;             // v -> displacement for the first step after a state was set
+    float gain;           // dt^2 / (2 m): user force (N) -> displacement
+    float spring_gain;    // spring_coeff * gain
+    float rest_length;
+    float neg_damp_gain;  // -damping_coeff * dt / (2 m)
+    float unused;
+};
+static_assert(sizeof(Phys) == 40, "Phys must match the host's dtype");
+
+// What changes between batches, in device memory so that a captured graph replays for
+// any step number, gravity switch, force scale and buffer rotation.
+struct Control {
+    unsigned long long step0;  // global number of the batch's first step
+    float gravity_step;        // -gravity dt^2 / 2, or 0 when gravity is off
+    float external_gain;       // external_magnitude * gain
+    int perm[4];               // buffer holding each logical slot of the batch
+};
+static_assert(sizeof(Control) == 32, "Control must match the host's dtype");
+
+// --- counter-based random force (DESIGN.md) -------------------------------------------------
 constexpr unsigned long long RNG_GOLDEN = 0x9E3779B97F4A7C15ull;
 constexpr unsigned long long RNG_STEP_MUL = 0xD1B54A32D192ED03ull;
 constexpr unsigned long long RNG_INDEX_MUL = 0x8CB92BA72F3D8DD7ull;
 constexpr unsigned long long RNG_MIX1 = 0xBF58476D1CE4E5B9ull;
 constexpr unsigned long long RNG_MIX2 = 0x94D049BB133111EBull;
 
-// Special-point flags (one byte per point in the mask, one per entry in the list).
-constexpr unsigned char SPECIAL_PINNED = 1;
-constexpr unsigned char SPECIAL_FORCED = 2;
-
-// Step-block shape of step_kernel (the launch wrapper uses the same numbers).
-constexpr int STEP_BLOCK_X = 32;
-constexpr int STEP_BLOCK_Y = 8;
-constexpr int FIXUP_BLOCK = 128;
-constexpr int VELOCITY_BLOCK = 256;
-
-// The part of the random draw that depends on (seed, step) only.
 __device__ __forceinline__ unsigned long long rng_base(unsigned long long seed,
                                                        unsigned long long step) {
     return seed * RNG_GOLDEN + step * RNG_STEP_MUL + RNG_GOLDEN;
@@ -72,215 +96,63 @@ __device__ __forceinline__ bool finite2(float2 v) {
     return ((__float_as_uint(v.x) & exp) != exp) && ((__float_as_uint(v.y) & exp) != exp);
 }
 
-// --- the physics, shared by every kernel ------------------------------------------------
-// The constants of one run. Kernels take them as scalar arguments and build this.
-struct Phys {
-    int rows, cols;
-    float spring_coeff, rest_length, neg_damping, mass, dt;
-    float gravity_force;  // -(gravity * mass)
-    float half_dt2;       // (0.5 * dt) * dt
-    // Fast mode only (computed on the host in float64, rounded once):
-    float inv_dt;     // 1 / dt
-    float keep;       // 1 - damping * half_dt2 / (mass * dt): the damped share of p - p_prev
-    float force_gain; // half_dt2 / mass
-    float spring_kl;  // spring_coeff * rest_length
-    unsigned long long seed;
-};
+// --- the contract's arithmetic (rust/step.rs, term for term) --------------------------------
+constexpr float MIN_LENGTH2 = 7.888609e-31f;  // 2^-100 m^2: shorter springs exert no force
 
-#define SOFTBODY_PHYS_PARAMS                                                           \
-    int rows, int cols, float spring_coeff, float rest_length, float neg_damping,      \
-        float mass, float dt, float gravity_force, float half_dt2, float inv_dt,       \
-        float keep, float force_gain, float spring_kl, unsigned long long seed
-#define SOFTBODY_PHYS_INIT                                                             \
-    Phys P{rows,  cols,     spring_coeff,  rest_length, neg_damping,                  \
-           mass,  dt,       gravity_force, half_dt2,    inv_dt,                       \
-           keep,  force_gain, spring_kl,   seed}
-
-// "Motion" is what a point carries from the previous state: its velocity in parity
-// mode (v = (p - p_prev) / dt, exactly the contract's expression), its displacement
-// p - p_prev in fast mode.
-__device__ __forceinline__ float2 motion_from_prev(const Phys& P, float2 p, float2 prev) {
+__device__ __forceinline__ float inv_length(float d2) {
 #if SOFTBODY_FAST
-    return make_float2(p.x - prev.x, p.y - prev.y);
+    return rsqrtf(d2);
 #else
-    return make_float2((p.x - prev.x) / P.dt, (p.y - prev.y) / P.dt);
+    constexpr unsigned int RSQRT_MAGIC = 0x5f3759dfu;  // the bit-pattern guess
+    const float h = 0.5f * d2;
+    float y = __uint_as_float(RSQRT_MAGIC - (__float_as_uint(d2) >> 1));
+    y = y * (1.5f - (h * y) * y);
+    y = y * (1.5f - (h * y) * y);
+    return __fmaf_rn(y, __fmaf_rn(-(h * y), y, 0.5f), y);
 #endif
 }
 
-__device__ __forceinline__ float2 motion_from_velocity(const Phys& P, float2 v) {
-#if SOFTBODY_FAST
-    return make_float2(v.x * P.dt, v.y * P.dt);
-#else
-    return v;
-#endif
+// The scale of the spring whose ends differ by (dx, dy); the same bits from either end.
+__device__ __forceinline__ float spring_scale(const Phys& P, float dx, float dy) {
+    const float d2 = __fmaf_rn(dx, dx, dy * dy);
+    const float y = inv_length(d2);
+    const float s = (P.spring_gain * __fmaf_rn(d2, y, -P.rest_length)) * y;
+    return d2 > MIN_LENGTH2 ? s : 0.0f;
 }
 
-// Damper (parity mode only: fast mode folds it into Phys::keep), gravity, random force.
-template <bool GRAVITY, bool EXTERNAL>
-__device__ __forceinline__ float2 body_force(const Phys& P, float2 motion,
-                                             unsigned long long base, float ext, int index) {
-#if SOFTBODY_FAST
-    float fx = 0.0f;
-    float fy = 0.0f;
-#else
-    float fx = P.neg_damping * motion.x;
-    float fy = P.neg_damping * motion.y;
-#endif
-    if (GRAVITY) fy = fy + P.gravity_force;
-    if (EXTERNAL) {
-        fx = fx + ext * uniform_pm1(base, index, 0);
-        fy = fy + ext * uniform_pm1(base, index, 1);
+// e += s * (q - p), the spring's pull toward its other end q.
+__device__ __forceinline__ void pull(float s, float2 q, float2 p, float2& e) {
+    e.x = __fmaf_rn(s, q.x - p.x, e.x);
+    e.y = __fmaf_rn(s, q.y - p.y, e.y);
+}
+
+// Damper, gravity and random force, from the last displacement d.
+template <bool EXT>
+__device__ __forceinline__ float2 body(const Phys& P, float gravity_step, float ext_gain,
+                                       unsigned long long base, int index, float2 d) {
+    float2 e = make_float2(P.neg_damp_gain * d.x, __fmaf_rn(P.neg_damp_gain, d.y, gravity_step));
+    if (EXT) {
+        e.x = __fmaf_rn(ext_gain, uniform_pm1(base, index, 0), e.x);
+        e.y = __fmaf_rn(ext_gain, uniform_pm1(base, index, 1), e.y);
     }
-    return make_float2(fx, fy);
+    return e;
 }
 
-// Adds the spring from p to its neighbour q. A zero-length spring adds 0 * d.
-__device__ __forceinline__ void add_spring(const Phys& P, float2 p, float2 q, float2& f) {
-    const float dx = q.x - p.x;
-    const float dy = q.y - p.y;
-#if SOFTBODY_FAST
-    const float d2 = dx * dx + dy * dy;
-    const float s = d2 > 0.0f ? P.spring_coeff - P.spring_kl * rsqrtf(d2) : 0.0f;
-#else
-    const float dist = sqrtf(dx * dx + dy * dy);
-    const float s = dist > 0.0f ? (P.spring_coeff * (dist - P.rest_length)) / dist : 0.0f;
-#endif
-    f.x = f.x + s * dx;
-    f.y = f.y + s * dy;
+// The last displacement: p - prev, or an explicit velocity times dt (VEL).
+template <bool VEL>
+__device__ __forceinline__ float2 displacement(const Phys& P, float2 p, float2 q) {
+    return VEL ? make_float2(q.x * P.dt, q.y * P.dt) : make_float2(p.x - q.x, p.y - q.y);
 }
 
-// p' = p + v dt + (f / m) dt^2 / 2.
-__device__ __forceinline__ float2 integrate(const Phys& P, float2 p, float2 motion, float2 f) {
-#if SOFTBODY_FAST
-    // The two small increments first, then one rounding at the scale of p: adding them
-    // to p one after the other loses ~5x more accuracy over a long run.
-    return make_float2(p.x + (motion.x * P.keep + f.x * P.force_gain),
-                       p.y + (motion.y * P.keep + f.y * P.force_gain));
-#else
-    const float ax = f.x / P.mass;
-    const float ay = f.y / P.mass;
-    return make_float2((p.x + motion.x * P.dt) + ax * P.half_dt2,
-                       (p.y + motion.y * P.dt) + ay * P.half_dt2);
-#endif
+// p + (d + e): the two small terms first, then one rounding at the scale of p.
+__device__ __forceinline__ float2 advance(float2 p, float2 d, float2 e) {
+    return make_float2(p.x + (d.x + e.x), p.y + (d.y + e.y));
 }
 
-// The full formula for point (r, c) of `cur`, without pins, with an optional user force.
-template <bool GRAVITY, bool EXTERNAL>
-__device__ __forceinline__ float2 point_from_global(const Phys& P, const float2* __restrict__ cur,
-                                                    int r, int c, int i, float2 p, float2 motion,
-                                                    unsigned long long base, float ext,
-                                                    bool forced, float2 user) {
-    float2 f = body_force<GRAVITY, EXTERNAL>(P, motion, base, ext, i);
-    if (c > 0) add_spring(P, p, cur[i - 1], f);
-    if (c + 1 < P.cols) add_spring(P, p, cur[i + 1], f);
-    if (r > 0) add_spring(P, p, cur[i - P.cols], f);
-    if (r + 1 < P.rows) add_spring(P, p, cur[i + P.cols], f);
-    if (forced) {
-        f.x = f.x + user.x;
-        f.y = f.y + user.y;
-    }
-    return integrate(P, p, motion, f);
-}
-
-// --- divergence bookkeeping ---------------------------------------------------------------
-// status[0] as this op sees it. Written only by earlier ops (complete before this launch)
-// and by this op's own threads (always op+1), so a plain L2 load is enough; the one-step
-// kernels issue it together with their data loads and test it only before their store.
-__device__ __forceinline__ int read_status(const int* status) { return __ldcg(status); }
-
-// True when an earlier op of this batch diverged: this op must leave every buffer alone.
-__device__ __forceinline__ bool earlier_op_diverged(int seen, int op) {
-    return seen != 0 && seen != op + 1;
-}
-
-__device__ __forceinline__ void report_divergence(int* status, int op, int inner_step) {
-    status[0] = op + 1;
-    status[1 + inner_step] = 1;
-}
-
-// Control block in device memory, written before each graph launch:
-// ctrl[0] = global number of the batch's first step; ctrl[1] low 32 bits = float32
-// bits of external_magnitude. Kept out of the kernel arguments so a captured graph
-// can be replayed for any step number and any force scale.
-__device__ __forceinline__ unsigned long long ctrl_step(const unsigned long long* ctrl) {
-    return ctrl[0];
-}
-__device__ __forceinline__ float ctrl_ext(const unsigned long long* ctrl) {
-    return __uint_as_float((unsigned int)(ctrl[1] & 0xffffffffull));
-}
-
-// --- one step, one thread per point ----------------------------------------------------
-// `special` is read only on the rare non-finite path: a pinned or pushed point's value
-// here is provisional (fixup_kernel rewrites it), so it must not report divergence.
-template <bool VELOCITY, bool GRAVITY, bool EXTERNAL>
-__global__ void __launch_bounds__(STEP_BLOCK_X* STEP_BLOCK_Y)
-    step_kernel(const float2* __restrict__ prev, const float2* __restrict__ cur,
-                const float2* __restrict__ vel, float2* __restrict__ next,
-                const unsigned char* __restrict__ special, SOFTBODY_PHYS_PARAMS,
-                const unsigned long long* __restrict__ ctrl, int step_offset, int op,
-                int* status) {
-    const int c = blockIdx.x * STEP_BLOCK_X + threadIdx.x;
-    const int r = blockIdx.y * STEP_BLOCK_Y + threadIdx.y;
-    if (r >= rows || c >= cols) return;
-    const int seen = read_status(status);
-    SOFTBODY_PHYS_INIT;
-    const int i = r * cols + c;
-    const float2 p = cur[i];
-    const float2 motion = VELOCITY ? motion_from_velocity(P, vel[i]) : motion_from_prev(P, p, prev[i]);
-    unsigned long long base = 0;
-    float ext = 0.0f;
-    if (EXTERNAL) {
-        base = rng_base(seed, ctrl_step(ctrl) + (unsigned long long)step_offset);
-        ext = ctrl_ext(ctrl);
-    }
-    const float2 out = point_from_global<GRAVITY, EXTERNAL>(P, cur, r, c, i, p, motion, base, ext,
-                                                            false, make_float2(0.0f, 0.0f));
-    if (earlier_op_diverged(seen, op)) return;
-    next[i] = out;
-    if (!finite2(out) && special[i] == 0) report_divergence(status, op, 0);
-}
-
-// --- the special points of one step ----------------------------------------------------
-template <bool VELOCITY, bool GRAVITY, bool EXTERNAL>
-__global__ void __launch_bounds__(FIXUP_BLOCK)
-    fixup_kernel(const float2* __restrict__ prev, const float2* __restrict__ cur,
-                 const float2* __restrict__ vel, float2* __restrict__ next,
-                 const int* __restrict__ spec_index, const float2* __restrict__ spec_force,
-                 const unsigned char* __restrict__ spec_flags, int count, SOFTBODY_PHYS_PARAMS,
-                 const unsigned long long* __restrict__ ctrl, int step_offset, int op,
-                 int* status) {
-    const int s = blockIdx.x * FIXUP_BLOCK + threadIdx.x;
-    if (s >= count) return;
-    const int seen = read_status(status);
-    SOFTBODY_PHYS_INIT;
-    const int i = spec_index[s];
-    const unsigned char flags = spec_flags[s];
-    const float2 p = cur[i];
-    float2 out = p;
-    if (!(flags & SPECIAL_PINNED)) {
-        const int r = i / cols;
-        const int c = i - r * cols;
-        const float2 motion =
-            VELOCITY ? motion_from_velocity(P, vel[i]) : motion_from_prev(P, p, prev[i]);
-        unsigned long long base = 0;
-        float ext = 0.0f;
-        if (EXTERNAL) {
-            base = rng_base(seed, ctrl_step(ctrl) + (unsigned long long)step_offset);
-            ext = ctrl_ext(ctrl);
-        }
-        out = point_from_global<GRAVITY, EXTERNAL>(P, cur, r, c, i, p, motion, base, ext,
-                                                   (flags & SPECIAL_FORCED) != 0, spec_force[s]);
-    }
-    if (earlier_op_diverged(seen, op)) return;
-    next[i] = out;
-    if (!finite2(out)) report_divergence(status, op, 0);
-}
-
-// The user force on point i: binary search of the sorted special list (forced points
-// are rare, so this runs for a handful of threads at most).
+// The user force on point i: binary search of the sorted special list (rare points).
 __device__ __forceinline__ float2 lookup_force(const int* __restrict__ spec_index,
-                                               const float2* __restrict__ spec_force, int count,
-                                               int i) {
+                                               const float2* __restrict__ spec_force,
+                                               int count, int i) {
     int lo = 0;
     int hi = count;
     while (lo < hi) {
@@ -291,15 +163,211 @@ __device__ __forceinline__ float2 lookup_force(const int* __restrict__ spec_inde
     return (lo < count && spec_index[lo] == i) ? spec_force[lo] : make_float2(0.0f, 0.0f);
 }
 
-// --- K steps per launch through a shared-memory tile -------------------------------------
-// A block owns an interior tile of TX x TY points and loads it with a halo of K points on
-// every side: (TX+2K) x (TY+2K) positions in shared memory. Step t (0-based) is exact on
-// the window shrunk by t+1 on each side, so after K steps the interior is exact. Each of
-// the NT threads keeps PER points (its own positions, previous positions and flags) in
-// registers and publishes its positions to shared memory between two barriers per step.
-// Interior points are checked for finiteness at every inner step.
+// The special points of one step: pinned keep p, pushed add their force last.
+struct Specials {
+    const unsigned char* __restrict__ mask;       // per point: SPECIAL_* bits
+    const unsigned char* __restrict__ row_flags;  // per row: any special point in it
+    const int* __restrict__ index;                // sorted special list
+    const float2* __restrict__ force;
+    int count;
+};
+
+__device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
+    const int seen = __ldcg(status);
+    return seen != 0 && seen != op + 1;
+}
+
+// --- K steps per launch, one warp per strip and segment ---------------------------------------
+// Lane l of a warp owns columns x0 + l*P + j (j < P) of the strip starting at x0; strip s
+// starts at s*(32P - 2K) - K and owns its middle 32P - 2K columns. Level t (the state
+// after t steps of this launch) is computed for row w - t when the wavefront is at row
+// w; each level keeps rows (w-t-2, w-t-1, w-t) in `win`, shifted every row so that
+// level t finds rows r-1, r, r+1 of level t-1 and row r of level t-2 in fixed places.
+// status[0] = op + 1 of a diverging launch, status[1 + t] = 1 for its step t.
+template <int K, int P, int WARPS, bool EXT, bool VEL>
+__global__ void __launch_bounds__(32 * WARPS)
+    stream_kernel(const Phys phys, float2* const* __restrict__ bufs, const float2* __restrict__ vel, int slot_prev, int slot_cur,
+                  int slot_out_prev, int slot_out_cur, const Specials sp,
+                  const Control* __restrict__ ctrl, int step_offset, int op, int* status,
+                  int seg_rows) {
+    constexpr int STRIP = 32 * P;
+    constexpr int OWNED = STRIP - 2 * K;
+    static_assert(OWNED > 0, "a strip must own some columns");
+    static_assert(!VEL || K == 1, "explicit velocities feed a single step");
+    const Phys& Ph = phys;
+    const int rows = Ph.rows;
+    const int cols = Ph.cols;
+    const int lane = threadIdx.x & 31;
+    const int warp = blockIdx.x * WARPS + (threadIdx.x >> 5);
+    const int strips = (cols + OWNED - 1) / OWNED;
+    const int segs = (rows + seg_rows - 1) / seg_rows;
+    if (warp >= strips * segs) return;
+    if (earlier_op_diverged(status, op)) return;
+    const int strip = warp % strips;
+    const int R0 = (warp / strips) * seg_rows;
+    const int R1 = min(rows, R0 + seg_rows);
+    const int owned_lo = strip * OWNED;
+    const int owned_hi = min(cols, owned_lo + OWNED);
+    const int x0 = owned_lo - K + lane * P;
+
+    // The batch's logical slots name buffers through the control block, so a captured
+    // graph serves every rotation of the buffers.
+    const float2* __restrict__ prev = bufs[ctrl->perm[slot_prev]];
+    const float2* __restrict__ cur = bufs[ctrl->perm[slot_cur]];
+    float2* out_prev = bufs[ctrl->perm[slot_out_prev]];
+    float2* out_cur = bufs[ctrl->perm[slot_out_cur]];
+    const unsigned long long step0 = ctrl->step0 + (unsigned long long)step_offset;
+    const float gravity_step = ctrl->gravity_step;
+    const float external_gain = ctrl->external_gain;
+
+    bool in_grid[P], owned[P], has_left[P], has_right[P];
+#pragma unroll
+    for (int j = 0; j < P; ++j) {
+        const int col = x0 + j;
+        in_grid[j] = col >= 0 && col < cols;
+        owned[j] = col >= owned_lo && col < owned_hi;
+        has_left[j] = col > 0;
+        has_right[j] = col + 1 < cols;
+    }
+
+    float2 win[K][3][P];      // level t: rows (w-t-2, w-t-1, w-t)
+    float carried[K + 1][P];  // level t: scales of the springs below its last row
+#pragma unroll
+    for (int t = 0; t < K; ++t)
+#pragma unroll
+        for (int r = 0; r < 3; ++r)
+#pragma unroll
+            for (int j = 0; j < P; ++j) win[t][r][j] = make_float2(0.0f, 0.0f);
+
+    // Rows of level t: the segment widened by K - t rows each side, clipped to the grid.
+    const int w_begin = max(0, R0 - K);
+    const int w_end = min(rows, R1) + K;  // last row of level K is R1 - 1, at w = R1 - 1 + K
+    bool bad = false;
+
+#pragma unroll 1
+    for (int w = w_begin; w < w_end; ++w) {
+        // Level 0 (this launch's input) and level -1 (its previous positions, for level 1).
+        float2 pv[P];
+#pragma unroll
+        for (int j = 0; j < P; ++j) {
+            float2 v = make_float2(0.0f, 0.0f);
+            float2 q = v;
+            if (in_grid[j] && w < min(rows, R1 + K)) v = cur[w * cols + x0 + j];
+            if (in_grid[j] && w >= 1 && w - 1 < rows) q = (VEL ? vel : prev)[(w - 1) * cols + x0 + j];
+            win[0][0][j] = win[0][1][j];
+            win[0][1][j] = win[0][2][j];
+            win[0][2][j] = v;
+            pv[j] = q;
+        }
+#pragma unroll
+        for (int t = 1; t <= K; ++t) {
+            const int r = w - t;
+            const int lo = max(0, R0 - (K - t));
+            const int hi = min(rows, R1 + (K - t));
+            const bool live = r >= lo && r < hi;
+            float2 out[P];
+            float below[P];
+            if (live) {
+                const bool up = r > 0;
+                const bool down = r + 1 < rows;
+                const unsigned long long base = EXT ? rng_base(Ph.seed, step0 + (unsigned long long)(t - 1)) : 0ull;
+                // Horizontal springs: each lane's own, and the next lane's first point.
+                float2 right[P], left[P];
+                float sh[P], shl[P];
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    const float2 m = win[t - 1][1][j];
+                    if (j + 1 < P) {
+                        right[j] = win[t - 1][1][j + 1];
+                    } else {
+                        right[j].x = __shfl_down_sync(0xffffffffu, win[t - 1][1][0].x, 1);
+                        right[j].y = __shfl_down_sync(0xffffffffu, win[t - 1][1][0].y, 1);
+                    }
+                    sh[j] = spring_scale(Ph, right[j].x - m.x, right[j].y - m.y);
+                }
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    if (j > 0) {
+                        left[j] = win[t - 1][1][j - 1];
+                        shl[j] = sh[j - 1];
+                    } else {
+                        left[j].x = __shfl_up_sync(0xffffffffu, win[t - 1][1][P - 1].x, 1);
+                        left[j].y = __shfl_up_sync(0xffffffffu, win[t - 1][1][P - 1].y, 1);
+                        shl[j] = __shfl_up_sync(0xffffffffu, sh[P - 1], 1);
+                    }
+                }
+                const bool carry = up && r - 1 >= lo;
+                const bool specials = sp.row_flags[r] != 0;
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    const float2 m = win[t - 1][1][j];
+                    const float2 u = win[t - 1][0][j];
+                    const float2 dn = win[t - 1][2][j];
+                    const float2 q = t >= 2 ? win[t >= 2 ? t - 2 : 0][0][j] : pv[j];
+                    const float su = carry ? carried[t][j] : (up ? spring_scale(Ph, u.x - m.x, u.y - m.y) : 0.0f);
+                    below[j] = down ? spring_scale(Ph, dn.x - m.x, dn.y - m.y) : 0.0f;
+                    const float2 d = (VEL && t == 1) ? displacement<true>(Ph, m, q) : displacement<false>(Ph, m, q);
+                    const int gi = r * cols + x0 + j;
+                    float2 e = body<EXT>(Ph, gravity_step, external_gain, base, gi, d);
+                    if (has_left[j]) pull(shl[j], left[j], m, e);
+                    if (has_right[j]) pull(sh[j], right[j], m, e);
+                    if (up) pull(su, u, m, e);
+                    if (down) pull(below[j], dn, m, e);
+                    unsigned char flags = 0;
+                    if (specials && in_grid[j]) flags = sp.mask[gi];
+                    if (flags & SOFTBODY_SPECIAL_FORCED) {
+                        const float2 f = lookup_force(sp.index, sp.force, sp.count, gi);
+                        e.x = __fmaf_rn(Ph.gain, f.x, e.x);
+                        e.y = __fmaf_rn(Ph.gain, f.y, e.y);
+                    }
+                    out[j] = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
+                    if (owned[j] && r >= R0 && r < R1 && !finite2(out[j])) {
+                        status[0] = op + 1;
+                        status[1 + (t - 1)] = 1;
+                        bad = true;
+                    }
+                }
+            } else {
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    out[j] = make_float2(0.0f, 0.0f);
+                    below[j] = 0.0f;
+                }
+            }
+#pragma unroll
+            for (int j = 0; j < P; ++j) carried[t][j] = below[j];
+            if (t < K) {
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    win[t][0][j] = win[t][1][j];
+                    win[t][1][j] = win[t][2][j];
+                    win[t][2][j] = out[j];
+                }
+            } else if (live && r >= R0 && r < R1 && !bad) {
+#pragma unroll
+                for (int j = 0; j < P; ++j) {
+                    if (owned[j]) {
+                        const int gi = r * cols + x0 + j;
+                        out_cur[gi] = out[j];
+                        if (K > 1) out_prev[gi] = win[K > 1 ? K - 1 : 0][1][j];
+                    }
+                }
+            }
+        }
+    }
+}
+
+// --- all steps of a small grid in one launch ---------------------------------------------------
+// One block per tile of TX x TY points (at most one block per multiprocessor, so every
+// block is resident and the grid-wide barrier below cannot wait for a block that never
+// starts). A pass loads the tile with a halo of K points into shared memory and
+// registers, advances it up to K steps there (two block barriers per step), writes the
+// tile's interior to the next buffer pair, and meets every other block at the grid
+// barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
+// status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
+// status[2] = 1 when the grid barrier timed out (the host then takes the other path).
 constexpr unsigned int E_ACTIVE = 1u;    // inside the grid and not on the tile's outer ring
-constexpr unsigned int E_INTERIOR = 2u;  // written back to global memory
+constexpr unsigned int E_INTERIOR = 2u;  // owned: checked and written back
 constexpr unsigned int E_PINNED = 4u;
 constexpr unsigned int E_FORCED = 8u;
 constexpr unsigned int E_LEFT = 16u;  // neighbour exists in the grid
@@ -307,133 +375,196 @@ constexpr unsigned int E_RIGHT = 32u;
 constexpr unsigned int E_UP = 64u;
 constexpr unsigned int E_DOWN = 128u;
 
-template <int K, int TX, int TY, int NT, bool GRAVITY, bool EXTERNAL>
+// Every block arrives, the last one releases them; false when the wait timed out.
+__device__ bool grid_barrier(unsigned int* bar, unsigned int blocks) {
+    __threadfence();  // this thread's writes are visible device-wide before arriving
+    __syncthreads();
+    __shared__ int ok;
+    if (threadIdx.x == 0) {
+        volatile unsigned int* generation = bar + 1;
+        const unsigned int seen = *generation;
+        __threadfence();
+        ok = 1;
+        if (atomicAdd(bar, 1u) == blocks - 1) {
+            atomicExch(bar, 0u);
+            __threadfence();
+            atomicAdd(bar + 1, 1u);
+        } else {
+            unsigned int spins = 0;
+            while (*generation == seen) {
+                if (++spins > SOFTBODY_BARRIER_SPINS) {
+                    ok = 0;
+                    break;
+                }
+                __nanosleep(64);
+            }
+        }
+        __threadfence();
+    }
+    __syncthreads();
+    return ok != 0;
+}
+
+template <int K, int TX, int TY, int NT, bool EXT>
 __global__ void __launch_bounds__(NT)
-    fused_kernel(const float2* __restrict__ prev, const float2* __restrict__ cur,
-                 float2* __restrict__ out_prev, float2* __restrict__ out_cur,
-                 const unsigned char* __restrict__ special, const int* __restrict__ spec_index,
-                 const float2* __restrict__ spec_force, int count, SOFTBODY_PHYS_PARAMS,
-                 const unsigned long long* __restrict__ ctrl, int step_offset, int op,
-                 int* status) {
+    resident_kernel(const Phys phys, const float2* in_prev, const float2* in_cur, float2* a_prev,
+                    float2* a_cur, float2* b_prev, float2* b_cur, const Specials sp,
+                    const Control* __restrict__ ctrl, long long n_steps, int* status,
+                    unsigned int* barrier) {
     constexpr int W = TX + 2 * K;
     constexpr int H = TY + 2 * K;
     constexpr int R = W * H;
     constexpr int PER = (R + NT - 1) / NT;
     __shared__ float2 tile[R];
+    const Phys& Ph = phys;
+    const int rows = Ph.rows;
+    const int cols = Ph.cols;
+    const int tiles_x = (cols + TX - 1) / TX;
+    const int x0 = (int)(blockIdx.x % tiles_x) * TX - K;
+    const int y0 = (int)(blockIdx.x / tiles_x) * TY - K;
+    const Control c = *ctrl;
+    const long long passes = (n_steps + K - 1) / K;
 
-    // A long-lived block: test at once and skip the whole pass after a divergence.
-    if (earlier_op_diverged(read_status(status), op)) return;
-    SOFTBODY_PHYS_INIT;
-    const int x0 = (int)blockIdx.x * TX - K;
-    const int y0 = (int)blockIdx.y * TY - K;
-
-    float2 p[PER];
-    float2 q[PER];  // previous position
-    unsigned int info[PER];
-#pragma unroll
-    for (int e = 0; e < PER; ++e) {
-        const int s = (int)threadIdx.x + e * NT;
-        info[e] = 0u;
-        p[e] = make_float2(0.0f, 0.0f);
-        q[e] = p[e];
-        if (s < R) {
-            const int lx = s % W;
-            const int ly = s / W;
-            const int gx = x0 + lx;
-            const int gy = y0 + ly;
-            if (gx >= 0 && gx < cols && gy >= 0 && gy < rows) {
-                const int gi = gy * cols + gx;
-                p[e] = cur[gi];
-                q[e] = prev[gi];
-                unsigned int f = 0u;
-                if (lx > 0 && lx < W - 1 && ly > 0 && ly < H - 1) f |= E_ACTIVE;
-                if (lx >= K && lx < K + TX && ly >= K && ly < K + TY) f |= E_INTERIOR;
-                const unsigned char m = special[gi];
-                if (m & SPECIAL_PINNED) f |= E_PINNED;
-                if (m & SPECIAL_FORCED) f |= E_FORCED;
-                if (gx > 0) f |= E_LEFT;
-                if (gx + 1 < cols) f |= E_RIGHT;
-                if (gy > 0) f |= E_UP;
-                if (gy + 1 < rows) f |= E_DOWN;
-                info[e] = f;
-            }
-            tile[s] = p[e];
-        }
-    }
-    __syncthreads();
-
-    const unsigned long long step0 = EXTERNAL ? ctrl_step(ctrl) + (unsigned long long)step_offset : 0ull;
-    const float ext = EXTERNAL ? ctrl_ext(ctrl) : 0.0f;
 #pragma unroll 1
-    for (int t = 0; t < K; ++t) {
-        const unsigned long long base = EXTERNAL ? rng_base(seed, step0 + (unsigned long long)t) : 0ull;
+    for (long long pass = 0; pass < passes; ++pass) {
+        const float2* src_prev = pass == 0 ? in_prev : (pass & 1) ? a_prev : b_prev;
+        const float2* src_cur = pass == 0 ? in_cur : (pass & 1) ? a_cur : b_cur;
+        float2* dst_prev = (pass & 1) ? b_prev : a_prev;
+        float2* dst_cur = (pass & 1) ? b_cur : a_cur;
+        const int steps = (int)min((long long)K, n_steps - pass * K);
+
+        float2 p[PER];
+        float2 q[PER];  // previous position
+        unsigned int info[PER];
 #pragma unroll
         for (int e = 0; e < PER; ++e) {
-            const unsigned int f = info[e];
-            if (f & E_ACTIVE) {
-                const int s = (int)threadIdx.x + e * NT;
-                float2 np = p[e];
-                if (!(f & E_PINNED)) {
-                    const int gi = (y0 + s / W) * cols + (x0 + s % W);
-                    const float2 motion = motion_from_prev(P, p[e], q[e]);
-                    float2 force = body_force<GRAVITY, EXTERNAL>(P, motion, base, ext, gi);
-                    if (f & E_LEFT) add_spring(P, p[e], tile[s - 1], force);
-                    if (f & E_RIGHT) add_spring(P, p[e], tile[s + 1], force);
-                    if (f & E_UP) add_spring(P, p[e], tile[s - W], force);
-                    if (f & E_DOWN) add_spring(P, p[e], tile[s + W], force);
-                    if (f & E_FORCED) {
-                        const float2 u = lookup_force(spec_index, spec_force, count, gi);
-                        force.x = force.x + u.x;
-                        force.y = force.y + u.y;
-                    }
-                    np = integrate(P, p[e], motion, force);
+            const int s = (int)threadIdx.x + e * NT;
+            info[e] = 0u;
+            p[e] = make_float2(0.0f, 0.0f);
+            q[e] = p[e];
+            if (s < R) {
+                const int lx = s % W;
+                const int ly = s / W;
+                const int gx = x0 + lx;
+                const int gy = y0 + ly;
+                if (gx >= 0 && gx < cols && gy >= 0 && gy < rows) {
+                    const int gi = gy * cols + gx;
+                    // Written by other blocks in the last pass: read past L1.
+                    p[e] = __ldcg(src_cur + gi);
+                    q[e] = __ldcg(src_prev + gi);
+                    unsigned int f = 0u;
+                    if (lx > 0 && lx < W - 1 && ly > 0 && ly < H - 1) f |= E_ACTIVE;
+                    if (lx >= K && lx < K + TX && ly >= K && ly < K + TY) f |= E_INTERIOR;
+                    const unsigned char m = sp.mask[gi];
+                    if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
+                    if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
+                    if (gx > 0) f |= E_LEFT;
+                    if (gx + 1 < cols) f |= E_RIGHT;
+                    if (gy > 0) f |= E_UP;
+                    if (gy + 1 < rows) f |= E_DOWN;
+                    info[e] = f;
                 }
-                if ((f & E_INTERIOR) && !finite2(np)) report_divergence(status, op, t);
-                q[e] = p[e];
-                p[e] = np;
+                tile[s] = p[e];
             }
         }
-        if (t + 1 < K) {
+        __syncthreads();
+
+#pragma unroll 1
+        for (int t = 0; t < steps; ++t) {
+            const unsigned long long step = c.step0 + (unsigned long long)(pass * K + t);
+            const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
+            bool bad = false;
+            float2 np[PER];
+#pragma unroll
+            for (int e = 0; e < PER; ++e) {
+                const unsigned int f = info[e];
+                np[e] = p[e];
+                if ((f & E_ACTIVE) && !(f & E_PINNED)) {
+                    const int s = (int)threadIdx.x + e * NT;
+                    const int gi = (y0 + s / W) * cols + (x0 + s % W);
+                    const float2 m = p[e];
+                    const float2 d = displacement<false>(Ph, m, q[e]);
+                    float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
+                    if (f & E_LEFT) {
+                        const float2 o = tile[s - 1];
+                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                    }
+                    if (f & E_RIGHT) {
+                        const float2 o = tile[s + 1];
+                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                    }
+                    if (f & E_UP) {
+                        const float2 o = tile[s - W];
+                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                    }
+                    if (f & E_DOWN) {
+                        const float2 o = tile[s + W];
+                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                    }
+                    if (f & E_FORCED) {
+                        const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);
+                        acc.x = __fmaf_rn(Ph.gain, u.x, acc.x);
+                        acc.y = __fmaf_rn(Ph.gain, u.y, acc.y);
+                    }
+                    np[e] = advance(m, d, acc);
+                }
+                if ((f & E_INTERIOR) && !finite2(np[e])) bad = true;
+            }
+            if (bad) {
+                status[0] = 1;
+                atomicMin(status + 1, (int)min(pass * K + t, (long long)0x7fffffff));
+            }
             __syncthreads();  // every neighbour read of step t is done
 #pragma unroll
             for (int e = 0; e < PER; ++e) {
-                if (info[e] & E_ACTIVE) tile[(int)threadIdx.x + e * NT] = p[e];
+                if (info[e] & E_ACTIVE) {
+                    q[e] = p[e];
+                    p[e] = np[e];
+                    tile[(int)threadIdx.x + e * NT] = p[e];
+                }
             }
             __syncthreads();  // step t's positions are visible to step t+1
         }
-    }
 
 #pragma unroll
-    for (int e = 0; e < PER; ++e) {
-        if (info[e] & E_INTERIOR) {
-            const int s = (int)threadIdx.x + e * NT;
-            const int gi = (y0 + s / W) * cols + (x0 + s % W);
-            out_prev[gi] = q[e];
-            out_cur[gi] = p[e];
+        for (int e = 0; e < PER; ++e) {
+            if (info[e] & E_INTERIOR) {
+                const int s = (int)threadIdx.x + e * NT;
+                const int gi = (y0 + s / W) * cols + (x0 + s % W);
+                dst_prev[gi] = q[e];
+                dst_cur[gi] = p[e];
+            }
         }
+        // Stop after the pass in which a step diverged; the decision is one read by one
+        // thread, so the whole block agrees (a later pass's flag is not yet visible to
+        // every block, hence the step bound rather than the flag).
+        __shared__ int stop;
+        const bool met = grid_barrier(barrier, gridDim.x);
+        if (threadIdx.x == 0) {
+            if (!met) status[2] = 1;
+            stop = !met || __ldcg(status + 1) < (pass + 1) * K || __ldcg(status + 2) != 0;
+        }
+        __syncthreads();
+        if (stop) return;
     }
 }
 
-// --- reading the velocity ------------------------------------------------------------------
-// v = (cur - prev) / dt with IEEE-rounded subtraction and division in either mode, so
-// the same state reads the same bits as on the CPU.
-__global__ void __launch_bounds__(VELOCITY_BLOCK)
+// --- reading the velocity ----------------------------------------------------------------------
+// v = (cur - prev) / dt with IEEE-rounded subtraction and division in either mode, so the
+// same state reads the same bits as on the CPU.
+__global__ void __launch_bounds__(SOFTBODY_VELOCITY_BLOCK)
     velocity_kernel(const float2* __restrict__ prev, const float2* __restrict__ cur,
                     float2* __restrict__ out, int n, float dt) {
-    const int i = blockIdx.x * VELOCITY_BLOCK + threadIdx.x;
+    const int i = blockIdx.x * SOFTBODY_VELOCITY_BLOCK + threadIdx.x;
     if (i >= n) return;
     const float2 a = cur[i];
     const float2 b = prev[i];
     out[i] = make_float2(__fdiv_rn(__fsub_rn(a.x, b.x), dt), __fdiv_rn(__fsub_rn(a.y, b.y), dt));
 }
 
-// Writes the control block (one thread), so the host needs no copy before a graph launch.
-__global__ void set_control(unsigned long long* ctrl, unsigned long long step,
-                            unsigned int ext_bits) {
-    if (threadIdx.x == 0 && blockIdx.x == 0) {
-        ctrl[0] = step;
-        ctrl[1] = (unsigned long long)ext_bits;
-    }
+// Writes the control block (one thread), so no host copy precedes a graph launch.
+__global__ void set_control(Control* ctrl, const Control value) {
+    if (threadIdx.x == 0 && blockIdx.x == 0) *ctrl = value;
 }
 
 }  // namespace softbody

@@ -269,5 +269,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // The commit this module was built from ("+dirty" when the tree had changes), so a
     // device script can refuse an engine that does not match its checkout.
     m.add("build_commit", env!("SOFTBODY_BUILD_COMMIT"))?;
+    m.add("source_hash", env!("SOFTBODY_SOURCE_HASH"))?;
     Ok(())
 }

@@ -5,7 +5,7 @@ OUT=${OUT:-$PWD/out}
 mkdir -p "$OUT"
 SITE=/tmp/softbody-site
 if [ ! -d "$SITE/softbody" ]; then
-  SESSION_TESTS=0 SESSION_BENCH=0 bash scripts/gpu_session.sh >/dev/null
+  STAGES=none bash scripts/gpu_session.sh >/dev/null
 fi
 cp -r python/softbody/. "$SITE/softbody/"
 export PYTHONPATH=$SITE PYTHONUNBUFFERED=1 SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu

@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # One GPU session on the device machine, from the repository root:
-#   install the CPU engine wheel (.devcarry/*.whl) with this checkout's Python sources
-#   over it, run the GPU tests (CUDA vs CPU parity, fast mode, divergence), then the GPU
-#   benchmark. Logs and JSON go to $OUT (default ./out).
+#   install the CPU engine wheel (.devcarry/*.whl), refuse it unless it was built from
+#   this checkout's engine sources (scripts/source_hash.py), put this checkout's Python
+#   sources over it, then run the stages named in $STAGES (default "tests,bench"):
+#     tests   the GPU tests (CUDA vs CPU parity, fast mode, divergence)
+#     quick   scripts/gpu_quick.py (a few sizes, the small-grid call pattern)
+#     tune    scripts/gpu_tune.py (stream_kernel shapes; TUNE_ARGS)
+#     bench   softbody bench gpu and cpu (BENCH_ARGS), results tarred into $OUT
+#   Logs go to $OUT (default ./out).
 #
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
-#
-# Environment: SESSION_TESTS=0 skips the tests, SESSION_BENCH=0 the benchmark,
-# BENCH_ARGS passes options to benches/gpu_bench.py, PYTEST_ARGS to pytest;
-# TEST_TIMEOUT and BENCH_TIMEOUT (seconds, default 300) bound each part.
 set -uo pipefail
 OUT=${OUT:-$PWD/out}
 mkdir -p "$OUT"
@@ -19,19 +20,20 @@ rc=0
 {
   nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
   python3 -c 'import cupy, numpy; print("cupy", cupy.__version__, "numpy", numpy.__version__)'
+  nproc
 } >"$OUT/env.txt" 2>&1
 cat "$OUT/env.txt"
 
 wheel=$(ls .devcarry/softbody-*.whl 2>/dev/null | head -1)
 if [ -z "$wheel" ]; then
-  echo "no wheel in .devcarry/: the CPU engine is missing, parity tests will fail" | tee -a "$OUT/env.txt"
-else
-  python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" "$wheel" || rc=1
+  echo "no wheel in .devcarry/: build one with maturin build --release" | tee -a "$OUT/env.txt"
+  exit 1
 fi
-mkdir -p "$SITE/softbody"
-cp -r python/softbody/. "$SITE/softbody/"   # newest sources; the wheel's _core stays
-export PYTHONPATH=$SITE
-export SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
+python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" "$wheel" || exit 1
+cp -r python/softbody/. "$SITE/softbody/"   # this checkout's Python; the wheel's _core stays
+export PYTHONPATH=$SITE SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
+python3 scripts/source_hash.py --check 2>&1 | tee -a "$OUT/env.txt"
+[ "${PIPESTATUS[0]}" = 0 ] || exit 1
 
 python3 - <<'PY' 2>&1 | tee "$OUT/compile.txt"
 import time
@@ -46,13 +48,23 @@ for mode in cuda_loader.MODES:
         print(f"  {n}: {k.num_regs} regs, {k.local_size_bytes} B local, {k.shared_size_bytes} B shared")
 PY
 
-if [ "${SESSION_TESTS:-1}" != 0 ]; then
-  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rsfP -p no:cacheprovider tests/test_cuda_parity.py \
-    --junitxml="$OUT/pytest_gpu.xml" ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
+stage() { case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
+if stage tests; then
+  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py \
+    ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
-if [ "${SESSION_BENCH:-1}" != 0 ]; then
-  timeout "${BENCH_TIMEOUT:-300}" python3 benches/gpu_bench.py --out "$OUT/gpu_bench.json" ${BENCH_ARGS:-} 2>&1 | tee "$OUT/gpu_bench.log"
-  [ "${PIPESTATUS[0]}" = 0 ] || rc=1
+if stage quick; then
+  timeout "${QUICK_TIMEOUT:-200}" python3 scripts/gpu_quick.py ${QUICK_ARGS:-} 2>&1 | tee "$OUT/quick.log"
+  cp /tmp/gpu_quick.json "$OUT/" 2>/dev/null
+fi
+if stage tune; then
+  timeout "${TUNE_TIMEOUT:-240}" python3 scripts/gpu_tune.py --out "$OUT/tune.json" ${TUNE_ARGS:-} 2>&1 | tee "$OUT/tune.log"
+fi
+if stage bench; then
+  R=/tmp/results
+  rm -rf "$R" && mkdir -p "$R"
+  timeout "${BENCH_TIMEOUT:-300}" python3 -m softbody.bench gpu --out "$R" ${BENCH_ARGS:-} 2>&1 | tail -n 60 | tee "$OUT/bench.log"
+  tar czf "$OUT/results.tgz" -C "$R" .
 fi
 exit $rc

@@ -1,11 +1,17 @@
 """The CUDA engine against the CPU engine (bit for bit) and a float64 reference (fast mode).
 
 Everything goes through the Simulation API. GPU tests carry the ``gpu`` mark and skip,
-with the reason, where CuPy or a CUDA device is missing; the plan tests at the end need
-neither and run everywhere.
+with the reason, where CuPy or a CUDA device is missing; the plan and layout tests at
+the end need neither and run everywhere.
+
+The bit-exact engines compared with the CPU in each run: the default (``steps_per_pass
+=None``: one launch for all steps on small grids, graphs of 8-step launches otherwise)
+and every explicit ``steps_per_pass`` (graphs of K-step launches).
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
@@ -16,16 +22,15 @@ from softbody.backends import cuda, cuda_loader
 REASON = cuda.unavailable_reason()
 needs_cuda = pytest.mark.skipif(REASON is not None, reason=f"CUDA backend unavailable: {REASON}")
 
-GRIDS = [(1, 1), (1, 64), (37, 53), (256, 256), (1000, 1000)]
-#: steps_per_pass of the parity-mode CUDA engines compared with the CPU in each run.
-SHAPES = (1, *sorted(cuda_loader.FUSED_TILES))
+GRIDS = [(1, 1), (1, 64), (37, 53), (256, 256), (1000, 1000), (2048, 2048)]
+SHAPES = cuda_loader.STEPS_PER_PASS
 
 
-def cuda_sim(cfg: softbody.Config, **options) -> softbody.Simulation:
-    sim = softbody.Simulation(cfg, backend="cuda")
-    if options:
-        sim.engine.configure(**options)
-    return sim
+def exact_engines(cfg: softbody.Config) -> dict[str, softbody.Simulation]:
+    sims = {"default": softbody.Simulation(cfg, backend="cuda")}
+    for k in SHAPES:
+        sims[f"steps_per_pass={k}"] = softbody.Simulation(cfg, backend="cuda", steps_per_pass=k)
+    return sims
 
 
 def assert_same_bits(expected: np.ndarray, got: np.ndarray, what: str) -> None:
@@ -43,11 +48,13 @@ def assert_same_bits(expected: np.ndarray, got: np.ndarray, what: str) -> None:
 
 
 def compare(cpu: softbody.Simulation, gpus: dict, when: str) -> None:
-    pos, vel = cpu.positions, cpu.velocities
+    pos, vel, prev = cpu.positions, cpu.velocities, cpu.previous_positions
     for label, sim in gpus.items():
         assert sim.step_count == cpu.step_count
         assert_same_bits(pos, sim.positions, f"positions {label} {when}")
         assert_same_bits(vel, sim.velocities, f"velocities {label} {when}")
+        if prev is not None:
+            assert_same_bits(prev, sim.previous_positions, f"previous positions {label} {when}")
 
 
 @pytest.mark.gpu
@@ -57,7 +64,9 @@ def compare(cpu: softbody.Simulation, gpus: dict, when: str) -> None:
 def test_parity_with_cpu_2000_steps(rows, cols, pin):
     cfg = softbody.Config(rows=rows, cols=cols, pin=pin, external_magnitude=0.002, seed=11)
     cpu = softbody.Simulation(cfg, backend="cpu")
-    gpus = {f"steps_per_pass={k}": cuda_sim(cfg, steps_per_pass=k) for k in SHAPES}
+    gpus = exact_engines(cfg)
+    if rows * cols <= 256 * 256:
+        assert gpus["default"].engine.resident  # the one-launch path is under test
     sims = [cpu, *gpus.values()]
     compare(cpu, gpus, "at the start")
 
@@ -97,13 +106,14 @@ def test_parity_with_cpu_2000_steps(rows, cols, pin):
 
 @pytest.mark.gpu
 @needs_cuda
+@pytest.mark.parametrize("rows,cols", [(24, 31), (300, 200)])
 @pytest.mark.parametrize("pre_steps", [0, 1, 3])
-def test_divergence_is_reported_at_the_same_step(pre_steps):
-    cfg = softbody.Config(rows=24, cols=31, spring_coeff=2000.0, dt=0.1, seed=2)
+def test_divergence_is_reported_at_the_same_step(rows, cols, pre_steps):
+    cfg = softbody.Config(rows=rows, cols=cols, spring_coeff=2000.0, dt=0.1, seed=2)
     cpu = softbody.Simulation(cfg, backend="cpu")
-    gpus = {f"steps_per_pass={k}": cuda_sim(cfg, steps_per_pass=k) for k in SHAPES}
-    gpus["fast"] = cuda_sim(cfg, mode="fast", steps_per_pass=4)
-    sims = {"cpu": cpu, **gpus}
+    gpus = exact_engines(cfg)
+    fast = softbody.Simulation(cfg, backend="cuda-fast")
+    sims = {"cpu": cpu, **gpus, "fast": fast}
     for sim in sims.values():
         sim.step(pre_steps)
     failed = {}
@@ -115,8 +125,8 @@ def test_divergence_is_reported_at_the_same_step(pre_steps):
     assert failed["cpu"] > pre_steps + 2, failed  # diverged in the big call, not at once
     parity = {k: v for k, v in failed.items() if k != "fast"}
     assert set(parity.values()) == {failed["cpu"]}, failed
-    compare(cpu, {k: gpus[k] for k in parity if k != "cpu"}, "after divergence")
-    assert np.isfinite(gpus["fast"].positions).all()
+    compare(cpu, gpus, "after divergence")
+    assert np.isfinite(fast.positions).all()
     # The state was kept: the same step fails again, and nothing moved.
     for label, sim in sims.items():
         before = sim.positions
@@ -130,7 +140,7 @@ def test_divergence_is_reported_at_the_same_step(pre_steps):
 @needs_cuda
 def test_divergence_in_velocity_mode():
     cfg = softbody.Config(rows=8, cols=9)
-    sims = {"cpu": softbody.Simulation(cfg, backend="cpu"), "cuda": cuda_sim(cfg)}
+    sims = {"cpu": softbody.Simulation(cfg, backend="cpu"), **exact_engines(cfg)}
     vel = np.full((8, 9, 2), 3e38, dtype=np.float32)
     for sim in sims.values():
         sim.step(3)
@@ -138,13 +148,14 @@ def test_divergence_in_velocity_mode():
         with pytest.raises(softbody.SimulationDiverged) as info:
             sim.step(10)
         assert info.value.step == 3
-    compare(sims["cpu"], {"cuda": sims["cuda"]}, "after a failed velocity-mode step")
+    cpu = sims.pop("cpu")
+    compare(cpu, sims, "after a failed velocity-mode step")
 
 
 #: Fast mode against the float64 reference: the largest position error allowed after
 #: 500 steps on a 64x64 grid of 1 m springs (a hanging cloth ~50 m tall) with a random
-#: force, a user force and gravity switched off mid-run. Float32 parity mode lands at
-#: 6.3e-4 m (H100 and CPU alike). The bound is half of what the random force alone
+#: force, a user force and gravity switched off mid-run. Float32 itself (the exact
+#: engines) lands near 6e-4 m. The bound is half of what the random force alone
 #: changes (3.0e-3 m, checked below), so a missing or wrong term still fails.
 FAST_TOLERANCE_M = 1.5e-3
 
@@ -184,52 +195,55 @@ def fast_reference():
 
 @pytest.mark.gpu
 @needs_cuda
-@pytest.mark.parametrize("mode,steps_per_pass", [("parity", 1)] + [("fast", k) for k in SHAPES])
-def test_fast_mode_within_tolerance_of_float64(mode, steps_per_pass, fast_reference):
-    sim = cuda_sim(FAST_CFG, mode=mode, steps_per_pass=steps_per_pass)
+@pytest.mark.parametrize(
+    "backend,steps_per_pass",
+    [("cuda", None), ("cuda-fast", None)] + [("cuda-fast", k) for k in SHAPES],
+)
+def test_within_tolerance_of_float64(backend, steps_per_pass, fast_reference):
+    sim = softbody.Simulation(FAST_CFG, backend=backend, steps_per_pass=steps_per_pass)
     ref_p = _reference_run(FAST_CFG, sim.pinned, sim)
     np.testing.assert_array_equal(ref_p, fast_reference)
     err = np.abs(sim.positions.astype(np.float64) - ref_p).max()
-    print(f"{mode} mode, steps_per_pass={steps_per_pass}: max |x - x_float64| = {err:.3e} m")
+    print(f"{backend}, steps_per_pass={steps_per_pass}: max |x - x_float64| = {err:.3e} m")
     assert err < FAST_TOLERANCE_M, err
 
 
 @pytest.mark.gpu
 @needs_cuda
-def test_device_arrays_and_host_copies():
-    cfg = softbody.Config(rows=5, cols=7)
-    sim = cuda_sim(cfg)
+def test_device_arrays_without_a_host_copy():
+    import cupy
+
+    sim = softbody.Simulation(softbody.Config(rows=5, cols=7), backend="cuda")
     sim.step(10)
-    eng = sim.engine
-    assert eng.device_positions.shape == (5, 7, 2)
-    assert eng.device_positions.dtype == np.float32
-    np.testing.assert_array_equal(eng.device_positions.get(), sim.positions)
-    np.testing.assert_array_equal(eng.device_velocities.get(), sim.velocities)
+    dev = sim.device_positions
+    assert isinstance(dev, cupy.ndarray) and dev.shape == (5, 7, 2) and dev.dtype == np.float32
+    assert hasattr(dev, "__cuda_array_interface__") and hasattr(dev, "__dlpack__")
+    np.testing.assert_array_equal(dev.get(), sim.positions)
+    np.testing.assert_array_equal(sim.device_velocities.get(), sim.velocities)
+    assert sim.stream is not None
     host = sim.positions
     host[:] = 0  # a copy: the simulation is untouched
     assert np.abs(sim.positions).max() > 0
-    with pytest.raises(softbody.ConfigError):
-        eng.configure(steps_per_pass=3)
-    with pytest.raises(softbody.ConfigError):
-        eng.configure(mode="turbo")
 
 
 @pytest.mark.gpu
 @needs_cuda
-def test_cuda_fast_backend_is_the_fast_mode_within_tolerance(fast_reference):
-    sim = softbody.Simulation(FAST_CFG, backend="cuda-fast")
-    assert sim.backend == "cuda-fast" and sim.engine.mode == "fast"
-    ref_p = _reference_run(FAST_CFG, sim.pinned, sim)
-    assert np.abs(sim.positions.astype(np.float64) - ref_p).max() < FAST_TOLERANCE_M
-    # It carries state to and from the bit-exact engines like any backend.
-    back = sim.to_backend("cpu")
-    assert np.array_equal(back.positions.view(np.uint32), sim.positions.view(np.uint32))
+def test_backend_and_options_say_what_runs():
+    cfg = softbody.Config(rows=64, cols=64)
+    fast = softbody.Simulation(cfg, backend="cuda-fast")
+    assert fast.backend == "cuda-fast" and fast.engine.mode == "fast"
+    exact = softbody.Simulation(cfg, backend="cuda", steps_per_pass=2)
+    assert exact.backend == "cuda" and exact.steps_per_pass == 2 and not exact.engine.resident
+    with pytest.raises(softbody.ConfigError, match="steps_per_pass"):
+        softbody.Simulation(cfg, backend="cuda", steps_per_pass=3)
+    back = fast.to_backend("cpu")
+    assert np.array_equal(back.positions.view(np.uint32), fast.positions.view(np.uint32))
 
 
-def grabbed_run(steps: int = 60):
+def grabbed_run(steps: int = 60, **options):
     """The viewer's mouse grab: clear and re-apply one point's force before every step."""
     cfg = softbody.Config(rows=40, cols=30)
-    cpu, gpu = softbody.Simulation(cfg), cuda_sim(cfg)
+    cpu, gpu = softbody.Simulation(cfg), softbody.Simulation(cfg, backend="cuda", **options)
     captures = None
     for s in range(steps):
         for sim in (cpu, gpu):
@@ -243,28 +257,34 @@ def grabbed_run(steps: int = 60):
 
 @pytest.mark.gpu
 @needs_cuda
-def test_changing_a_force_every_step_reuses_captured_graphs():
-    cpu, gpu, captures = grabbed_run()
+@pytest.mark.parametrize("options", [{}, {"steps_per_pass": 1}, {"steps_per_pass": 8}])
+def test_changing_a_force_every_step_stays_bit_exact_even_near_zero(options):
+    # Coordinates of about 1e-36 m (x started at 0) take subnormal intermediate values;
+    # the v1 contract's IEEE division and square root differed there on the GPU.
+    cpu, gpu, captures = grabbed_run(**options)
     assert gpu.engine.graph_captures == captures  # no new graph after the first few steps
-    # Every coordinate of normal float32 size agrees bit for bit (see the next test).
-    a, b = cpu.positions, gpu.positions
-    normal = np.abs(a) > 1e-30
-    assert normal.mean() > 0.9
-    assert np.array_equal(a[normal].view(np.uint32), b[normal].view(np.uint32))
+    tiny = (np.abs(cpu.positions) < 1e-30) & (cpu.positions != 0)
+    print(f"{int(tiny.sum())} coordinates below 1e-30 m")
+    compare(cpu, {"cuda": gpu}, "after 60 grabbed steps")
 
 
 @pytest.mark.gpu
 @needs_cuda
-@pytest.mark.xfail(
-    reason="known deviation: on an H200, 2 coordinates near 1e-36 m differ after 60 "
-    "grabbed steps; the CUDA values are exactly those of a float32 emulation that flushes "
-    "subnormal results to zero (scripts/gpu_denormal_emulation.py), so the parity build "
-    "behaves as if FTZ were on; scripts/gpu_denormal_diag.py narrows it down on a GPU",
-    strict=False,
-)
-def test_changing_a_force_every_step_stays_bit_exact_even_near_zero():
-    cpu, gpu, _ = grabbed_run()
-    compare(cpu, {"cuda": gpu}, "after 60 grabbed steps")
+@pytest.mark.parametrize("steps_per_pass", SHAPES)
+def test_no_call_pattern_recaptures_graphs(steps_per_pass):
+    sim = softbody.Simulation(
+        softbody.Config(rows=512, cols=300), backend="cuda", steps_per_pass=steps_per_pass
+    )
+    sim.step(2000)
+    captured = sim.engine.graph_captures
+    for n in (2000, 2000, 2000, 2000):  # every buffer rotation comes round
+        sim.step(n)
+    sim.gravity_enabled = False
+    sim.external_magnitude = 0.001
+    sim.step(2000)
+    sim.external_magnitude = 0.0
+    sim.step(2000)
+    assert sim.engine.graph_captures <= captured + 2  # at most the random-force variant
 
 
 # --- no GPU needed -----------------------------------------------------------------------
@@ -282,23 +302,42 @@ def test_cuda_listed_only_when_usable():
 @pytest.mark.parametrize("velocity_first", [False, True])
 @pytest.mark.parametrize("n", [1, 2, 5, 9, 17])
 def test_plan_covers_every_step_once(n, velocity_first, k):
-    buffers = 4 if k > 1 else 3
-    ops, end = cuda.plan_ops(n, velocity_first, (0, 1), k, buffers)
+    ops, end = cuda.plan_ops(n, velocity_first, k)
     assert sum(op.steps for op in ops) == n
     assert [op.offset for op in ops] == list(np.cumsum([0] + [op.steps for op in ops])[:-1])
     prev, cur = 0, 1
     for op in ops:
         assert (op.prev, op.cur) == (prev, cur)
-        assert not set(op.out) & {op.prev, op.cur}  # never written while read
+        assert op.steps in SHAPES and op.steps <= k or op.kind == "vstep"
+        written = {op.out_cur} if op.steps == 1 else {op.out_prev, op.out_cur}
+        assert not written & {op.prev, op.cur}  # never written while read
+        assert written <= {0, 1, 2, 3}
         assert (op.kind == "vstep") == (velocity_first and op.offset == 0)
-        prev, cur = (cur, op.out[0]) if op.steps == 1 else op.out
+        prev, cur = (cur, op.out_cur) if op.steps == 1 else (op.out_prev, op.out_cur)
     assert end == (prev, cur)
 
 
 def test_first_divergence_reads_the_status_word():
-    ops, _ = cuda.plan_ops(11, True, (0, 1), 4, 4)
+    ops, _ = cuda.plan_ops(11, True, 4)
     status = np.zeros(cuda.STATUS_WORDS, dtype=np.int32)
     assert cuda.first_divergence(ops, status) is None
     status[0] = 2  # op 1: fused steps 1..4
     status[1 + 3] = status[1 + 2] = 1
     assert cuda.first_divergence(ops, status) == (1, 2)
+
+
+def test_host_structs_match_the_kernel_source():
+    source = cuda_loader.read_source()
+    for name, dtype in (("Phys", cuda.PHYS_DTYPE), ("Control", cuda.CONTROL_DTYPE)):
+        size = re.search(rf"static_assert\(sizeof\({name}\) == (\d+)", source)
+        assert size is not None and int(size.group(1)) == dtype.itemsize, name
+        body = re.search(rf"struct {name} {{(.*?)}};", source, re.S).group(1)
+        fields = re.findall(r"(\w+)(?:\[\d+\])?(?:, (\w+))?;", body)
+        names = [n for pair in fields for n in pair if n]
+        assert names == list(dtype.names), (name, names)
+
+
+def test_resident_path_takes_grids_that_fit_the_card():
+    assert cuda.resident_shape(64, 64, 132) == cuda_loader.RESIDENT_SHAPES[0]
+    assert cuda.resident_shape(256, 256, 132) is not None
+    assert cuda.resident_shape(1024, 1024, 132) is None

@@ -11,11 +11,13 @@ __all__ = [
     "build_commit",
     "cuda_source",
     "simd_level",
+    "source_hash",
     "step_constants",
 ]
 
 __version__: str
 build_commit: str
+source_hash: str
 
 @final
 class Engine:

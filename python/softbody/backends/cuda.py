@@ -1,31 +1,28 @@
 """The CUDA backend: cuda/softbody.cu run through CuPy, the state kept on the GPU.
 
-``CudaEngine`` keeps the grid in device memory between calls: position buffers that
-rotate (``prev``, ``cur`` are read, a free one is written), an explicit velocity buffer
-for the first step after ``set_state`` ("velocity mode"), a one-byte-per-point mask of
-special points and a short sorted list of them (pinned or pushed). ``step(n)`` queues
-the n steps as CUDA graphs of kernel launches (at most ``CHUNK_STEPS`` steps a graph),
-captured once and replayed, so there is no Python round trip per step; the host
-synchronises once per graph to read a small status word (divergence). Positions and
-velocities are copied to the host only when read.
+``CudaEngine`` keeps the grid in device memory between calls: position buffers whose
+roles rotate (the state is the pair ``prev``, ``cur``; the others are written), an
+explicit velocity buffer for the first step after ``set_state`` ("velocity mode"), a
+one-byte-per-point mask of special points (pinned or pushed), a per-row flag of the
+rows that hold any, and a short sorted list of them with their forces.
 
-Two arithmetic modes (``mode``):
+``step(n)`` takes one of two paths:
 
-* ``"parity"`` (default): IEEE float32 without fused multiply-add, the exact
-  expression order of docs/step-contract.md: bit-identical to the CPU engine.
-* ``"fast"``: FMA and approximate maths, within a stated tolerance of a float64
-  reference (tests/test_cuda_parity.py).
+* small grids with ``steps_per_pass=None``: the resident kernel runs all n steps in one
+  launch (one block per tile, a grid-wide barrier every ``RESIDENT_DEPTH`` steps);
+* otherwise: CUDA graphs of ``stream_kernel`` launches, each advancing the grid
+  ``steps_per_pass`` steps (at most ``CHUNK_STEPS`` steps a graph), captured once per
+  plan and replayed. The kernels find their buffers through a control block in device
+  memory (step number, gravity, force scale, buffer rotation), so one captured graph
+  serves every call pattern.
 
-and a launch shape (``steps_per_pass``): 1 runs one thread per point, one step per
-launch, the special points recomputed by a small fix-up kernel; K > 1 advances each
-tile of the grid K steps per launch in shared memory (a halo of K points around each
-tile), which moves a K-th of the bytes per step. Both shapes give the same bits in
-parity mode. Choose them with the constructor's keywords or, on a running
-simulation, ``sim.engine.configure(mode="fast", steps_per_pass=4)``.
+The host synchronises once per launch or graph to read a small status word
+(divergence). Positions and velocities are copied to the host only when read.
 
-Power users can reach the device arrays without a copy: ``device_positions`` (the
-current positions, a CuPy view valid until the next step or state change) and
-``device_velocities`` (a fresh CuPy array).
+Two arithmetic modes (``mode``): ``"parity"`` (backend "cuda"), the exact float32
+operations of docs/step-contract.md, bit-identical to the CPU engine; ``"fast"``
+(backend "cuda-fast"), approximate maths within a stated tolerance of a float64
+reference (tests/test_cuda_parity.py).
 """
 
 from __future__ import annotations
@@ -43,17 +40,52 @@ from . import cuda_loader
 INSTALL_HINT = "pip install 'softbody[cuda]'"
 #: Most steps one captured graph holds; the host reads the status word once per graph.
 CHUNK_STEPS = 1024
+#: Most steps one resident launch runs (the host checks for divergence in between).
+RESIDENT_CHUNK = 1 << 16
 #: Captured graphs kept per engine (least recently used dropped first).
-GRAPH_CACHE_SIZE = 24
-#: Default steps per launch for each mode.
-DEFAULT_STEPS_PER_PASS = {"parity": 1, "fast": 4}
-#: Status words: [0] = op+1 of the op that diverged (0: none), [1 + t] = inner step t.
-STATUS_WORDS = 1 + max(cuda_loader.FUSED_TILES)
+GRAPH_CACHE_SIZE = 16
+#: Steps per launch of the multi-launch path when steps_per_pass is None.
+DEFAULT_STEPS_PER_PASS = {"parity": 8, "fast": 8}
+#: Status words: graphs: [0] = op+1 of the op that diverged, [1 + t] = its step t;
+#: resident: [0] = diverged, [1] = first diverging step, [2] = barrier timed out.
+STATUS_WORDS = 1 + max(cuda_loader.STREAM_SHAPES)
+_NO_STEP = np.iinfo(np.int32).max
 
-_STEP_BLOCK = (32, 8, 1)  # softbody.cu STEP_BLOCK_X, STEP_BLOCK_Y
-_FIXUP_BLOCK = 128  # softbody.cu FIXUP_BLOCK
-_VELOCITY_BLOCK = 256  # softbody.cu VELOCITY_BLOCK
-_PINNED, _FORCED = np.uint8(1), np.uint8(2)  # softbody.cu SPECIAL_PINNED, SPECIAL_FORCED
+#: Host images of the kernels' by-value structs (softbody.cu Phys, Control, Specials);
+#: ``align=True`` lays them out as the C compiler does.
+PHYS_DTYPE = np.dtype(
+    [
+        ("seed", np.uint64),
+        ("rows", np.int32),
+        ("cols", np.int32),
+        ("dt", np.float32),
+        ("gain", np.float32),
+        ("spring_gain", np.float32),
+        ("rest_length", np.float32),
+        ("neg_damp_gain", np.float32),
+        ("unused", np.float32),
+    ],
+    align=True,
+)
+CONTROL_DTYPE = np.dtype(
+    [
+        ("step0", np.uint64),
+        ("gravity_step", np.float32),
+        ("external_gain", np.float32),
+        ("perm", np.int32, (4,)),
+    ],
+    align=True,
+)
+SPECIALS_DTYPE = np.dtype(
+    [
+        ("mask", np.uint64),
+        ("row_flags", np.uint64),
+        ("index", np.uint64),
+        ("force", np.uint64),
+        ("count", np.int32),
+    ],
+    align=True,
+)
 
 
 @functools.cache
@@ -82,43 +114,41 @@ def unavailable_reason() -> str | None:
 # --- the plan of a batch of steps (pure Python, no GPU) ---------------------------------
 @dataclass(frozen=True)
 class Op:
-    """One launch group: a step ("step", "vstep" reading the velocity buffer) or K fused."""
+    """One launch: a step ("vstep" reads the velocity buffer) or K fused steps.
+
+    Buffers are logical slots 0-3 of the batch (the state starts in 0, 1); the control
+    block maps them to buffers.
+    """
 
     kind: str
     steps: int
     offset: int  # steps before this op within its batch
-    prev: int  # input buffers
+    prev: int
     cur: int
-    out: tuple[int, ...]  # (next,) for a step, (out_prev, out_cur) for fused
+    out_prev: int  # the slot of the new previous positions (== cur for one step)
+    out_cur: int
 
 
 @functools.lru_cache(maxsize=64)
 def plan_ops(
-    n: int, velocity_first: bool, pair: tuple[int, int], steps_per_pass: int, buffers: int
+    n: int, velocity_first: bool, steps_per_pass: int
 ) -> tuple[tuple[Op, ...], tuple[int, int]]:
-    """The ops of n steps from buffers ``pair`` = (prev, cur); returns them and the end pair.
-
-    A step writes the lowest-numbered free buffer; a fused op writes the two lowest free
-    ones. The same inputs always give the same plan, so captured graphs can be reused.
-    """
+    """The ops of n steps from slots (0, 1); returns them and the final (prev, cur)."""
     ops: list[Op] = []
-    prev, cur = pair
+    prev, cur = 0, 1
     done = 0
-    if velocity_first and n > 0:
-        nxt = min(set(range(buffers)) - {prev, cur})
-        ops.append(Op("vstep", 1, 0, prev, cur, (nxt,)))
-        prev, cur, done = cur, nxt, 1
-    k = steps_per_pass
     while done < n:
-        free = sorted(set(range(buffers)) - {prev, cur})
-        if k > 1 and n - done >= k:
-            ops.append(Op("fused", k, done, prev, cur, (free[0], free[1])))
-            prev, cur = free[0], free[1]
-            done += k
-        else:
-            ops.append(Op("step", 1, done, prev, cur, (free[0],)))
+        free = sorted({0, 1, 2, 3} - {prev, cur})
+        vel = velocity_first and done == 0
+        k = 1 if vel else min(steps_per_pass, n - done)
+        k = max(s for s in cuda_loader.STEPS_PER_PASS if s <= k)
+        if k == 1:
+            ops.append(Op("vstep" if vel else "step", 1, done, prev, cur, cur, free[0]))
             prev, cur = cur, free[0]
-            done += 1
+        else:
+            ops.append(Op("fused", k, done, prev, cur, free[0], free[1]))
+            prev, cur = free[0], free[1]
+        done += k
     return tuple(ops), (prev, cur)
 
 
@@ -129,14 +159,21 @@ def first_divergence(ops: tuple[Op, ...], status: np.ndarray) -> tuple[int, int]
     j = int(status[0]) - 1
     if not 0 <= j < len(ops):
         raise RuntimeError(f"CUDA status word names op {j} of {len(ops)}")
-    flags = status[1 : 1 + ops[j].steps]
-    hits = np.flatnonzero(flags)
+    hits = np.flatnonzero(status[1 : 1 + ops[j].steps])
     return j, int(hits[0]) if hits.size else 0
+
+
+def resident_shape(rows: int, cols: int, multiprocessors: int) -> cuda_loader.ResidentShape | None:
+    """The first resident tile that covers the grid with at most one block per SM."""
+    for shape in cuda_loader.RESIDENT_SHAPES:
+        if -(-rows // shape.ty) * -(-cols // shape.tx) <= multiprocessors:
+            return shape
+    return None
 
 
 # --- the engine -------------------------------------------------------------------------------
 class CudaEngine:
-    """The grid on one CUDA device. See the module docstring for modes and shapes."""
+    """The grid on one CUDA device. See the module docstring for modes and paths."""
 
     def __init__(
         self,
@@ -152,25 +189,52 @@ class CudaEngine:
     ) -> None:
         import cupy
 
+        if mode not in cuda_loader.MODES:
+            raise ConfigError("mode", mode, f"one of {', '.join(cuda_loader.MODES)}")
         self._cp = cupy
         self._cfg = cfg
+        self._mode = mode
         self._shape = (cfg.rows, cfg.cols, 2)
         self._points = cfg.rows * cfg.cols
         self._device = cupy.cuda.Device(cupy.cuda.runtime.getDevice() if device is None else device)
-        self._mode = "parity"
-        self._steps_per_pass = 1
-        self._kernels: dict[str, object] = {}
+        props = cupy.cuda.runtime.getDeviceProperties(self._device.id)
+        name = props["name"]
+        self._device_name = name.decode() if isinstance(name, bytes) else str(name)
+        shape = (
+            None
+            if steps_per_pass is not None
+            else resident_shape(cfg.rows, cfg.cols, int(props["multiProcessorCount"]))
+        )
+        self._resident = shape
+        self._steps_per_pass = (
+            cuda_loader.RESIDENT_DEPTH
+            if shape is not None
+            else steps_per_pass or DEFAULT_STEPS_PER_PASS[mode]
+        )
         self._graphs: OrderedDict[tuple, object] = OrderedDict()
         self.graph_captures = 0  # how many graphs this engine has captured (for benchmarks)
-        self._phys = _phys_args(cfg)
+        self._consts: dict[tuple[bool, float], dict[str, float]] = {}
+        self._phys = np.zeros(1, dtype=PHYS_DTYPE)
+        for key, value in self._constants(True, 0.0).items():
+            if key in PHYS_DTYPE.names:
+                self._phys[key] = value
+        self._phys["seed"], self._phys["rows"], self._phys["cols"] = cfg.seed, cfg.rows, cfg.cols
         with self._device:
+            self._kernels = self._load_kernels()
             self._stream = cupy.cuda.Stream(non_blocking=True)
             with self._stream:
-                self._bufs = [cupy.empty(self._shape, dtype=cupy.float32) for _ in range(3)]
+                # Six buffers let a resident run keep its input while it ping-pongs.
+                count = 6 if shape is not None else 4
+                self._bufs = [cupy.empty(self._shape, dtype=cupy.float32) for _ in range(count)]
+                self._buf_table = cupy.asarray(
+                    np.array([b.data.ptr for b in self._bufs], dtype=np.uint64)
+                )
                 self._vel = cupy.zeros(self._shape, dtype=cupy.float32)
                 self._mask = cupy.zeros((cfg.rows, cfg.cols), dtype=cupy.uint8)
-                self._ctrl = cupy.zeros(2, dtype=cupy.uint64)
+                self._row_flags = cupy.zeros(cfg.rows, dtype=cupy.uint8)
+                self._ctrl = cupy.zeros(CONTROL_DTYPE.itemsize, dtype=cupy.uint8)
                 self._status = cupy.zeros(STATUS_WORDS, dtype=cupy.int32)
+                self._barrier = cupy.zeros(2, dtype=cupy.uint32)
                 self._status_host = cupy.cuda.alloc_pinned_memory(STATUS_WORDS * 4)
         self._prev, self._cur = 0, 1
         self._velocity_mode = True
@@ -178,26 +242,28 @@ class CudaEngine:
         self._force_index = np.zeros(0, dtype=np.int64)
         self._force_value = np.zeros((0, 2), dtype=np.float32)
         self._spec_index_host = np.zeros(0, dtype=np.int64)
-        self._spec = (None, None, None, 0)  # device (index, force, flags, count)
-        # The special-point buffers keep their addresses until they must grow, so a
-        # captured graph stays valid while only the forces' values (the mouse grab) or
-        # the list's contents change; the version counts reallocations.
+        # The special-point list keeps its buffers until it must grow, so a captured
+        # graph stays valid while only the forces' values (the mouse grab) or the list's
+        # contents change; the version counts reallocations.
         self._spec_capacity = 0
         self._spec_version = 0
-        self.configure(mode=mode, steps_per_pass=steps_per_pass)
+        self._spec_count = 0
+        self._specials = np.zeros(1, dtype=SPECIALS_DTYPE)
+        self._spec_bufs: tuple = ()
+        self._rebuild_specials()
         self.set_state(positions, velocities)
         self.set_pinned(pinned)
 
     # --- what it is -------------------------------------------------------------------
     @property
-    def threads(self) -> None:
-        """None: a GPU runs one thread per point, not a pool."""
-        return None
-
-    @property
     def name(self) -> str:
         """The backend this engine is: "cuda" (parity mode) or "cuda-fast"."""
         return "cuda-fast" if self._mode == "fast" else "cuda"
+
+    @property
+    def threads(self) -> None:
+        """None: a GPU runs one thread per point (or a few), not a pool."""
+        return None
 
     @property
     def mode(self) -> str:
@@ -208,47 +274,23 @@ class CudaEngine:
         return self._steps_per_pass
 
     @property
+    def resident(self) -> bool:
+        """True when step(n) runs all its steps in one launch (small grids)."""
+        return self._resident is not None
+
+    @property
     def stream(self):
         """The CuPy stream every launch of this engine goes to (for event timing)."""
         return self._stream
 
     @property
     def device_name(self) -> str:
-        props = self._cp.cuda.runtime.getDeviceProperties(self._device.id)
-        name = props["name"]
-        return name.decode() if isinstance(name, bytes) else str(name)
-
-    def configure(self, *, mode: str | None = None, steps_per_pass: int | None = None) -> None:
-        """Pick the arithmetic ("parity" or "fast") and the steps per launch (1 or fused K).
-
-        ``steps_per_pass=None`` takes the mode's default (parity 1, fast 4). The state
-        stays where it is; the kernels of a new mode are compiled (and cached) on first use.
-        """
-        mode = self._mode if mode is None else mode
-        if mode not in cuda_loader.MODES:
-            raise ConfigError("mode", mode, f"one of {', '.join(cuda_loader.MODES)}")
-        if steps_per_pass is None:
-            steps_per_pass = DEFAULT_STEPS_PER_PASS[mode]
-        allowed = (1, *sorted(cuda_loader.FUSED_TILES))
-        ok = isinstance(steps_per_pass, (int, np.integer)) and not isinstance(steps_per_pass, bool)
-        if not ok or int(steps_per_pass) not in allowed:
-            raise ConfigError("steps_per_pass", steps_per_pass, f"one of {allowed}")
-        with self._device:
-            self._kernels = self._load_kernels(mode)
-            if int(steps_per_pass) > 1 and len(self._bufs) < 4:
-                with self._stream:
-                    self._bufs.append(self._cp.empty(self._shape, dtype=self._cp.float32))
-        self._mode = mode
-        self._steps_per_pass = int(steps_per_pass)
+        return self._device_name
 
     # --- state --------------------------------------------------------------------------
     @property
     def device_positions(self):
-        """The current positions on the GPU: CuPy float32 (rows, cols, 2), no copy.
-
-        A view of an engine buffer: valid until the next step or state change; writing
-        to it changes the simulation.
-        """
+        """The current positions on the GPU: CuPy float32 (rows, cols, 2), no copy."""
         return self._bufs[self._cur]
 
     @property
@@ -259,16 +301,16 @@ class CudaEngine:
             if self._velocity_mode:
                 return self._vel.copy()
             out = cp.empty(self._shape, dtype=cp.float32)
-            blocks = (self._points + _VELOCITY_BLOCK - 1) // _VELOCITY_BLOCK
+            block = cuda_loader.VELOCITY_BLOCK
             self._kernels["velocity"](
-                (blocks, 1, 1),
-                (_VELOCITY_BLOCK, 1, 1),
+                (-(-self._points // block), 1, 1),
+                (block, 1, 1),
                 (
                     self._bufs[self._prev],
                     self._bufs[self._cur],
                     out,
                     np.int32(self._points),
-                    self._phys[6],
+                    np.float32(self._cfg.dt),
                 ),
             )
             return out
@@ -278,49 +320,52 @@ class CudaEngine:
             return self._bufs[self._cur].get(stream=self._stream)
 
     def velocities(self) -> np.ndarray:
-        vel = self.device_velocities
         with self._device:
-            return vel.get(stream=self._stream)
+            return self.device_velocities.get(stream=self._stream)
+
+    def previous_positions(self) -> np.ndarray | None:
+        if self._velocity_mode:
+            return None
+        with self._device:
+            return self._bufs[self._prev].get(stream=self._stream)
 
     def set_state(self, positions: np.ndarray, velocities: np.ndarray) -> None:
         pos = _host_array("positions", positions, self._shape, np.float32)
         vel = _host_array("velocities", velocities, self._shape, np.float32)
-        with self._device, self._stream:
+        with self._device:
             self._bufs[self._cur].set(pos, stream=self._stream)
             self._bufs[self._prev].set(pos, stream=self._stream)
             self._vel.set(vel, stream=self._stream)
-            self._stream.synchronize()  # the host arrays may be freed after we return
+            self._stream.synchronize()
         self._velocity_mode = True
+
+    def set_positions_pair(self, previous: np.ndarray, positions: np.ndarray) -> None:
+        prev = _host_array("previous_positions", previous, self._shape, np.float32)
+        cur = _host_array("positions", positions, self._shape, np.float32)
+        with self._device:
+            self._bufs[self._prev].set(prev, stream=self._stream)
+            self._bufs[self._cur].set(cur, stream=self._stream)
+            self._stream.synchronize()
+        self._velocity_mode = False
 
     def set_pinned(self, pinned: np.ndarray) -> None:
         mask = _host_array("pinned", pinned, self._shape[:2], np.bool_)
-        self._pinned = mask.ravel().copy()
+        self._pinned = mask.reshape(-1).copy()
         self._rebuild_specials()
 
     def set_forces(self, indices: np.ndarray, forces: np.ndarray) -> None:
-        idx = np.asarray(indices)
-        val = np.asarray(forces)
-        if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
-            raise StateError(
-                f"force indices must be a 1-D integer array, got {idx.dtype} {idx.shape}"
-            )
-        if val.dtype != np.float32 or val.shape != (idx.size, 2):
-            raise StateError(
-                f"forces must be float32 of shape ({idx.size}, 2), got {val.dtype} {val.shape}"
-            )
+        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+        val = np.asarray(forces, dtype=np.float32).reshape(-1, 2)
+        if idx.size != val.shape[0]:
+            raise StateError(f"forces has {val.shape[0]} rows, expected {idx.size}")
         if idx.size and (idx.min() < 0 or idx.max() >= self._points):
-            raise StateError(f"force indices must lie in [0, {self._points - 1}]")
+            raise StateError(f"point index outside the grid of {self._points} points")
         order = np.argsort(idx, kind="stable")
-        idx, val = idx[order].astype(np.int64), val[order]
-        uniq, start, count = np.unique(idx, return_index=True, return_counts=True)
-        summed = val[start].copy()
-        # A later entry for the same point adds to the earlier one, in float32 and in
-        # the order given, as the CPU engine does.
-        for g in np.flatnonzero(count > 1):
-            for extra in val[start[g] + 1 : start[g] + count[g]]:
-                summed[g] = summed[g] + extra
-        self._force_index = uniq
-        self._force_value = np.ascontiguousarray(summed)
+        idx, val = idx[order], val[order]
+        if np.any(idx[1:] == idx[:-1]):
+            raise StateError("a point index is given more than once")
+        self._force_index = idx
+        self._force_value = np.ascontiguousarray(val)
         self._rebuild_specials()
 
     def _rebuild_specials(self) -> None:
@@ -328,36 +373,42 @@ class CudaEngine:
         pinned_idx = np.flatnonzero(self._pinned)
         idx = np.union1d(pinned_idx, self._force_index).astype(np.int64)
         flags = np.zeros(idx.size, dtype=np.uint8)
-        flags[np.isin(idx, pinned_idx, assume_unique=True)] |= _PINNED
+        flags[np.isin(idx, pinned_idx, assume_unique=True)] |= cuda_loader.SPECIAL_PINNED
         force = np.zeros((idx.size, 2), dtype=np.float32)
         where = np.searchsorted(idx, self._force_index)
-        flags[where] |= _FORCED
+        flags[where] |= cuda_loader.SPECIAL_FORCED
         force[where] = self._force_value
+        rows = np.zeros(self._cfg.rows, dtype=np.uint8)
+        rows[idx // self._cfg.cols] = 1
         count = int(idx.size)
         with self._device, self._stream:
-            if count > self._spec_capacity or self._spec[0] is None:
-                capacity = max(1, count, 2 * self._spec_capacity)  # kernels need valid pointers
-                self._spec = (
+            if count > self._spec_capacity:
+                capacity = max(16, count, 2 * self._spec_capacity)
+                self._spec_bufs = (
                     cp.zeros(capacity, dtype=cp.int32),
                     cp.zeros((capacity, 2), dtype=cp.float32),
-                    cp.zeros(capacity, dtype=cp.uint8),
-                    0,
                 )
                 self._spec_capacity = capacity
                 self._spec_version += 1
                 self._graphs.clear()  # they point at the old buffers
-            d_idx, d_force, d_flags, _ = self._spec
+            d_idx, d_force = self._spec_bufs
             flat_mask = self._mask.reshape(-1)
             if self._spec_index_host.size:
                 flat_mask[cp.asarray(self._spec_index_host)] = 0
             if count:
                 d_idx[:count].set(idx.astype(np.int32), stream=self._stream)
                 d_force[:count].set(force, stream=self._stream)
-                d_flags[:count].set(flags, stream=self._stream)
-                flat_mask[d_idx[:count]] = d_flags[:count]
+                flat_mask[d_idx[:count]] = cp.asarray(flags)
+            self._row_flags.set(rows, stream=self._stream)
             self._stream.synchronize()  # the host arrays may be freed after we return
         self._spec_index_host = idx
-        self._spec = (d_idx, d_force, d_flags, count)
+        s = self._specials
+        s["mask"], s["row_flags"] = self._mask.data.ptr, self._row_flags.data.ptr
+        s["index"], s["force"] = d_idx.data.ptr, d_force.data.ptr
+        s["count"] = count
+        if count != self._spec_count:
+            self._graphs.clear()  # the count is a captured kernel argument
+        self._spec_count = count
 
     # --- running ------------------------------------------------------------------------
     def step(
@@ -368,106 +419,127 @@ class CudaEngine:
         The state is left as it was after the completed steps (the diverging step is not
         committed), exactly as on the CPU.
         """
-        ext = np.float32(external_magnitude)
+        consts = self._constants(bool(gravity_enabled), float(external_magnitude))
+        ext = float(external_magnitude) != 0.0
         done = 0
         with self._device, self._stream:
             while done < n:
-                m = min(n - done, CHUNK_STEPS)
-                completed = self._advance(
-                    m, first_step + done, bool(gravity_enabled), ext, self._steps_per_pass
-                )
+                step0 = first_step + done
+                if self._resident is not None and not self._velocity_mode:
+                    m = min(n - done, RESIDENT_CHUNK)
+                    completed = self._advance_resident(m, step0, consts, ext)
+                else:
+                    m = 1 if self._resident is not None else min(n - done, CHUNK_STEPS)
+                    completed = self._advance_graph(m, step0, consts, ext, self._graph_depth())
                 done += completed
                 if completed < m:
                     break
         return done
 
-    def _advance(self, m: int, step0: int, gravity: bool, ext: np.float32, k: int) -> int:
-        """One graph of m steps; on divergence restore the state and replay up to it."""
-        plan = (m, self._velocity_mode, (self._prev, self._cur), k, len(self._bufs))
-        ops, end = plan_ops(*plan)
-        graph = self._graph(plan, ops, gravity, bool(ext != 0))
-        cp = self._cp
-        self._kernels["control"](
-            (1, 1, 1),
-            (1, 1, 1),
-            (self._ctrl, np.uint64(step0), np.uint32(ext.view(np.uint32))),
+    def _graph_depth(self) -> int:
+        return (
+            self._steps_per_pass if self._resident is None else DEFAULT_STEPS_PER_PASS[self._mode]
         )
-        cp.cuda.runtime.memsetAsync(self._status.data.ptr, 0, self._status.nbytes, self._stream.ptr)
-        graph.launch(stream=self._stream)
+
+    def _constants(self, gravity: bool, ext: float) -> dict[str, float]:
+        """The step's float32 constants, from the native module (the one place)."""
+        key = (gravity, ext)
+        found = self._consts.get(key)
+        if found is None:
+            from .. import _core
+
+            c = self._cfg
+            found = dict(
+                _core.step_constants(
+                    c.rows,
+                    c.cols,
+                    c.spring_coeff,
+                    c.rest_length,
+                    c.damping_coeff,
+                    c.mass,
+                    c.gravity,
+                    c.dt,
+                    c.seed,
+                    gravity,
+                    ext,
+                )
+            )
+            if len(self._consts) > 64:
+                self._consts.clear()
+            self._consts[key] = found
+        return found
+
+    def _set_control(self, step0: int, consts: dict[str, float], perm: tuple[int, ...]) -> None:
+        value = np.zeros(1, dtype=CONTROL_DTYPE)
+        value["step0"] = step0
+        value["gravity_step"] = consts["gravity_step"]
+        value["external_gain"] = consts["external_gain"]
+        value["perm"] = perm
+        self._kernels["control"]((1, 1, 1), (1, 1, 1), (self._ctrl, value))
+
+    def _read_status(self) -> np.ndarray:
         status = np.frombuffer(self._status_host, dtype=np.int32, count=STATUS_WORDS)
         self._status.get(stream=self._stream, out=status)  # synchronises
-        hit = first_divergence(ops, status)
+        return status
+
+    def _advance_graph(self, m: int, step0: int, consts: dict, ext: bool, k: int) -> int:
+        """One graph of m steps; on divergence restore the state and replay up to it."""
+        ops, end = plan_ops(m, self._velocity_mode, k)
+        free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
+        perm = (self._prev, self._cur, free[0], free[1])
+        graph = self._graph(m, self._velocity_mode, k, ops, ext)
+        self._set_control(step0, consts, perm)
+        self._status.fill(0)
+        graph.launch(stream=self._stream)
+        hit = first_divergence(ops, self._read_status())
         if hit is None:
-            self._prev, self._cur = end
+            self._prev, self._cur = perm[end[0]], perm[end[1]]
             self._velocity_mode = False
             return m
         j, t = hit
         op = ops[j]
-        self._prev, self._cur = op.prev, op.cur
+        self._prev, self._cur = perm[op.prev], perm[op.cur]
         self._velocity_mode = op.kind == "vstep"
         done = op.offset
         if t > 0:  # a fused op diverged inside: redo its first t steps one by one
-            done += self._advance(t, step0 + done, gravity, ext, 1)
+            done += self._advance_graph(t, step0 + done, consts, ext, 1)
         return done
 
-    def _graph(self, plan: tuple, ops: tuple[Op, ...], gravity: bool, external: bool):
-        """The captured graph of a plan (cached: a plan's key determines its launches)."""
-        spec_idx, spec_force, spec_flags, count = self._spec
-        key = (self._mode, plan, gravity, external, self._spec_version, count)
+    def _graph(self, m: int, velocity: bool, k: int, ops: tuple[Op, ...], ext: bool):
+        """The captured graph of a plan (cached: the plan and flags determine its launches)."""
+        key = (m, velocity, k, ext, self._spec_version, self._spec_count)
         graph = self._graphs.get(key)
         if graph is not None:
             self._graphs.move_to_end(key)
             return graph
-        kern = self._kernels
-        bufs = self._bufs
         rows, cols = self._shape[:2]
-        step_grid = (-(-cols // _STEP_BLOCK[0]), -(-rows // _STEP_BLOCK[1]), 1)
-        fix_grid = (max(1, -(-count // _FIXUP_BLOCK)), 1, 1)
-        tail = (self._ctrl,)
         stream = self._stream
         stream.begin_capture()
         try:
             for j, op in enumerate(ops):
-                ctl = (*tail, np.int32(op.offset), np.int32(j), self._status)
-                if op.kind in ("step", "vstep"):
-                    vel = op.kind == "vstep"
-                    io = (bufs[op.prev], bufs[op.cur], self._vel, bufs[op.out[0]])
-                    kern[("step", vel, gravity, external)](
-                        step_grid, _STEP_BLOCK, (*io, self._mask, *self._phys, *ctl)
-                    )
-                    if count:
-                        kern[("fixup", vel, gravity, external)](
-                            fix_grid,
-                            (_FIXUP_BLOCK, 1, 1),
-                            (
-                                *io,
-                                spec_idx,
-                                spec_force,
-                                spec_flags,
-                                np.int32(count),
-                                *self._phys,
-                                *ctl,
-                            ),
-                        )
-                else:
-                    tx, ty, nt = cuda_loader.FUSED_TILES[op.steps]
-                    grid = (-(-cols // tx), -(-rows // ty), 1)
-                    kern[("fused", op.steps, gravity, external)](
-                        grid,
-                        (nt, 1, 1),
-                        (
-                            bufs[op.prev],
-                            bufs[op.cur],
-                            bufs[op.out[0]],
-                            bufs[op.out[1]],
-                            self._mask,
-                            spec_idx,
-                            spec_force,
-                            np.int32(count),
-                            *self._phys,
-                            *ctl,
-                        ),
-                    )
+                shape = cuda_loader.STREAM_SHAPES[op.steps]
+                owned = 32 * shape.points_per_lane - 2 * op.steps
+                warps = -(-cols // owned) * -(-rows // shape.segment_rows)
+                kernel = self._kernels[("stream", op.steps, ext, op.kind == "vstep")]
+                kernel(
+                    (-(-warps // shape.warps), 1, 1),
+                    (32 * shape.warps, 1, 1),
+                    (
+                        self._phys,
+                        self._buf_table,
+                        self._vel,
+                        np.int32(op.prev),
+                        np.int32(op.cur),
+                        np.int32(op.out_prev),
+                        np.int32(op.out_cur),
+                        self._specials,
+                        self._ctrl,
+                        np.int32(op.offset),
+                        np.int32(j),
+                        self._status,
+                        np.int32(shape.segment_rows),
+                    ),
+                )
         finally:
             graph = stream.end_capture()
         self.graph_captures += 1
@@ -476,65 +548,79 @@ class CudaEngine:
             self._graphs.popitem(last=False)
         return graph
 
-    def _load_kernels(self, mode: str) -> dict:
-        module = cuda_loader.load_module(mode, self._device.id)
+    def _advance_resident(self, m: int, step0: int, consts: dict, ext: bool) -> int:
+        """m steps in one launch; on divergence replay up to the diverging step."""
+        shape = self._resident
+        assert shape is not None
+        rows, cols = self._shape[:2]
+        free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
+        a, b = (free[0], free[1]), (free[2], free[3])
+        self._set_control(step0, consts, (self._prev, self._cur, free[0], free[1]))
+        self._status.fill(0)
+        self._status[1:2].fill(_NO_STEP)
+        self._barrier.fill(0)
+        bufs = self._bufs
+        blocks = -(-cols // shape.tx) * -(-rows // shape.ty)
+        self._kernels[("resident", ext)](
+            (blocks, 1, 1),
+            (shape.threads, 1, 1),
+            (
+                self._phys,
+                bufs[self._prev],
+                bufs[self._cur],
+                bufs[a[0]],
+                bufs[a[1]],
+                bufs[b[0]],
+                bufs[b[1]],
+                self._specials,
+                self._ctrl,
+                np.int64(m),
+                self._status,
+                self._barrier,
+            ),
+        )
+        status = self._read_status()
+        if int(status[2]):
+            # A block never reached the barrier (the card is shared?): the input is
+            # intact, so take the multi-launch path from here on.
+            self._resident = None
+            self._steps_per_pass = DEFAULT_STEPS_PER_PASS[self._mode]
+            return self._advance_graph(
+                min(m, CHUNK_STEPS), step0, consts, ext, self._steps_per_pass
+            )
+        if int(status[0]):
+            bad = int(status[1])
+            return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
+        last_pass = (m + cuda_loader.RESIDENT_DEPTH - 1) // cuda_loader.RESIDENT_DEPTH - 1
+        self._prev, self._cur = a if last_pass % 2 == 0 else b
+        return m
+
+    def _load_kernels(self) -> dict:
+        module = cuda_loader.load_module(self._mode, self._device.id)
         get = module.get_function
         kernels: dict[object, object] = {
             "velocity": get(cuda_loader.VELOCITY_KERNEL),
             "control": get(cuda_loader.CONTROL_KERNEL),
         }
-        for v in (False, True):
-            for g in (False, True):
-                for e in (False, True):
-                    kernels[("step", v, g, e)] = get(cuda_loader.step_name(v, g, e))
-                    kernels[("fixup", v, g, e)] = get(cuda_loader.fixup_name(v, g, e))
-        for k, tile in cuda_loader.FUSED_TILES.items():
-            for g in (False, True):
-                for e in (False, True):
-                    kernels[("fused", k, g, e)] = get(cuda_loader.fused_name(k, tile, g, e))
+        for k in cuda_loader.STREAM_SHAPES:
+            for ext in (False, True):
+                kernels[("stream", k, ext, False)] = get(cuda_loader.stream_name(k, ext, False))
+                if k == 1:
+                    kernels[("stream", 1, ext, True)] = get(cuda_loader.stream_name(1, ext, True))
+        for shape in cuda_loader.RESIDENT_SHAPES:
+            for ext in (False, True):
+                if shape == self._resident:
+                    kernels[("resident", ext)] = get(cuda_loader.resident_name(shape, ext))
         for kernel in kernels.values():
             _ = kernel.kernel  # load now, not while a graph is being captured
         return kernels
 
     def __repr__(self) -> str:
+        path = "resident" if self.resident else f"graphs of {self._steps_per_pass}-step launches"
         return (
-            f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, "
-            f"steps_per_pass={self._steps_per_pass}, device={self._device.id})"
+            f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, {path}, "
+            f"device={self._device.id} {self._device_name})"
         )
-
-
-def _phys_args(cfg: Config) -> tuple:
-    """The kernels' physical constants, typed for the launch (softbody.cu PHYS_PARAMS).
-
-    Float32 values come from the float64 config exactly as the CPU engine rounds them;
-    the derived ones follow docs/step-contract.md (float32, in its order).
-    """
-    f32 = np.float32
-    k, rest, damp = f32(cfg.spring_coeff), f32(cfg.rest_length), f32(cfg.damping_coeff)
-    mass, gravity, dt = f32(cfg.mass), f32(cfg.gravity), f32(cfg.dt)
-    with np.errstate(over="ignore", under="ignore"):
-        gravity_force = -(gravity * mass)
-        half_dt2 = (f32(0.5) * dt) * dt
-    # Fast mode's folded constants, from float64 and rounded once.
-    h64 = 0.5 * cfg.dt * cfg.dt
-    keep = f32(1.0 - cfg.damping_coeff * h64 / (cfg.mass * cfg.dt))
-    gain = f32(h64 / cfg.mass)
-    return (
-        np.int32(cfg.rows),
-        np.int32(cfg.cols),
-        k,
-        rest,
-        -damp,
-        mass,
-        dt,
-        f32(gravity_force),
-        f32(half_dt2),
-        f32(1.0 / cfg.dt),
-        keep,
-        gain,
-        f32(cfg.spring_coeff * cfg.rest_length),
-        np.uint64(cfg.seed),
-    )
 
 
 def _host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:

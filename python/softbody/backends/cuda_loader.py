@@ -1,10 +1,13 @@
-"""The one place that turns cuda/softbody.cu into loaded kernels.
+"""The one place that turns cuda/softbody.cu into loaded kernels, and the one table of
+its shapes and flags.
 
 Reads the source (a development checkout's file, else the copy embedded in the native
 module), prepends a ``#line`` directive so NVRTC errors name lines of softbody.cu, and
-compiles it with CuPy's ``RawModule`` once per (device, mode), memoised. Nothing here
-imports CuPy at import time; ``scripts/check_cuda_compile.py`` uses the same source,
-options and kernel names without CuPy or a GPU.
+compiles it with CuPy's ``RawModule`` once per (device, mode), memoised. Every block
+size, tile shape and flag bit the kernels use reaches them from the constants below,
+as ``-D`` options or template arguments. Nothing here imports CuPy at import time;
+``scripts/check_cuda_compile.py`` uses the same source, options and kernel names
+without CuPy or a GPU.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import functools
 import itertools
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 SOURCE_NAME = "softbody.cu"
@@ -20,10 +24,63 @@ SOURCE_ENV = "SOFTBODY_CUDA_SOURCE"
 
 MODES = ("parity", "fast")
 
+#: Bits of the one-byte-per-point special mask.
+SPECIAL_PINNED = 1
+SPECIAL_FORCED = 2
+#: Threads per block of the velocity read-out.
+VELOCITY_BLOCK = 256
+#: Spins (about 0.1 us each) a block of the resident kernel waits at the grid barrier
+#: before giving up (then the engine takes the multi-launch path).
+BARRIER_SPINS = 1 << 21
+
+
+@dataclass(frozen=True)
+class StreamShape:
+    """stream_kernel's launch: P columns per lane, WARPS per block, rows per warp."""
+
+    points_per_lane: int
+    warps: int
+    segment_rows: int
+
+
+@dataclass(frozen=True)
+class ResidentShape:
+    """resident_kernel's tile (interior tx x ty points) and threads per block."""
+
+    tx: int
+    ty: int
+    threads: int
+
+
+#: Steps per launch of stream_kernel -> its shape. Measured on an H100
+#: (docs/gpu-design.md, benches/results/).
+STREAM_SHAPES: dict[int, StreamShape] = {
+    1: StreamShape(2, 4, 64),
+    2: StreamShape(2, 4, 64),
+    4: StreamShape(2, 4, 128),
+    8: StreamShape(2, 4, 128),
+}
+#: steps_per_pass values the CUDA engine accepts.
+STEPS_PER_PASS: tuple[int, ...] = tuple(sorted(STREAM_SHAPES))
+#: Steps per pass of the resident kernel, and its tiles, smallest first: a grid runs
+#: resident with the first tile that needs no more blocks than the card has
+#: multiprocessors.
+RESIDENT_DEPTH = 8
+RESIDENT_SHAPES: tuple[ResidentShape, ...] = (
+    ResidentShape(16, 16, 256),
+    ResidentShape(32, 16, 512),
+)
+
 #: NVRTC options per mode (CuPy adds the -arch of the device it compiles for).
-#: parity: no fused multiply-add, IEEE sqrt and division, denormals kept: the exact
+#: parity: no implicit fused multiply-add, IEEE operations, denormals kept: the exact
 #: float32 arithmetic of docs/step-contract.md, bit-identical to the Rust engine.
 #: fast: FMA and approximate maths, checked against a float64 reference instead.
+_DEFINES = (
+    f"-DSOFTBODY_SPECIAL_PINNED={SPECIAL_PINNED}",
+    f"-DSOFTBODY_SPECIAL_FORCED={SPECIAL_FORCED}",
+    f"-DSOFTBODY_VELOCITY_BLOCK={VELOCITY_BLOCK}",
+    f"-DSOFTBODY_BARRIER_SPINS={BARRIER_SPINS}u",
+)
 COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
     "parity": (
         "-std=c++17",
@@ -32,52 +89,41 @@ COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
         "-prec-div=true",
         "-ftz=false",
         "-DSOFTBODY_FAST=0",
+        *_DEFINES,
     ),
-    "fast": ("-std=c++17", "--use_fast_math", "-DSOFTBODY_FAST=1"),
+    "fast": ("-std=c++17", "--use_fast_math", "-DSOFTBODY_FAST=1", *_DEFINES),
 }
-
-#: Steps per launch of fused_kernel, with its tile (interior width, height) and
-#: threads per block. 1 means one step per launch (step_kernel + fixup_kernel).
-#: Measured on an H100 (docs/gpu-design.md): K=4 is fastest in fast mode from 64^2 to
-#: 16384^2; K=6 was never best and is not built.
-FUSED_TILES: dict[int, tuple[int, int, int]] = {
-    2: (64, 16, 256),
-    4: (64, 32, 512),
-    8: (64, 32, 512),
-}
-
-#: steps_per_pass values the CUDA engine accepts: 1 (one step per launch) or a fused K.
-STEPS_PER_PASS: tuple[int, ...] = (1, *sorted(FUSED_TILES))
 
 _BOOL = ("false", "true")
 
 
-def step_name(velocity: bool, gravity: bool, external: bool) -> str:
-    return f"softbody::step_kernel<{_BOOL[velocity]}, {_BOOL[gravity]}, {_BOOL[external]}>"
+def stream_name(k: int, ext: bool, vel: bool) -> str:
+    s = STREAM_SHAPES[k]
+    return (
+        f"softbody::stream_kernel<{k}, {s.points_per_lane}, {s.warps}, {_BOOL[ext]}, {_BOOL[vel]}>"
+    )
 
 
-def fixup_name(velocity: bool, gravity: bool, external: bool) -> str:
-    return f"softbody::fixup_kernel<{_BOOL[velocity]}, {_BOOL[gravity]}, {_BOOL[external]}>"
-
-
-def fused_name(k: int, tile: tuple[int, int, int], gravity: bool, external: bool) -> str:
-    tx, ty, nt = tile
-    return f"softbody::fused_kernel<{k}, {tx}, {ty}, {nt}, {_BOOL[gravity]}, {_BOOL[external]}>"
+def resident_name(shape: ResidentShape, ext: bool) -> str:
+    return (
+        f"softbody::resident_kernel<{RESIDENT_DEPTH}, {shape.tx}, {shape.ty}, "
+        f"{shape.threads}, {_BOOL[ext]}>"
+    )
 
 
 VELOCITY_KERNEL = "softbody::velocity_kernel"
 CONTROL_KERNEL = "softbody::set_control"
 
 
-def kernel_names(tiles: dict[int, tuple[int, int, int]] | None = None) -> tuple[str, ...]:
+def kernel_names() -> tuple[str, ...]:
     """Every kernel instantiation the engine may launch (the same list in both modes)."""
-    tiles = FUSED_TILES if tiles is None else tiles
     names = [VELOCITY_KERNEL, CONTROL_KERNEL]
-    for v, g, e in itertools.product((False, True), repeat=3):
-        names += [step_name(v, g, e), fixup_name(v, g, e)]
-    for k in sorted(tiles):
-        for g, e in itertools.product((False, True), repeat=2):
-            names.append(fused_name(k, tiles[k], g, e))
+    for k, ext in itertools.product(sorted(STREAM_SHAPES), (False, True)):
+        names.append(stream_name(k, ext, False))
+        if k == 1:
+            names.append(stream_name(k, ext, True))
+    for shape, ext in itertools.product(RESIDENT_SHAPES, (False, True)):
+        names.append(resident_name(shape, ext))
     return tuple(names)
 
 
@@ -130,7 +176,9 @@ def _module(device_id: int, mode: str, names: tuple[str, ...]):
 def load_module(mode: str, device_id: int | None = None, names: tuple[str, ...] | None = None):
     """The compiled RawModule for ``mode`` on a device (default: the current one)."""
     if mode not in COMPILE_OPTIONS:
-        raise ValueError(f"mode {mode!r} is not one of {', '.join(MODES)}")
+        from ..errors import ConfigError
+
+        raise ConfigError("mode", mode, f"one of {', '.join(MODES)}")
     import cupy
 
     dev = cupy.cuda.runtime.getDevice() if device_id is None else int(device_id)
