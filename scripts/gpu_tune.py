@@ -21,7 +21,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
 
 def main(argv: list[str] | None = None) -> int:
     import cupy as cp
-    from softbody import Config
     from softbody.backends import cuda, cuda_loader
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -51,7 +50,6 @@ def main(argv: list[str] | None = None) -> int:
             name_expressions=list(names.values()),
         )
         for n in args.sizes:
-            cfg = Config(rows=n, cols=n)
             rng = np.random.default_rng(0)
             base = np.stack(np.meshgrid(np.arange(n), -np.arange(n)), axis=-1).astype(np.float32)
             bufs = [
