@@ -66,6 +66,20 @@ pub fn row<const EXT: bool, const VEL: bool>(
     }
 }
 
+/// A point on the left or right edge: the full formula (a plain function, not a
+/// closure, so that it is compiled with the caller's vector instructions and FMA).
+#[inline(always)]
+fn edge<const EXT: bool, const VEL: bool>(
+    k: &StepConsts,
+    step: u64,
+    inp: &RowIn<'_>,
+    c: usize,
+) -> (f32, f32) {
+    let (mid, prev) = (inp.mid, inp.prev);
+    let d = displacement::<VEL>(k, mid.x[c], mid.y[c], prev.x[c], prev.y[c]);
+    step::point::<EXT>(k, step, inp.r, c, inp.up, mid, inp.down, d, None)
+}
+
 #[inline(always)]
 fn vertical_scales(k: &StepConsts, other: Row<'_>, mid: Row<'_>, out: &mut [f32]) {
     let n = out.len();
@@ -114,18 +128,14 @@ fn row_with<const EXT: bool, const VEL: bool, const UP: bool, const DOWN: bool>(
     let svd: &[f32] = if DOWN { &scratch.down[..cols] } else { &[] };
 
     // The edge columns (and grids too narrow for an interior) take the general path.
-    let edge = |c: usize| {
-        let d = displacement::<VEL>(k, mid.x[c], mid.y[c], prev.x[c], prev.y[c]);
-        step::point::<EXT>(k, step, r, c, inp.up, mid, inp.down, d, None)
-    };
     if cols < 3 {
         for c in 0..cols {
-            (ox[c], oy[c]) = edge(c);
+            (ox[c], oy[c]) = edge::<EXT, VEL>(k, step, &inp, c);
         }
         return;
     }
-    (ox[0], oy[0]) = edge(0);
-    (ox[cols - 1], oy[cols - 1]) = edge(cols - 1);
+    (ox[0], oy[0]) = edge::<EXT, VEL>(k, step, &inp, 0);
+    (ox[cols - 1], oy[cols - 1]) = edge::<EXT, VEL>(k, step, &inp, cols - 1);
 
     let n = cols - 2;
     let base = r * cols + 1;

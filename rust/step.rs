@@ -52,6 +52,12 @@ pub fn pull(s: f32, qx: f32, qy: f32, px: f32, py: f32, e: (f32, f32)) -> (f32, 
     (fma(s, qx - px, e.0), fma(s, qy - py, e.1))
 }
 
+/// The spring from p to q evaluated at p, and its pull on p.
+#[inline(always)]
+fn spring_from(k: &StepConsts, qx: f32, qy: f32, px: f32, py: f32, e: (f32, f32)) -> (f32, f32) {
+    pull(spring_scale(k, qx - px, qy - py), qx, qy, px, py, e)
+}
+
 /// The displacement increment of damper, gravity and the random force, given this
 /// point's last displacement (dx, dy).
 #[inline(always)]
@@ -106,21 +112,19 @@ pub fn point<const EXT: bool>(
     let (px, py) = (mid.x[c], mid.y[c]);
     let (dx, dy) = disp;
     let mut e = body::<EXT>(k, step, r * k.cols + c, dx, dy);
-    let mut spring = |qx: f32, qy: f32| {
-        let s = spring_scale(k, qx - px, qy - py);
-        e = pull(s, qx, qy, px, py, e);
-    };
+    // No closures here: a closure is its own function, compiled without the caller's
+    // target features (FMA would become a libm call).
     if c > 0 {
-        spring(mid.x[c - 1], mid.y[c - 1]);
+        e = spring_from(k, mid.x[c - 1], mid.y[c - 1], px, py, e);
     }
     if c + 1 < k.cols {
-        spring(mid.x[c + 1], mid.y[c + 1]);
+        e = spring_from(k, mid.x[c + 1], mid.y[c + 1], px, py, e);
     }
     if let Some(u) = up {
-        spring(u.x[c], u.y[c]);
+        e = spring_from(k, u.x[c], u.y[c], px, py, e);
     }
     if let Some(d) = down {
-        spring(d.x[c], d.y[c]);
+        e = spring_from(k, d.x[c], d.y[c], px, py, e);
     }
     if let Some((fx, fy)) = user {
         e = (fma(k.gain, fx, e.0), fma(k.gain, fy, e.1));
