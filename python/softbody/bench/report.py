@@ -1,376 +1,222 @@
-"""Markdown tables and findings from result documents, written into docs/performance.md.
-
-The document holds marker pairs ``<!-- bench:NAME -->`` ... ``<!-- /bench:NAME -->``;
-:func:`update_document` replaces what lies between each pair with the generated block
-NAME (see :data:`BLOCKS`), and leaves every other line as it was.
+"""Markdown blocks for docs/performance.md: :func:`update_document` replaces what lies
+between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` with block NAME of :data:`BLOCKS`.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from functools import partial
 from pathlib import Path
 
+from . import facts as F
 from . import results as R
 
 DOC_PATH = Path("docs/performance.md")
 _MARKER = re.compile(r"(<!-- bench:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /bench:(?P=name) -->)", re.S)
+BOUND = (
+    "The one-pass bound is the copy bandwidth measured in the same run divided by the "
+    f"{R.BYTES_PER_POINT_STEP} bytes a step moves per point when it reads and writes each "
+    "point once; an engine that advances K steps per pass over memory moves fewer bytes "
+    "per step and can pass it."
+)
 
 
-def _m(rate: float | None) -> str:
+def _m(rec: dict | None) -> str:
     """Million point-steps per second."""
-    return "–" if rate is None else f"{rate / 1e6:,.0f}" if rate >= 1e8 else f"{rate / 1e6:,.1f}"
+    rate = rec["point_steps_per_s"] / 1e6 if rec else None
+    return "–" if rate is None else f"{rate:,.0f}" if rate >= 100 else f"{rate:,.1f}"
 
 
-def _size(rec: dict) -> str:
-    return f"{rec['rows']}²" if rec["rows"] == rec["cols"] else f"{rec['rows']}x{rec['cols']}"
-
-
-def _threads(n: int | None) -> str:
-    return f"{n} thread" + ("" if n == 1 else "s")
-
-
-def _gb(x: float | None) -> str:
-    return "–" if not x else f"{x:,.1f}"
+def _num(x: float | None, unit: str = "", digits: int = 1) -> str:
+    return f"{x:,.{digits}f}{unit}" if x else "–"
 
 
 def _table(head: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
-def _rate(rec: dict | None) -> float | None:
-    return rec["point_steps_per_s"] if rec else None
+def _grid_table(columns: dict[str, list[dict]], cell=_m) -> str:
+    """One row per grid size, one column per list of records (a missing size: –)."""
+    by = {name: F.by_points(recs) for name, recs in columns.items()}
+    sizes = {p: r for col in by.values() for p, r in col.items()}
+    rows = [[F.size(sizes[p])] + [cell(col.get(p)) for col in by.values()] for p in sorted(sizes)]
+    return _table(["grid", *columns], rows)
 
 
-def _times(a: dict | None, b: dict | None) -> str:
-    """How many times as fast a is as b."""
-    return f"{a['point_steps_per_s'] / b['point_steps_per_s']:,.1f}x" if a and b else "–"
+def _per_label(make: Callable[[list[dict], str], tuple[str, str] | None], what: str):
+    """A block of one ``(title, table)`` per machine label, from ``make(docs, label)``."""
+
+    def block(docs: list[dict]) -> str:
+        parts = [(lb, part) for lb in R.labels(docs) if (part := make(docs, lb))]
+        text = "\n\n".join(f"`{lb}`, {title}:\n\n{table}" for lb, (title, table) in parts)
+        return text or f"_No {what} results yet._"
+
+    return block
 
 
-def _records(doc: dict | None) -> list[dict]:
-    return doc["records"] if doc else []
-
-
-def _by_points(recs: list[dict]) -> dict[int, dict]:
-    return {r["points"]: r for r in recs}
-
-
-def block_machines(docs: list[dict]) -> str:
+def _machines(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        doc = next(d for d in docs if d["label"] == label)
-        cpu_doc = R.document(docs, "cpu", label)
-        gpu_doc = R.document(docs, "gpu", label)
-        hw = doc.get("hardware") or {}
-        cpu, gpu = hw.get("cpu") or {}, hw.get("gpu") or {}
-        host = (cpu_doc or {}).get("bandwidth", {}).get("host_copy") or {}
-        one = (host.get("single_thread") or {}).get("gbps")
-        mem = cpu.get("memory_bytes")
-        rows.append(
-            [
-                f"`{label}`",
-                str(cpu.get("model", "?")),
-                f"{cpu.get('available_cpus', '?')} ({cpu.get('physical_cores') or '?'} cores)",
-                f"{mem / 2**30:,.0f} GiB" if mem else "?",
-                f"{gpu.get('name')} (driver {gpu.get('driver', '?')})" if gpu.get("name") else "–",
-                f"{_gb(one)} / {_gb(host.get('gbps'))}",
-                _gb(R.device_copy_gbps(gpu_doc)),
-            ]
-        )
-    head = [
-        "label",
-        "CPU",
-        "CPUs",
-        "memory",
-        "GPU",
-        "host copy GB/s (1 thread / best)",
-        "GPU copy GB/s",
-    ]
-    return _table(head, rows) if rows else "_No results yet._"
+        mine = [d for d in docs if d["label"] == label]
+        hw = max(mine, key=lambda d: bool(d["hardware"].get("gpu")))["hardware"]  # saw the GPU
+        cpu, gpu, mem = hw.get("cpu") or {}, hw.get("gpu") or {}, hw["cpu"].get("memory_bytes")
+        host = (R.document(docs, "cpu", label) or {}).get("bandwidth", {}).get("host_copy") or {}
+        copies = f"{_num((host.get('single_thread') or {}).get('gbps'))} / {_num(host.get('gbps'))}"
+        card = f"{gpu['name']} (driver {gpu.get('driver') or '?'})" if gpu.get("name") else "–"
+        cells = [f"`{label}`", str(cpu.get("model")), str(cpu.get("available_cpus"))]
+        cells += [_num(mem and mem / 2**30, " GiB", 0), card, copies]
+        rows.append(cells + [_num(R.copy_gbps(R.document(docs, "gpu", label)))])
+    head = ["label", "CPU", "CPUs", "memory", "GPU", "host copy GB/s (1 thread / best)"]
+    return _table([*head, "GPU copy GB/s"], rows) if rows else "_No results yet._"
 
 
-def block_cpu(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        doc = R.document(docs, "cpu", label)
-        if doc is None or not doc["records"]:
-            continue
-        threads = sorted({r["threads"] for r in doc["records"]})
-        by_threads = {
-            t: _by_points([r for r in doc["records"] if r["threads"] == t]) for t in threads
-        }
-        sizes = sorted({r["points"]: r for r in doc["records"]}.values(), key=lambda r: r["points"])
-        rows = [
-            [_size(s)]
-            + [_m(by_threads[t].get(s["points"], {}).get("point_steps_per_s")) for t in threads]
-            for s in sizes
-        ]
-        parts.append(
-            f"`{label}`, million point-steps/s (median of {doc['parameters'].get('repeats')} repeats):\n\n"
-            + _table(["grid"] + [_threads(t) for t in threads], rows)
-        )
-    return "\n\n".join(parts) or "_No CPU results yet._"
+def _cpu(docs: list[dict], label: str) -> tuple[str, str] | None:
+    doc = R.document(docs, "cpu", label)
+    if doc is None or not doc["records"]:
+        return None
+    columns = F.groups(doc["records"], lambda r: F.engine(r).removeprefix("CPU (Rust), "))
+    repeats = doc["parameters"].get("repeats")
+    return f"million point-steps/s, median of {repeats} repeats", _grid_table(columns)
 
 
-def block_engines(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        cpu_doc, gpu_doc, base_doc = (
-            R.document(docs, k, label) for k in ("cpu", "gpu", "baseline")
-        )
-        cpu = _by_points(R.best_per_size(_records(cpu_doc)))
-        gpu_recs = _records(gpu_doc)
-        # The bit-exact engine ("cuda") and its fast mode ("cuda-fast") side by side.
-        exact = _by_points([r for r in gpu_recs if r.get("backend") != "cuda-fast"])
-        fast = _by_points([r for r in gpu_recs if r.get("backend") == "cuda-fast"])
-        base = _by_points(_records(base_doc))
-        if not (cpu or exact or fast):
-            continue
-        rows = []
-        for p in sorted(set(cpu) | set(exact) | set(fast) | set(base)):
-            c, g, f, b = cpu.get(p), exact.get(p), fast.get(p), base.get(p)
-            row = [_size(c or g or f or b), _m(_rate(c)) + (f" ({c['threads']})" if c else "")]
-            row += [_m(_rate(g)), _m(_rate(f)), _m(_rate(b))]
-            row += [_times(g, c), _times(f, c), _times(c, b)]
-            rows.append(row)
-        head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast", "NumPy"]
-        head += ["bit-exact / CPU", "fast / CPU", "CPU / NumPy"]
-        parts.append(f"`{label}`, million point-steps/s:\n\n" + _table(head, rows))
-    return "\n\n".join(parts) or "_No engine results yet._"
+def _engines(docs: list[dict], label: str) -> tuple[str, str] | None:
+    cpu = R.best_per_size(R.records(docs, "cpu", label))
+    exact, fast = (F.gpu_default(docs, label, b) for b in F.GPU_BACKENDS)
+    base = R.records(docs, "baseline", label)
+    if not (cpu or exact or fast):
+        return None
+    by = [F.by_points(recs) for recs in (cpu, exact, fast, base)]
+    rows = []
+    for p in sorted(set().union(*by)):
+        c, g, f, b = (d.get(p) for d in by)
+        cells = [F.size(c or g or f or b), _m(c) + (f" ({c['threads']})" if c else "")]
+        cells += [_m(g), _m(f), _m(b)] + [_num(F.ratio(*x), "x") for x in ((g, c), (f, c), (c, b))]
+        rows.append(cells)
+    head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast mode", "NumPy"]
+    head += ["bit-exact / CPU", "fast mode / CPU", "CPU / NumPy"]
+    title = "million point-steps/s (CUDA: each backend at its default steps per launch)"
+    return title, _table(head, rows)
 
 
-def _frame_s(rec: dict | None) -> float | None:
-    return rec["median_s"] / rec["frames"] if rec else None
+def _variants(docs: list[dict], label: str) -> tuple[str, str] | None:
+    columns = {}
+    for b in F.GPU_BACKENDS:
+        default = {r["steps_per_pass"] for r in F.gpu_default(docs, label, b)}
+        variants = F.gpu_default(docs, label, b, default=False)
+        for k, recs in F.groups(variants, lambda r: r["steps_per_pass"]).items():
+            columns[f"{b} K={k}" + (" (default)" if default == {k} else "")] = recs
+    if not columns:
+        return None
+    return "million point-steps/s at K steps per launch", _grid_table(columns)
 
 
-def _graphics_index(doc: dict) -> dict[tuple, dict]:
-    return {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
+def _calls(docs: list[dict], label: str) -> tuple[str, str] | None:
+    calls = (R.document(docs, "gpu", label) or {}).get("calls") or []
+    if not calls:
+        return None
+    head = ["backend", "grid", "K", "warm-up call"]
+    head += [f"call {i + 1}" for i in range(len(calls[0]["us_per_step"]))] + ["slowest"]
+    rows = []
+    for c in calls:
+        us = (c["warmup_us_per_step"], *c["us_per_step"], c["max_us"])
+        rows.append([c["backend"], F.size(c), str(c["steps_per_pass"]), *(f"{x:,.2f}" for x in us)])
+    what = f"µs per step of each `step({calls[0]['steps_per_call']})` call on a fresh simulation"
+    return f"{what} (host clock)", _table(head, rows)
 
 
-def _extra_ms(index: dict, key: tuple, mode: str) -> float | None:
-    """Milliseconds a frame in ``mode`` takes beyond the same frame without drawing."""
-    base, other = _frame_s(index.get((*key, "physics"))), _frame_s(index.get((*key, mode)))
-    return (other - base) * 1e3 if base is not None and other is not None else None
+def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
+    doc = R.document(docs, "graphics", label)
+    if doc is None or not doc["records"]:
+        return None
+    index = {(r["backend"], r["points"], r["substeps"], r["mode"]): r for r in doc["records"]}
+    modes = [m for m in ("physics", "readback", "draw") if any(k[3] == m for k in index)]
+    shares, rows = F.draw_shares(doc), []
+    for key in sorted({k[:3] for k in index}):
+        recs = [index.get((*key, m)) for m in modes]
+        extra = [F.extra_s(index.get((*key, "physics")), index.get((*key, m))) for m in modes[1:]]
+        cells = [key[0], F.size(next(r for r in recs if r)), str(key[2])]
+        cells += [_num(r and r["fps"], digits=0) for r in recs]
+        cells += ["–" if x is None else f"{x * 1e3:,.3f}" for x in extra]
+        rows.append(cells + [_num(shares.get(key, 0) * 100, "%", 0)])
+    head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
+    head += [f"{m} ms/frame" for m in modes[1:]] + ["drawing share"]
+    skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
+    how = "frames/s, and the ms a frame takes beyond the same frame without readback or drawing"
+    how += f". {F.drawn_by(doc)}" if F.drawn_by(doc) else ""
+    table = _table(head, rows) + (f"\n\nNot measured: {skipped}" if skipped else "")
+    return how, table
 
 
-def _draw_share(index: dict, key: tuple) -> float | None:
-    """The fraction of a drawn frame that goes to drawing."""
-    extra, drawn = _extra_ms(index, key, "draw"), _frame_s(index.get((*key, "draw")))
-    return extra / (drawn * 1e3) if extra is not None and drawn else None
-
-
-def block_graphics(docs: list[dict]) -> str:
-    parts = []
-    for label in R.labels(docs):
-        doc = R.document(docs, "graphics", label)
-        if doc is None or not doc["records"]:
-            continue
-        index = _graphics_index(doc)
-        modes = [m for m in ("physics", "readback", "draw") if any(k[3] == m for k in index)]
-        rows = []
-        for key in sorted({k[:3] for k in index}):
-            recs = [index.get((*key, m)) for m in modes]
-            first = next(r for r in recs if r)
-            extra = [_extra_ms(index, key, m) for m in ("readback", "draw")]
-            share = _draw_share(index, key)
-            rows.append(
-                [key[0], _size(first), str(key[2])]
-                + [f"{r['fps']:,.0f}" if r else "–" for r in recs]
-                + ["–" if x is None else f"{x:,.3f}" for x in extra]
-                + ["–" if share is None else f"{100 * share:.0f}%"]
-            )
-        head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
-        head += ["readback ms/frame", "drawing ms/frame", "drawing share"]
-        skipped = "; ".join(f"{s['what']}: {s['reason']}" for s in doc.get("skipped", []))
-        parts.append(
-            f"`{label}` (ms/frame: time beyond the same frame without drawing):\n\n"
-            + _table(head, rows)
-            + (f"\n\nNot measured: {skipped}" if skipped else "")
-        )
-    return "\n\n".join(parts) or "_No graphics results yet._"
-
-
-def _engine_name(kind: str, rec: dict) -> str:
-    if kind == "cpu":
-        return f"CPU ({_threads(rec.get('threads'))})"
-    if kind == "gpu":
-        return "GPU" + (f" ({rec['engine_mode']} mode)" if rec.get("engine_mode") else "")
-    return f"GPU, fastest variant ({rec['backend']})"
-
-
-def block_limits(docs: list[dict]) -> str:
+def _limits(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
-        for kind, bound in (
-            ("cpu", R.host_copy_gbps),
-            ("gpu", R.device_copy_gbps),
-            ("gpu_bench", R.device_copy_gbps),
-        ):
-            doc = R.document(docs, kind, label)
-            if doc is None or not doc["records"]:
-                continue
-            recs = doc["records"]
-            if kind == "gpu":  # one step per pass; gpu_bench's row has the fused variant's bytes
-                recs = [r for r in recs if r.get("backend") != "cuda-fast"] or recs
-            largest = max(r["points"] for r in recs)
-            rec = max(
-                (r for r in recs if r["points"] == largest),
-                key=lambda r: r["point_steps_per_s"],
-            )
-            limit = bound(doc)
-            moved = rec.get("min_bytes_per_point_step") or R.BYTES_PER_POINT_STEP
-            gbps = rec["point_steps_per_s"] * moved / 1e9
-            rows.append(
-                [
-                    f"`{label}`",
-                    _engine_name(kind, rec),
-                    _size(rec),
-                    f"{moved:.3g}",
-                    _gb(gbps),
-                    _gb(limit),
-                    f"{100 * gbps / limit:.0f}%" if limit else "–",
-                ]
-            )
-    head = [
-        "machine",
-        "engine",
-        "largest grid",
-        "bytes/point-step",
-        "effective GB/s",
-        "copy GB/s",
-        "of copy",
-    ]
-    return _table(head, rows) if rows else "_No results yet._"
+        cpu, gpu = R.document(docs, "cpu", label), R.document(docs, "gpu", label)
+        gpus = [F.gpu_default(docs, label, b, d) for b in F.GPU_BACKENDS for d in (True, False)]
+        chosen = [(cpu, R.records(docs, "cpu", label))] + [(gpu, recs) for recs in gpus]
+        for doc, recs in (c for c in chosen if c[1]):
+            rec = R.best_per_size(recs)[-1]  # the fastest at the largest size
+            limit, name, gbps = R.copy_gbps(doc), F.engine(rec), rec["effective_gbps"]
+            name += " (fastest variant)" if rec.get("steps_per_pass_asked") else ""
+            share = _num(limit and 100 * gbps / limit, "%", 0)
+            rows.append([f"`{label}`", name, F.size(rec), _num(gbps), _num(limit), share])
+    head = ["machine", "engine", "largest grid", "effective GB/s (24 B/point-step)", "copy GB/s"]
+    return (_table([*head, "of copy"], rows) + f"\n\n{BOUND}") if rows else "_No results yet._"
 
 
-def _ratio_at(a: dict[int, dict], b: dict[int, dict], p: int) -> float | None:
-    if p in a and p in b:
-        return a[p]["point_steps_per_s"] / b[p]["point_steps_per_s"]
-    return None
+def _findings(docs: list[dict]) -> str:
+    """What the results show, one bullet each: the figures' findings (the tables hold the rest)."""
+    facts = (F.cpu_scaling, F.gpu_lead, F.numpy_lead, F.graphics_lead)
+    lines = [f"- `{lb}`: {x}." for lb in R.labels(docs) for f in facts if (x := f(docs, lb))]
+    return "\n".join(lines) or "_No results yet._"
 
 
-def block_findings(docs: list[dict]) -> str:
-    """Facts read off the results, one bullet each (the prose explains them)."""
-    lines = []
-    for label in R.labels(docs):
-        cpu, gpu, base = (R.document(docs, k, label) for k in ("cpu", "gpu", "baseline"))
-        if cpu and cpu["records"]:
-            cores = cpu["parameters"].get("cores")
-            by_t = {}
-            for r in cpu["records"]:
-                by_t.setdefault(r["threads"], {})[r["points"]] = r
-            best = R.best_per_size(cpu["records"])
-            winners = ", ".join(f"{_size(r)}: {r['threads']}" for r in best)
-            lines.append(f"`{label}`: fastest thread count per grid — {winners}.")
-            if cores in by_t:
-                for mult in (2, 4):
-                    t = mult * cores
-                    if t in by_t:
-                        ratios = [_ratio_at(by_t[t], by_t[cores], p) for p in sorted(by_t[cores])]
-                        text = ", ".join(
-                            f"{_size(by_t[cores][p])} {x:.2f}"
-                            for p, x in zip(sorted(by_t[cores]), ratios, strict=True)
-                            if x
-                        )
-                        lines.append(
-                            f"`{label}`: {mult}x cores ({t} threads) vs cores, speed ratio — {text}."
-                        )
-                if 1 in by_t and cores != 1:
-                    p = max(by_t[cores])
-                    x = _ratio_at(by_t[cores], by_t[1], p)
-                    if x:
-                        lines.append(
-                            f"`{label}`: cores ({_threads(cores)}) vs 1 thread at {_size(by_t[1][p])}: "
-                            f"{x:.1f}x."
-                        )
-        if gpu and gpu["records"] and cpu and cpu["records"]:
-            best = _by_points(R.best_per_size(cpu["records"]))
-            g = _by_points(gpu["records"])
-            common = sorted(set(best) & set(g))
-            ahead = [p for p in common if g[p]["point_steps_per_s"] > best[p]["point_steps_per_s"]]
-            if ahead:
-                first = ahead[0]
-                lines.append(
-                    f"`{label}`: the GPU is faster than the best CPU run from {_size(g[first])} on "
-                    f"({_ratio_at(g, best, first):.1f}x there, {_ratio_at(g, best, common[-1]):.1f}x at "
-                    f"{_size(g[common[-1]])})."
-                )
-            elif common:
-                lines.append(
-                    f"`{label}`: the GPU is not faster than the CPU at any common grid size."
-                )
-        if base and base["records"] and cpu and cpu["records"]:
-            best = _by_points(R.best_per_size(cpu["records"]))
-            b = _by_points(base["records"])
-            ratios = [_ratio_at(best, b, p) for p in sorted(set(best) & set(b))]
-            ratios = [x for x in ratios if x]
-            if ratios:
-                lines.append(
-                    f"`{label}`: the CPU engine is {min(ratios):.1f}x to {max(ratios):.1f}x as fast as "
-                    "the NumPy baseline."
-                )
-        graphics = R.document(docs, "graphics", label)
-        if graphics and graphics["records"]:
-            index = _graphics_index(graphics)
-            for backend in sorted({k[0] for k in index}):
-                points = max(k[1] for k in index if k[0] == backend)
-                shares = [
-                    (k[2], _draw_share(index, k))
-                    for k in sorted({k[:3] for k in index})
-                    if k[:2] == (backend, points)
-                ]
-                text = ", ".join(f"{100 * x:.0f}% at {n} steps/frame" for n, x in shares if x)
-                if text:
-                    size = _size(next(r for k, r in index.items() if k[:2] == (backend, points)))
-                    lines.append(f"`{label}`: drawing {size} on {backend} takes {text}.")
-    return "\n".join(f"- {line}" for line in lines) or "_No results yet._"
-
-
-FIGURES = {
-    "cpu": ("CPU engine: time per step and throughput per thread count", ("cpu",)),
-    "engines": ("GPU vs CPU vs NumPy", ("cpu", "gpu")),
-    "graphics": ("With and without drawing", ("graphics",)),
+CAPTION = {
+    "cpu": "Left: time per step; right: point-steps per second (bars: slowest to fastest "
+    "repeat; crosses: criterion's native timings). " + BOUND,
+    "engines": "Solid: each engine at its default settings; dashed: the fastest steps per "
+    "launch at each size (a setting chosen per size, not a mode of its own). " + BOUND,
+    "graphics": "Frames of 1 or 10 steps: physics only, then with the positions copied to "
+    "the host, then with one frame drawn.",
 }
+KINDS = {"cpu": ("cpu",), "engines": ("cpu", "gpu", "baseline"), "graphics": ("graphics",)}
 
 
-def block_figure(stem: str, docs: list[dict], figures: str = "figures") -> str:
-    """Links to figure ``stem`` of every machine that has the results it is drawn from."""
-    title, kinds = FIGURES[stem]
-    lines = [
-        f"![{title}, {label}]({figures}/{stem}-{label}.png)"
-        for label in R.labels(docs)
-        if any(R.document(docs, k, label) for k in kinds)
-    ]
-    return "\n\n".join(lines) or "_No figures yet._"
+def _figure(stem: str):
+    """Each machine's figure ``stem``, with its caption."""
+    kinds, caption = KINDS[stem], CAPTION[stem]
+
+    def block(docs: list[dict]) -> str:
+        labels = [lb for lb in R.labels(docs) if any(R.document(docs, k, lb) for k in kinds)]
+        links = [f"![{F.title(stem, docs, lb)}](figures/{stem}-{lb}.png)" for lb in labels]
+        return "\n\n".join(links) + f"\n\n*{caption}*" if links else "_No figures yet._"
+
+    return block
 
 
 BLOCKS: dict[str, Callable[[list[dict]], str]] = {
-    "machines": block_machines,
-    "cpu": block_cpu,
-    "engines": block_engines,
-    "graphics": block_graphics,
-    "limits": block_limits,
-    "findings": block_findings,
-    **{f"figures-{stem}": partial(block_figure, stem) for stem in FIGURES},
+    "machines": _machines,
+    "findings": _findings,
+    "cpu": _per_label(_cpu, "CPU"),
+    "engines": _per_label(_engines, "engine"),
+    "gpu-variants": _per_label(_variants, "GPU variant"),
+    "gpu-calls": _per_label(_calls, "GPU call-pattern"),
+    "graphics": _per_label(_graphics, "graphics"),
+    "limits": _limits,
+    **{f"figures-{stem}": _figure(stem) for stem in KINDS},
 }
 
 
 def update_document(docs: list[dict], path: str | Path = DOC_PATH) -> list[str]:
     """Fill every marked block of the document; returns the names filled."""
-    path = Path(path)
-    text = path.read_text()
-    filled = []
+    path, filled = Path(path), []
 
     def fill(match: re.Match) -> str:
-        name = match.group("name")
-        make = BLOCKS.get(name)
+        make = BLOCKS.get(match.group("name"))
         if make is None:
             return match.group(0)
-        filled.append(name)
+        filled.append(match.group("name"))
         return match.group(1) + make(docs).rstrip() + "\n" + match.group(4)
 
-    path.write_text(_MARKER.sub(fill, text))
+    path.write_text(_MARKER.sub(fill, path.read_text()))
     return filled

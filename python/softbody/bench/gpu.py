@@ -1,0 +1,75 @@
+"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x each ``steps_per_pass``
+and the default) at every size, timed by CUDA events on ``sim.stream`` and the host clock;
+and the small-grid call pattern.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from functools import partial
+
+from .. import Config, Simulation, steps_per_pass_options
+from . import hardware
+from .measure import summarise, timed_call
+from .sweeps import RECOVERABLE, Run, Size, engine_point, free_memory, skip, time_points
+
+GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
+GPU_BACKENDS = ("cuda", "cuda-fast")
+#: The call pattern of a user on a small grid (issue 10): a fresh simulation, one
+#: warm-up call, then CALLS calls of step(CALL_STEPS), each timed on its own.
+CALL_SIZES, CALL_STEPS, CALLS = (64, 256), 2000, 5
+
+
+def variants(backend: str) -> list[int | None]:
+    return [None, *steps_per_pass_options(backend)]
+
+
+def call_pattern(config: Config, backend: str, n: int) -> dict:
+    """µs per step of each call of step(CALL_STEPS) on a fresh n x n simulation."""
+    sim = Simulation(config.replace(rows=n, cols=n), backend=backend)
+    times = [timed_call(partial(sim.step, CALL_STEPS), sim.stream) for _ in range(1 + CALLS)]
+    host_us = [1e6 * h / CALL_STEPS for h, _ in times]
+    rec = {"backend": sim.backend, "steps_per_pass": sim.steps_per_pass, "rows": n, "cols": n}
+    rec |= {"steps_per_call": CALL_STEPS, "warmup_us_per_step": host_us[0]}
+    rec["us_per_step"] = host_us[1:]
+    if sim.stream is not None:
+        rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:]]
+    return rec | summarise(host_us[1:], unit="us")
+
+
+def gpu_sweep(
+    sizes: Iterable[Size] = GPU_SIZES,
+    *,
+    backends: Iterable[str] = GPU_BACKENDS,
+    bandwidth: bool = True,
+    copy_bytes: int = hardware.DEVICE_COPY_BYTES,
+    calls: bool = True,
+    **settings,
+) -> dict:
+    """Every variant of ``backends`` at every size, plus the call pattern on the small
+    grids; raises BackendUnavailableError where one of them cannot run."""
+    backends = list(backends)
+    for b in backends:  # raises BackendUnavailableError, saying why, where one cannot run
+        Simulation(Config(rows=2, cols=2), backend=b)
+    run, sizes = Run(**settings), list(sizes)
+    table = {b: variants(b) for b in backends}
+    doc = run.document("gpu", sizes=sizes, backends=backends, steps_per_pass=table)
+    copy = hardware.device_copy_bandwidth(copy_bytes) if bandwidth else None
+    doc["bandwidth"]["device_copy"] = copy
+
+    def point(r: int, c: int, b: str, k: int | None):
+        make = partial(Simulation, run.grid(r, c), b, steps_per_pass=k)
+        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
+        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
+
+    points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
+    time_points(run, doc, "bench gpu", points)
+    doc["calls"] = []
+    for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
+        try:
+            doc["calls"].append(call_pattern(run.config, b, n))
+        except RECOVERABLE as exc:
+            skip(doc, f"{b} {n}x{n} call pattern", exc)
+        finally:
+            free_memory()
+    return doc
