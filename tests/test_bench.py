@@ -153,7 +153,8 @@ def test_measure_calibrates_and_counts():
     timing = measure.measure(done.append, repeats=3, min_repeat_s=0.0005, warmup_s=0.0)
     assert len(timing.host_s) == 3 and timing.units >= 1 and timing.event_s is None
     assert sum(done) == timing.warmup_units + 3 * timing.units
-    assert done[-4 - 3 : -3] == [timing.units] * measure.WARMUP_CALLS  # every rotation warm
+    warm = measure.WARMUP_CALLS
+    assert done[-warm - 3 : -3] == [timing.units] * warm  # warm at the timed length
     fixed = measure.measure(lambda n: None, units=7, repeats=2, min_repeat_s=1.0, warmup_s=0.0)
     assert fixed.units == 7
     with pytest.raises(ConfigError):

@@ -13,9 +13,9 @@ from ..errors import ConfigError, SimulationDiverged
 
 MIN_REPEAT_S = 0.2  # each timed repeat runs at least this long
 WARMUP_S = 0.2  # untimed running before the first timed repeat
-#: Untimed calls at the chosen length, at least: the CUDA engine captures a graph per
-#: buffer rotation (3 or 4 buffers), so every rotation is seen before timing.
-WARMUP_CALLS = 4
+#: Untimed calls at the chosen length, at least: the first may still capture the CUDA
+#: graphs of that length (or page memory in); the next shows the steady state.
+WARMUP_CALLS = 2
 REPEATS = 5
 MAX_UNITS = 10_000_000  # cap on steps (or frames) per repeat
 MAX_RESETS = 3  # divergences tolerated per point before giving up
