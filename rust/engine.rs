@@ -7,6 +7,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 
+use crate::alloc::{try_vec, try_with_capacity};
 use crate::error::CoreError;
 use crate::params::Params;
 use crate::step::{self, Frame, StepConsts, Terms};
@@ -84,14 +85,14 @@ impl Engine {
             grid: Grid {
                 params,
                 bufs: [
-                    vec![Vec2::ZERO; n],
-                    vec![Vec2::ZERO; n],
-                    vec![Vec2::ZERO; n],
+                    try_vec(Vec2::ZERO, n)?,
+                    try_vec(Vec2::ZERO, n)?,
+                    try_vec(Vec2::ZERO, n)?,
                 ],
                 prev: 0,
                 cur: 1,
-                vel: Some(vec![Vec2::ZERO; n]),
-                pinned: vec![false; n],
+                vel: Some(try_vec(Vec2::ZERO, n)?),
+                pinned: try_vec(false, n)?,
                 forces: Vec::new(),
                 specials: Vec::new(),
                 bands: bands(params.rows, threads),
@@ -108,14 +109,13 @@ impl Engine {
         threads: Option<usize>,
     ) -> Result<Self, CoreError> {
         let mut e = Engine::new(params, threads)?;
-        let pos: Vec<Vec2> = (0..params.rows)
-            .flat_map(|r| {
-                (0..params.cols).map(move |c| {
-                    Vec2::new((c as f64 * spacing) as f32, (-(r as f64) * spacing) as f32)
-                })
+        let mut pos = try_with_capacity(params.points())?;
+        pos.extend((0..params.rows).flat_map(|r| {
+            (0..params.cols).map(move |c| {
+                Vec2::new((c as f64 * spacing) as f32, (-(r as f64) * spacing) as f32)
             })
-            .collect();
-        let vel = vec![Vec2::ZERO; pos.len()];
+        }));
+        let vel = try_vec(Vec2::ZERO, pos.len())?;
         e.set_state(&pos, &vel)?;
         Ok(e)
     }

@@ -18,6 +18,8 @@ pub enum CoreError {
     },
     /// A point index outside the grid.
     IndexOutOfRange { index: usize, points: usize },
+    /// The allocator refused a buffer of this many bytes.
+    OutOfMemory { bytes: usize },
 }
 
 impl fmt::Display for CoreError {
@@ -38,6 +40,9 @@ impl fmt::Display for CoreError {
                     f,
                     "point index {index} is outside the grid of {points} points"
                 )
+            }
+            CoreError::OutOfMemory { bytes } => {
+                write!(f, "could not allocate {bytes} bytes for the grid")
             }
         }
     }

@@ -3,6 +3,7 @@
 //! The physics modules know nothing of Python; `python` (behind the `python` feature)
 //! is the only module that touches pyo3.
 
+pub mod alloc;
 pub mod engine;
 pub mod error;
 pub mod params;

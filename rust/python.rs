@@ -1,61 +1,128 @@
 //! The pyo3 bindings: conversions only, physics lives in the other modules.
 //!
 //! Arguments are validated by the Python facade first; what reaches here is checked
-//! again for shape (a mismatch is a `ValueError`, never a panic).
+//! again, and every error is one of `softbody.errors`' own types, raised from the one
+//! conversion below: a bad argument is a `ConfigError` naming it and its allowed range,
+//! a bad array a `StateError`, a refused allocation an `OutOfMemoryError` (a
+//! `MemoryError`) naming the bytes asked for. Never a panic, never PyO3's own errors.
+//!
+//! The engine sits behind a mutex: a call while another thread is inside `step` raises
+//! `StateError` ("busy") at once. `softbody.Simulation` serialises its calls, so it
+//! waits instead and never sees that error.
+
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use glam::Vec2;
 use numpy::{
-    PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
-    PyUntypedArrayMethods,
+    Element, PyArray, PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
+use numpy::{Ix1, Ix2, Ix3};
+use pyo3::conversion::FromPyObjectOwned;
 use pyo3::prelude::*;
 
+use crate::alloc::try_with_capacity;
 use crate::engine::{Engine, StepControls};
 use crate::error::CoreError;
 use crate::params::Params;
 
+pyo3::import_exception!(softbody.errors, ConfigError);
+pyo3::import_exception!(softbody.errors, StateError);
+pyo3::import_exception!(softbody.errors, OutOfMemoryError);
+
 impl From<CoreError> for PyErr {
     fn from(e: CoreError) -> PyErr {
-        PyValueError::new_err(e.to_string())
+        match e {
+            CoreError::InvalidParam {
+                field,
+                value,
+                allowed,
+            } => ConfigError::new_err((field, value, allowed)),
+            CoreError::OutOfMemory { bytes } => OutOfMemoryError::new_err((bytes, "the grid")),
+            CoreError::ShapeMismatch { .. } | CoreError::IndexOutOfRange { .. } => {
+                StateError::new_err(e.to_string())
+            }
+        }
+    }
+}
+
+/// A scalar argument, or a `ConfigError` naming it (instead of PyO3's `TypeError` or
+/// `OverflowError`).
+fn scalar<'py, T: FromPyObjectOwned<'py>>(
+    name: &'static str,
+    obj: &Bound<'py, PyAny>,
+    allowed: &'static str,
+) -> PyResult<T> {
+    obj.extract::<T>()
+        .map_err(|_| ConfigError::new_err((name, obj.clone().unbind(), allowed)))
+}
+
+/// A NumPy array argument of exactly this dtype and dimension count, or a `StateError`.
+fn array<'py, T: Element, D: numpy::ndarray::Dimension>(
+    what: &'static str,
+    obj: &Bound<'py, PyAny>,
+    expected: &'static str,
+) -> PyResult<PyReadonlyArray<'py, T, D>> {
+    let arr = obj
+        .cast::<PyArray<T, D>>()
+        .map_err(|_| StateError::new_err(format!("{what} must be a NumPy array of {expected}")))?;
+    arr.try_readonly()
+        .map_err(|_| StateError::new_err(format!("{what} is being written elsewhere")))
+}
+
+fn check_shape(what: &'static str, got: &[usize], want: &[usize]) -> PyResult<()> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(StateError::new_err(format!(
+            "{what} must have shape {want:?}, got {got:?}"
+        )))
     }
 }
 
 /// The CPU engine of one grid (driven by `softbody.Simulation`).
-#[pyclass(name = "Engine", module = "softbody._core")]
+#[pyclass(name = "Engine", module = "softbody._core", frozen)]
 struct PyEngine {
-    engine: Engine,
-}
-
-fn as_vec2(
-    what: &'static str,
-    a: &PyReadonlyArray3<'_, f32>,
+    engine: Mutex<Engine>,
     rows: usize,
     cols: usize,
-) -> PyResult<Vec<Vec2>> {
-    let shape = a.shape();
-    if shape != [rows, cols, 2] {
-        return Err(PyValueError::new_err(format!(
-            "{what} must have shape ({rows}, {cols}, 2), got {shape:?}"
-        )));
+    threads: usize,
+}
+
+impl PyEngine {
+    /// The engine, or `StateError` while another thread is inside `step`.
+    fn engine(&self) -> PyResult<MutexGuard<'_, Engine>> {
+        self.engine.try_lock().map_err(|e| match e {
+            TryLockError::WouldBlock => StateError::new_err(
+                "the engine is busy: another thread is inside step() \
+                 (softbody.Simulation waits for it; a bare softbody._core.Engine does not)",
+            ),
+            TryLockError::Poisoned(_) => StateError::new_err(
+                "the engine failed inside an earlier call and its state is unknown: \
+                 create a new one",
+            ),
+        })
     }
-    let flat = a
-        .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{what} must be C-contiguous")))?;
-    Ok(flat
-        .chunks_exact(2)
-        .map(|p| Vec2::new(p[0], p[1]))
-        .collect())
-}
 
-fn to_array<'py>(
-    py: Python<'py>,
-    points: &[Vec2],
-    rows: usize,
-    cols: usize,
-) -> PyResult<Bound<'py, PyArray3<f32>>> {
-    let flat: Vec<f32> = points.iter().flat_map(|p| [p.x, p.y]).collect();
-    PyArray1::from_vec(py, flat).reshape([rows, cols, 2])
+    fn as_vec2(&self, what: &'static str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Vec2>> {
+        let a = array::<f32, Ix3>(what, obj, "float32 (rows, cols, 2)")?;
+        check_shape(what, a.shape(), &[self.rows, self.cols, 2])?;
+        let flat = a
+            .as_slice()
+            .map_err(|_| StateError::new_err(format!("{what} must be C-contiguous")))?;
+        let mut out = try_with_capacity(self.rows * self.cols)?;
+        out.extend(flat.chunks_exact(2).map(|p| Vec2::new(p[0], p[1])));
+        Ok(out)
+    }
+
+    fn to_array<'py>(
+        &self,
+        py: Python<'py>,
+        points: &[Vec2],
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let mut flat = try_with_capacity(points.len() * 2)?;
+        flat.extend(points.iter().flat_map(|p| [p.x, p.y]));
+        PyArray1::from_vec(py, flat).reshape([self.rows, self.cols, 2])
+    }
 }
 
 #[pymethods]
@@ -64,114 +131,145 @@ impl PyEngine {
     #[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        rows: usize,
-        cols: usize,
-        spring_coeff: f32,
-        rest_length: f32,
-        damping_coeff: f32,
-        mass: f32,
-        gravity: f32,
-        dt: f32,
-        seed: u64,
-        threads: Option<usize>,
+        rows: &Bound<'_, PyAny>,
+        cols: &Bound<'_, PyAny>,
+        spring_coeff: &Bound<'_, PyAny>,
+        rest_length: &Bound<'_, PyAny>,
+        damping_coeff: &Bound<'_, PyAny>,
+        mass: &Bound<'_, PyAny>,
+        gravity: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        seed: &Bound<'_, PyAny>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        const SIDE: &str = "an integer in [1, 2^30]";
+        const REAL: &str = "a finite float32 number";
         let params = Params {
-            rows,
-            cols,
-            spring_coeff,
-            rest_length,
-            damping_coeff,
-            mass,
-            gravity,
-            dt,
-            seed,
+            rows: scalar("rows", rows, SIDE)?,
+            cols: scalar("cols", cols, SIDE)?,
+            spring_coeff: scalar("spring_coeff", spring_coeff, REAL)?,
+            rest_length: scalar("rest_length", rest_length, REAL)?,
+            damping_coeff: scalar("damping_coeff", damping_coeff, REAL)?,
+            mass: scalar("mass", mass, REAL)?,
+            gravity: scalar("gravity", gravity, REAL)?,
+            dt: scalar("dt", dt, REAL)?,
+            seed: scalar("seed", seed, "an integer in [0, 2^64)")?,
         };
+        let threads = threads
+            .map(|t| scalar("threads", t, "None or an integer >= 1"))
+            .transpose()?;
+        let engine = Engine::new(params, threads).map_err(|e| match e {
+            // Name the value as the caller passed it, not as its float32 rounding.
+            CoreError::InvalidParam { field, allowed, .. } => {
+                let given = [
+                    ("spring_coeff", spring_coeff),
+                    ("rest_length", rest_length),
+                    ("damping_coeff", damping_coeff),
+                    ("mass", mass),
+                    ("gravity", gravity),
+                    ("dt", dt),
+                ];
+                match given.iter().find(|(name, _)| *name == field) {
+                    Some((_, obj)) => {
+                        ConfigError::new_err((field, (*obj).clone().unbind(), allowed))
+                    }
+                    None => e.into(),
+                }
+            }
+            other => other.into(),
+        })?;
         Ok(PyEngine {
-            engine: Engine::new(params, threads)?,
+            rows: params.rows,
+            cols: params.cols,
+            threads: engine.threads(),
+            engine: Mutex::new(engine),
         })
     }
 
     #[getter]
     fn threads(&self) -> usize {
-        self.engine.threads()
+        self.threads
     }
 
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let p = self.engine.params();
-        to_array(py, self.engine.positions(), p.rows, p.cols)
+        let engine = self.engine()?;
+        self.to_array(py, engine.positions())
     }
 
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let p = self.engine.params();
-        to_array(py, &self.engine.velocities(), p.rows, p.cols)
+        let engine = self.engine()?;
+        self.to_array(py, &engine.velocities())
     }
 
     fn set_state(
-        &mut self,
-        positions: PyReadonlyArray3<'_, f32>,
-        velocities: PyReadonlyArray3<'_, f32>,
+        &self,
+        positions: &Bound<'_, PyAny>,
+        velocities: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let p = *self.engine.params();
-        let pos = as_vec2("positions", &positions, p.rows, p.cols)?;
-        let vel = as_vec2("velocities", &velocities, p.rows, p.cols)?;
-        Ok(self.engine.set_state(&pos, &vel)?)
+        let pos = self.as_vec2("positions", positions)?;
+        let vel = self.as_vec2("velocities", velocities)?;
+        Ok(self.engine()?.set_state(&pos, &vel)?)
     }
 
-    fn set_pinned(&mut self, pinned: PyReadonlyArray2<'_, bool>) -> PyResult<()> {
-        let mask: Vec<bool> = pinned.as_array().iter().copied().collect();
-        let p = *self.engine.params();
-        if pinned.shape() != [p.rows, p.cols] {
-            return Err(PyValueError::new_err(format!(
-                "pinned must have shape ({}, {}), got {:?}",
-                p.rows,
-                p.cols,
-                pinned.shape()
-            )));
-        }
-        Ok(self.engine.set_pinned(&mask)?)
+    fn set_pinned(&self, pinned: &Bound<'_, PyAny>) -> PyResult<()> {
+        let a = array::<bool, Ix2>("pinned", pinned, "bool (rows, cols)")?;
+        check_shape("pinned", a.shape(), &[self.rows, self.cols])?;
+        let mut mask = try_with_capacity(self.rows * self.cols)?;
+        mask.extend(a.as_array().iter().copied());
+        Ok(self.engine()?.set_pinned(&mask)?)
     }
 
-    fn set_forces(
-        &mut self,
-        indices: PyReadonlyArray1<'_, i64>,
-        forces: PyReadonlyArray2<'_, f32>,
-    ) -> PyResult<()> {
-        let idx = indices
+    fn set_forces(&self, indices: &Bound<'_, PyAny>, forces: &Bound<'_, PyAny>) -> PyResult<()> {
+        let idx = array::<i64, Ix1>("indices", indices, "int64 (k,)")?;
+        let f = array::<f32, Ix2>("forces", forces, "float32 (k, 2)")?;
+        check_shape("forces", f.shape(), &[idx.len(), 2])?;
+        let idx = idx
             .as_array()
             .iter()
             .map(|&i| {
                 usize::try_from(i)
-                    .map_err(|_| PyValueError::new_err(format!("point index {i} is negative")))
+                    .map_err(|_| StateError::new_err(format!("point index {i} is negative")))
             })
             .collect::<PyResult<Vec<usize>>>()?;
-        let f = forces.as_array();
-        if f.ncols() != 2 {
-            return Err(PyValueError::new_err("forces must have shape (k, 2)"));
-        }
         let f: Vec<Vec2> = f
+            .as_array()
             .rows()
             .into_iter()
             .map(|r| Vec2::new(r[0], r[1]))
             .collect();
-        Ok(self.engine.set_forces(&idx, &f)?)
+        Ok(self.engine()?.set_forces(&idx, &f)?)
     }
 
     /// Runs up to n steps with the GIL released; returns how many completed.
     fn step(
-        &mut self,
+        &self,
         py: Python<'_>,
-        n: u64,
-        first_step: u64,
-        gravity_enabled: bool,
-        external_magnitude: f32,
-    ) -> u64 {
+        n: &Bound<'_, PyAny>,
+        first_step: &Bound<'_, PyAny>,
+        gravity_enabled: &Bound<'_, PyAny>,
+        external_magnitude: &Bound<'_, PyAny>,
+    ) -> PyResult<u64> {
+        const STEP: &str = "an integer in [0, 2^64)";
+        let n: u64 = scalar("n", n, STEP)?;
         let controls = StepControls {
-            first_step,
-            gravity_enabled,
-            external_magnitude,
+            first_step: scalar("first_step", first_step, STEP)?,
+            gravity_enabled: scalar("gravity_enabled", gravity_enabled, "True or False")?,
+            external_magnitude: scalar(
+                "external_magnitude",
+                external_magnitude,
+                "a finite number >= 0",
+            )?,
         };
-        let engine = &mut self.engine;
-        py.detach(|| engine.step(n, controls))
+        if !(controls.external_magnitude >= 0.0 && controls.external_magnitude.is_finite()) {
+            return Err(ConfigError::new_err((
+                "external_magnitude",
+                external_magnitude.clone().unbind(),
+                "a finite number >= 0",
+            )));
+        }
+        let mut guard = self.engine()?;
+        let engine: &mut Engine = &mut guard;
+        Ok(py.detach(|| engine.step(n, controls)))
     }
 }
 

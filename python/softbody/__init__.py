@@ -7,6 +7,7 @@ from .config import PIN_MODES, Config
 from .errors import (
     BackendUnavailableError,
     ConfigError,
+    OutOfMemoryError,
     SimulationDiverged,
     SoftbodyError,
     StateError,
@@ -20,6 +21,7 @@ __all__ = [
     "BackendUnavailableError",
     "Config",
     "ConfigError",
+    "OutOfMemoryError",
     "SimulationDiverged",
     "Simulation",
     "SoftbodyError",

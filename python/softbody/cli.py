@@ -1,4 +1,9 @@
-"""The `softbody` command: info, a headless demo, and the viewer's and harness's commands."""
+"""The `softbody` command: info, a headless demo, and the viewer's and harness's commands.
+
+One exit status rule for every command (stated in ``softbody --help``): 0 done,
+1 failed (the message says why), 2 bad usage (an unknown command or option, or an option
+value softbody rejects: a ConfigError), 130 interrupted by Ctrl-C.
+"""
 
 from __future__ import annotations
 
@@ -11,27 +16,39 @@ import time
 
 import numpy as np
 
+EXIT_DONE, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_RULE = (
+    "exit status: 0 done; 1 failed (the message says why); 2 bad usage (unknown command "
+    "or option, or an option value out of range); 130 interrupted (Ctrl-C)"
+)
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # bad usage: argparse prints it and exits with 2
     if not hasattr(args, "func"):
-        parser.print_help()
-        return 2
-    from .errors import SoftbodyError
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    from .errors import ConfigError, SoftbodyError
 
     try:
-        return int(args.func(args) or 0)
-    except SoftbodyError as exc:
+        return int(args.func(args) or EXIT_DONE)
+    except ConfigError as exc:
         print(f"softbody: error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_USAGE
+    except (SoftbodyError, OSError) as exc:
+        print(f"softbody: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
-        return 130
+        print("softbody: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="softbody", description="2D mass-spring cloth simulation (Rust CPU and CUDA GPU)."
+        prog="softbody",
+        description="2D mass-spring cloth simulation (Rust CPU and CUDA GPU).",
+        epilog=EXIT_RULE,
     )
     sub = parser.add_subparsers(metavar="COMMAND")
     info = sub.add_parser("info", help="backends, cores and versions")
@@ -39,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run a hanging cloth headless and report what it did")
     demo.add_argument("--rows", type=int, default=32)
     demo.add_argument("--cols", type=int, default=32)
-    demo.add_argument("--seconds", type=float, default=30.0, help="simulated seconds")
+    demo.add_argument(
+        "--seconds", type=_simulated_seconds, default=30.0, help="simulated seconds (> 0)"
+    )
     demo.add_argument("--backend", default="cpu")
     demo.add_argument("--threads", type=int, default=None)
     demo.set_defaults(func=cmd_demo)
@@ -52,6 +71,17 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         mod.register(sub)
     return parser
+
+
+def _simulated_seconds(text: str) -> float:
+    """A finite, positive number of seconds (argparse reports anything else as usage)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < value <= 1e9:
+        raise argparse.ArgumentTypeError(f"{text} is not in (0, 1e9] seconds")
+    return value
 
 
 def cmd_info(args: argparse.Namespace) -> int:

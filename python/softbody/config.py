@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,6 +15,8 @@ PIN_MODES = ("corners", "top", "none")
 MAX_POINTS = 1 << 30  # keeps every index inside int32 on the GPU
 MAX_SIDE = 1 << 16
 U64_MAX = (1 << 64) - 1
+#: Largest user force component on one point, N (float32 overflows a little above 3.4e38).
+MAX_FORCE = 1e30
 #: The smallest positive value the float32 engines can divide by without losing it.
 F32_TINY = float(np.finfo(np.float32).tiny)
 
@@ -44,39 +47,24 @@ class Config:
     _rest_follows_spacing: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _check_int("rows", self.rows, 1, MAX_SIDE)
-        _check_int("cols", self.cols, 1, MAX_SIDE)
+        # Each value is checked, then stored as a plain Python int/float/bool/str, so a
+        # fixed-width NumPy integer can never wrap around in rows*cols.
+        put = object.__setattr__
+        put(self, "rows", check_int("rows", self.rows, 1, MAX_SIDE))
+        put(self, "cols", check_int("cols", self.cols, 1, MAX_SIDE))
         if self.rows * self.cols > MAX_POINTS:
             raise ConfigError("rows*cols", self.rows * self.cols, f"at most {MAX_POINTS} points")
-        _check_real("spacing", self.spacing, F32_TINY, 1e6)
+        put(self, "spacing", check_real("spacing", self.spacing, F32_TINY, 1e6))
         if self.rest_length is None:
-            object.__setattr__(self, "rest_length", float(self.spacing))
-            object.__setattr__(self, "_rest_follows_spacing", True)
-        _check_real("spring_coeff", self.spring_coeff, 0.0, 1e9)
-        _check_real("rest_length", self.rest_length, 0.0, 1e6)
-        _check_real("damping_coeff", self.damping_coeff, 0.0, 1e9)
-        _check_real("mass", self.mass, F32_TINY, 1e9)
-        _check_real("gravity", self.gravity, 0.0, 1e6)
-        _check_real("external_magnitude", self.external_magnitude, 0.0, 1e9)
-        _check_real("dt", self.dt, F32_TINY, 1.0)
-        if not isinstance(self.gravity_enabled, bool):
-            raise ConfigError("gravity_enabled", self.gravity_enabled, "True or False")
-        if self.pin not in PIN_MODES:
+            put(self, "rest_length", self.spacing)
+            put(self, "_rest_follows_spacing", True)
+        for name, low, high in _REAL_RANGES:
+            put(self, name, check_real(name, getattr(self, name), low, high))
+        put(self, "gravity_enabled", check_flag("gravity_enabled", self.gravity_enabled))
+        if not isinstance(self.pin, str) or self.pin not in PIN_MODES:
             raise ConfigError("pin", self.pin, f"one of {', '.join(PIN_MODES)}")
-        _check_int("seed", self.seed, 0, U64_MAX)
-        for name in (
-            "spacing",
-            "rest_length",
-            "spring_coeff",
-            "damping_coeff",
-            "mass",
-            "gravity",
-            "external_magnitude",
-            "dt",
-        ):
-            object.__setattr__(self, name, float(getattr(self, name)))
-        for name in ("rows", "cols", "seed"):
-            object.__setattr__(self, name, int(getattr(self, name)))
+        put(self, "pin", str(self.pin))
+        put(self, "seed", check_int("seed", self.seed, 0, U64_MAX))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -103,20 +91,48 @@ class Config:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
 
-def _check_int(name: str, value: object, low: int, high: int) -> None:
-    is_int = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-    if not is_int or not low <= int(value) <= high:  # type: ignore[call-overload]
-        raise ConfigError(name, value, f"an integer in [{low}, {high}]")
+#: The real-valued fields checked after spacing: (name, lowest, highest).
+_REAL_RANGES = (
+    ("spring_coeff", 0.0, 1e9),
+    ("rest_length", 0.0, 1e6),
+    ("damping_coeff", 0.0, 1e9),
+    ("mass", F32_TINY, 1e9),
+    ("gravity", 0.0, 1e6),
+    ("external_magnitude", 0.0, 1e9),
+    ("dt", F32_TINY, 1.0),
+)
 
 
-def _check_real(name: str, value: object, low: float, high: float) -> None:
-    allowed = f"a finite number in [{low:g}, {high:g}]"
-    if isinstance(value, (bool, str, bytes)):
+def check_int(name: str, value: object, low: int, high: int, allowed: str | None = None) -> int:
+    """``value`` as a Python int in [low, high] (an int or NumPy integer, never a bool)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(name, value, allowed or f"an integer in [{low}, {high}]")
+    x = int(value)
+    if not low <= x <= high:
+        raise ConfigError(name, value, allowed or f"an integer in [{low}, {high}]")
+    return x
+
+
+def check_real(
+    name: str, value: object, low: float, high: float, allowed: str | None = None
+) -> float:
+    """``value`` as a finite Python float in [low, high]: a real number (int, float,
+    NumPy scalar, Fraction...), not a bool, string or array, and not too large for a
+    float (``10**400`` is named here, not an OverflowError)."""
+    allowed = allowed or f"a finite number in [{low:g}, {high:g}]"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ConfigError(name, value, allowed)
     try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+        x = float(value)
+    except (OverflowError, TypeError, ValueError):
         raise ConfigError(name, value, allowed) from None
-    too_low = x < low
-    if not math.isfinite(x) or too_low or x > high:
+    if not (math.isfinite(x) and low <= x <= high):
         raise ConfigError(name, value, allowed)
+    return x
+
+
+def check_flag(name: str, value: object) -> bool:
+    """``value`` as a Python bool: only True/False (or NumPy's), never 0, 1 or "False"."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(name, value, "True or False (a bool)")
+    return bool(value)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import Config
+from .config import PIN_MODES, Config
+from .errors import ConfigError
 
 
 def rest_positions(cfg: Config) -> np.ndarray:
@@ -23,7 +24,7 @@ def pin_mask(rows: int, cols: int, mode: str) -> np.ndarray:
     elif mode == "top":
         mask[0, :] = True
     elif mode != "none":
-        raise ValueError(f"unknown pin mode {mode!r}")
+        raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
     return mask
 
 

@@ -1,36 +1,88 @@
-"""The Simulation facade: the one API that the viewer, harness and users drive."""
+"""The Simulation facade: the one API that the viewer, harness and users drive.
+
+Three guarantees hold here for every backend, so the engines need not know of them:
+
+- **Threads.** Every call that reads or changes the engine holds the simulation's lock,
+  so a call from another thread waits for a running ``step`` (or any other call) to end.
+- **Failed calls change nothing.** A mutator checks its arguments first, then changes the
+  engine, then the Python-side copy: an error at any point leaves both as they were.
+- **Ctrl-C.** ``step(n)`` runs the engine in chunks of measured length (each about
+  ``CHUNK_SECONDS``) and, in the main thread, notes a SIGINT instead of raising it in the
+  middle of a chunk; between chunks, with ``step_count`` matching the state, it hands the
+  signal to the previous handler (the default one raises ``KeyboardInterrupt``).
+  Continuing afterwards gives the same bits as a run that was never interrupted.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import os
-from pathlib import Path
+import threading
+import time
 
 import numpy as np
 
-from . import grid
+from . import grid, savefile
 from .backends import check_backend, check_steps_per_pass, create_engine
-from .config import PIN_MODES, Config
-from .errors import ConfigError, SimulationDiverged, StateError
+from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_real
+from .errors import ConfigError, OutOfMemoryError, SimulationDiverged, StateError
 
-SAVE_FORMAT = 1
-SAVE_KEYS = frozenset(
-    {
-        "format",
-        "config",
-        "positions",
-        "velocities",
-        "pinned",
-        "forces",
-        "step_count",
-        "gravity_enabled",
-        "external_magnitude",
-    }
-)
+try:  # the C functions behind signal.signal/getsignal, without their enum conversion
+    from _signal import SIGINT
+    from _signal import getsignal as _get_handler
+    from _signal import signal as _set_handler
+except ImportError:  # pragma: no cover - other Python implementations
+    from signal import SIGINT
+    from signal import getsignal as _get_handler
+    from signal import signal as _set_handler
+
+SAVE_FORMAT = savefile.SAVE_FORMAT
 MAX_STEPS_PER_CALL = 1 << 40
 MAX_THREADS = 4096
-#: Largest force component accepted; float32 overflows a little above 3.4e38.
-MAX_FORCE = 1e30
+#: Wall time one uninterruptible chunk of steps aims at; Ctrl-C is answered within about
+#: this (or one step, when a single step takes longer).
+CHUNK_SECONDS = 0.02
+#: A chunk grows at most this much from one to the next (a noisy short timing is not
+#: trusted to predict a long chunk).
+CHUNK_GROWTH = 16
+
+__all__ = ["Simulation"]
+
+
+class _DeferredSigint:
+    """Inside this block (main thread only), a SIGINT is noted instead of handled.
+
+    ``deliver()`` hands a noted one to the handler that was installed before (the default
+    one raises KeyboardInterrupt); leaving the block restores that handler and delivers.
+    Where the previous handler is not a Python callable (SIG_IGN, SIG_DFL) nothing changes.
+    """
+
+    __slots__ = ("previous", "pending")
+
+    def __enter__(self) -> _DeferredSigint:
+        self.pending = None
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = _get_handler(SIGINT)
+            if callable(previous):
+                self.previous = previous
+                _set_handler(SIGINT, self._note)
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.pending = (signum, frame)
+
+    def deliver(self) -> None:
+        if self.pending is not None:
+            signum, frame = self.pending
+            self.pending = None
+            self.previous(signum, frame)
+
+    def __exit__(self, *exc_info) -> None:
+        if self.previous is not None:
+            _set_handler(SIGINT, self.previous)
+            self.deliver()
 
 
 class Simulation:
@@ -45,6 +97,12 @@ class Simulation:
     grid's memory (CPU) or one kernel launch (CUDA) advances. ``None`` lets the engine
     choose; ``softbody.steps_per_pass_options(backend)`` lists the allowed values. It
     changes speed, never results.
+
+    A Simulation may be shared between threads: each call waits for the one running
+    (a ``step`` of many steps included). ``step_count``, ``time``, ``gravity_enabled``
+    and ``external_magnitude`` are read without waiting (the last committed values).
+    Every invalid argument raises :class:`ConfigError` or :class:`StateError` before
+    anything changes.
     """
 
     def __init__(
@@ -59,19 +117,28 @@ class Simulation:
             raise ConfigError("config", cfg, "a softbody.Config")
         check_backend(backend)
         if threads is not None:
-            _check_threads(threads)
+            check_int(
+                "threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]"
+            )
         check_steps_per_pass(backend, steps_per_pass)
+        self._lock = threading.RLock()
         self._config = cfg
         self._gravity_enabled = cfg.gravity_enabled
         self._external_magnitude = cfg.external_magnitude
         self._step_count = 0
-        self._pinned = grid.pin_mask(cfg.rows, cfg.cols, cfg.pin)
-        self._forces = np.zeros((cfg.rows, cfg.cols, 2), dtype=np.float32)
-        positions = grid.rest_positions(cfg)
-        velocities = np.zeros_like(positions)
-        self._engine = create_engine(
-            backend, cfg, threads, steps_per_pass, positions, velocities, self._pinned
-        )
+        self._chunk = 1  # steps per uninterruptible chunk, adapted to measured time
+        try:
+            self._pinned = grid.pin_mask(cfg.rows, cfg.cols, cfg.pin)
+            self._forces = np.zeros((cfg.rows, cfg.cols, 2), dtype=np.float32)
+            positions = grid.rest_positions(cfg)
+            velocities = np.zeros_like(positions)
+            self._engine = create_engine(
+                backend, cfg, threads, steps_per_pass, positions, velocities, self._pinned
+            )
+        except OutOfMemoryError:
+            raise
+        except MemoryError as exc:
+            raise OutOfMemoryError(_bytes_asked(exc, cfg), f"a {cfg.rows}x{cfg.cols} grid") from exc
 
     # --- what it is -------------------------------------------------------------
     @property
@@ -95,7 +162,9 @@ class Simulation:
 
     @property
     def engine(self):
-        """The backend engine itself (internal; its API may change between versions)."""
+        """The backend engine itself (internal; its API may change between versions).
+
+        It is not thread-safe: calls through it bypass the Simulation's lock."""
         return self._engine
 
     # --- device arrays (power users) --------------------------------------------
@@ -109,13 +178,15 @@ class Simulation:
         the next ``step`` or state change (the engine rotates its buffers); writing to
         it changes the simulation. On "cpu" it is a NumPy copy, like ``positions``.
         """
-        return self._engine.device_positions
+        with self._lock:
+            return self._engine.device_positions
 
     @property
     def device_velocities(self):
         """The velocities on the engine's device: a fresh CuPy array on CUDA (computed
         there, no host round trip), a NumPy array on "cpu"."""
-        return self._engine.device_velocities
+        with self._lock:
+            return self._engine.device_velocities
 
     @property
     def stream(self):
@@ -134,22 +205,26 @@ class Simulation:
     @property
     def positions(self) -> np.ndarray:
         """float32 (rows, cols, 2) copy of the positions, in metres."""
-        return self._engine.positions()
+        with self._lock:
+            return self._engine.positions()
 
     @property
     def velocities(self) -> np.ndarray:
         """float32 (rows, cols, 2) copy of the velocities, in m/s."""
-        return self._engine.velocities()
+        with self._lock:
+            return self._engine.velocities()
 
     @property
     def pinned(self) -> np.ndarray:
         """bool (rows, cols) copy of the pin mask."""
-        return self._pinned.copy()
+        with self._lock:
+            return self._pinned.copy()
 
     @property
     def forces(self) -> np.ndarray:
         """float32 (rows, cols, 2) copy of the user-applied forces, in newtons."""
-        return self._forces.copy()
+        with self._lock:
+            return self._forces.copy()
 
     @property
     def step_count(self) -> int:
@@ -166,9 +241,9 @@ class Simulation:
 
     @gravity_enabled.setter
     def gravity_enabled(self, value: bool) -> None:
-        if not isinstance(value, (bool, np.bool_)):
-            raise ConfigError("gravity_enabled", value, "True or False")
-        self._gravity_enabled = bool(value)
+        flag = check_flag("gravity_enabled", value)
+        with self._lock:
+            self._gravity_enabled = flag
 
     @property
     def external_magnitude(self) -> float:
@@ -176,8 +251,9 @@ class Simulation:
 
     @external_magnitude.setter
     def external_magnitude(self, value: float) -> None:
-        checked = self._config.replace(external_magnitude=value)
-        self._external_magnitude = checked.external_magnitude
+        magnitude = check_real("external_magnitude", value, 0.0, 1e9)
+        with self._lock:
+            self._external_magnitude = magnitude
 
     def set_state(self, positions, velocities=None) -> None:
         """Replace positions (and velocities, default zero) with float32 arrays."""
@@ -187,7 +263,8 @@ class Simulation:
             if velocities is None
             else self._state_array("velocities", velocities)
         )
-        self._engine.set_state(pos, vel)
+        with self._lock, _DeferredSigint():
+            self._engine.set_state(pos, vel)
 
     def set_pinned(self, pinned) -> None:
         """Replace the pin mask with a bool (rows, cols) array."""
@@ -196,77 +273,113 @@ class Simulation:
             raise StateError(
                 f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
             )
-        self._pinned = np.ascontiguousarray(mask).copy()
-        self._engine.set_pinned(self._pinned)
+        self._commit_pinned(np.array(mask, order="C", copy=True))
 
     def pin(self, row: int, col: int, pinned: bool = True) -> None:
-        """Pin (or unpin) one point."""
+        """Pin (or unpin) one point; ``pinned`` is True or False."""
         self._check_point(row, col)
-        mask = self._pinned.copy()
-        mask[row, col] = bool(pinned)
-        self.set_pinned(mask)
+        flag = check_flag("pinned", pinned)
+        with self._lock:
+            mask = self._pinned.copy()
+            mask[row, col] = flag
+            self._commit_pinned(mask)
 
     def set_pin_mode(self, mode: str) -> None:
         """Pin by mode: 'corners', 'top' or 'none' (replaces the whole mask)."""
-        if mode not in PIN_MODES:
+        if not isinstance(mode, str) or mode not in PIN_MODES:
             raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
-        self.set_pinned(grid.pin_mask(*self.shape, mode))
+        self._commit_pinned(grid.pin_mask(*self.shape, mode))
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
         """Add a force (N) on one point; it acts every step until cleared."""
         self._check_point(row, col)
-        for name, value in (("fx", fx), ("fy", fy)):
-            _check_finite(name, value)
-        total = self._forces[row, col].astype(np.float64) + (float(fx), float(fy))
-        if np.any(np.abs(total) > MAX_FORCE):
-            raise ConfigError("fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N")
-        self._forces[row, col] = total.astype(np.float32)
-        self._push_forces()
+        allowed = f"a finite number within ±{MAX_FORCE:g}"
+        add = (
+            check_real("fx", fx, -MAX_FORCE, MAX_FORCE, allowed),
+            check_real("fy", fy, -MAX_FORCE, MAX_FORCE, allowed),
+        )
+        with self._lock:
+            total = self._forces[row, col].astype(np.float64) + add
+            if np.any(np.abs(total) > MAX_FORCE):
+                raise ConfigError(
+                    "fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N"
+                )
+            self._commit_force(row, col, total.astype(np.float32))
 
     def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
         """Remove the user force on one point, or on every point when none is named."""
         if row is None and col is None:
-            self._forces[:] = 0
-        else:
-            if row is None or col is None:
-                raise ConfigError("row/col", (row, col), "both given, or neither")
-            self._check_point(row, col)
-            self._forces[row, col] = 0
-        self._push_forces()
+            with self._lock, _DeferredSigint():
+                self._push_forces(np.zeros(0, np.int64), np.zeros((0, 2), np.float32))
+                self._forces = np.zeros_like(self._forces)
+            return
+        if row is None or col is None:
+            raise ConfigError("row/col", (row, col), "both given, or neither")
+        self._check_point(row, col)
+        with self._lock:
+            self._commit_force(row, col, np.zeros(2, np.float32))
 
     def reset(self) -> None:
         """Back to the configured start: rest grid, no velocity, configured pins."""
         cfg = self._config
-        self._step_count = 0
-        self._gravity_enabled = cfg.gravity_enabled
-        self._external_magnitude = cfg.external_magnitude
-        self.clear_forces()
-        self.set_pin_mode(cfg.pin)
-        self.set_state(grid.rest_positions(cfg))
+        pinned = grid.pin_mask(cfg.rows, cfg.cols, cfg.pin)
+        positions = grid.rest_positions(cfg)
+        with self._lock, _DeferredSigint():
+            self._push_forces(np.zeros(0, np.int64), np.zeros((0, 2), np.float32))
+            self._forces = np.zeros_like(self._forces)
+            self._engine.set_pinned(pinned)
+            self._pinned = pinned
+            self._engine.set_state(positions, np.zeros_like(positions))
+            self._step_count = 0
+            self._gravity_enabled = cfg.gravity_enabled
+            self._external_magnitude = cfg.external_magnitude
 
     # --- running ----------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance n steps of dt without returning to Python in between."""
-        if (
-            isinstance(n, bool)
-            or not isinstance(n, (int, np.integer))
-            or not 0 <= n <= MAX_STEPS_PER_CALL
-        ):
-            raise ConfigError("n", n, f"an integer in [0, {MAX_STEPS_PER_CALL}]")
-        n = int(n)
-        if n == 0:
-            return
-        done = self._engine.step(
-            n, self._step_count, self._gravity_enabled, self._external_magnitude
-        )
-        self._step_count += done
-        if done < n:
-            raise SimulationDiverged(
-                self._step_count,
-                f"step {self._step_count} (counted from 0) produced a non-finite position; "
-                f"the state is kept as it was after {self._step_count} steps. "
-                "Lower dt or spring_coeff, or raise mass or damping_coeff.",
-            )
+        """Advance n steps of dt.
+
+        The engine runs whole chunks of steps without returning to Python; Ctrl-C is
+        answered between chunks (within about ``CHUNK_SECONDS``) with KeyboardInterrupt,
+        ``step_count`` and the state then being those of the last completed step.
+        A non-finite position raises :class:`SimulationDiverged`, keeping the state
+        from before the step that produced it.
+        """
+        if type(n) is not int or not 0 < n <= MAX_STEPS_PER_CALL:  # the common case first
+            n = check_int("n", n, 0, MAX_STEPS_PER_CALL)
+            if n == 0:
+                return
+        with self._lock:
+            # Inlined _DeferredSigint: this is the viewer's per-frame call, kept lean.
+            previous = None
+            if threading.get_ident() == threading.main_thread().ident:
+                previous = _get_handler(SIGINT)
+                if callable(previous):
+                    pending: list = []
+                    _set_handler(SIGINT, lambda signum, frame: pending.append((signum, frame)))
+                else:
+                    previous = None
+            try:
+                gravity, external = self._gravity_enabled, self._external_magnitude
+                while True:
+                    m = n if n < self._chunk else self._chunk
+                    start = time.perf_counter()
+                    done = self._engine.step(m, self._step_count, gravity, external)
+                    elapsed = time.perf_counter() - start
+                    self._step_count += done
+                    n -= done
+                    if done < m:
+                        raise SimulationDiverged(self._step_count, self._divergence_message())
+                    if elapsed > CHUNK_SECONDS or m == self._chunk:
+                        self._adapt_chunk(m, elapsed)
+                    if not n:
+                        break
+                    if previous is not None and pending:  # between chunks: state committed
+                        previous(*pending.pop())
+            finally:
+                if previous is not None:
+                    _set_handler(SIGINT, previous)
+                    if pending:
+                        previous(*pending.pop())
 
     def to_backend(
         self, backend: str, threads: int | None = None, steps_per_pass: int | None = None
@@ -275,26 +388,34 @@ class Simulation:
         other = Simulation(
             self._config, backend=backend, threads=threads, steps_per_pass=steps_per_pass
         )
-        other._copy_state_from(self)
+        other._restore(self._snapshot())
         return other
 
     # --- persistence ------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
         """Write the whole state to an .npz file (at exactly ``path``) that load() restores
-        bit for bit."""
-        with open(Path(path), "wb") as f:
-            np.savez(
-                f,
-                format=np.int64(SAVE_FORMAT),
-                config=np.array(json.dumps(self._config.to_dict())),
-                positions=self.positions,
-                velocities=self.velocities,
-                pinned=self._pinned,
-                forces=self._forces,
-                step_count=np.int64(self._step_count),
-                gravity_enabled=np.bool_(self._gravity_enabled),
-                external_magnitude=np.float64(self._external_magnitude),
-            )
+        bit for bit.
+
+        The write is atomic: a temporary file beside ``path`` is written, flushed to disk
+        and renamed over it, so a failure (full disk, file-size limit, Ctrl-C) leaves the
+        previous file untouched and raises OSError saying so. The state saved is one
+        between two calls, even while another thread steps.
+        """
+        state = self._snapshot()
+        savefile.write(
+            path,
+            {
+                "format": np.int64(SAVE_FORMAT),
+                "config": np.array(json.dumps(state.config.to_dict())),
+                "positions": state.positions,
+                "velocities": state.velocities,
+                "pinned": state.pinned,
+                "forces": state.forces,
+                "step_count": np.int64(state.step_count),
+                "gravity_enabled": np.bool_(state.gravity_enabled),
+                "external_magnitude": np.float64(state.external_magnitude),
+            },
+        )
 
     @classmethod
     def load(
@@ -304,69 +425,90 @@ class Simulation:
         threads: int | None = None,
         steps_per_pass: int | None = None,
     ) -> Simulation:
-        """Restore a simulation written by save(), on any backend."""
-        with np.load(Path(path), allow_pickle=False) as data:
-            if set(data.files) != SAVE_KEYS:
-                raise StateError(
-                    f"{path} is not a softbody save: it holds {sorted(data.files)}, "
-                    f"expected {sorted(SAVE_KEYS)}"
-                )
-            if int(data["format"]) != SAVE_FORMAT:
-                raise StateError(f"{path}: save format {int(data['format'])} is not {SAVE_FORMAT}")
-            fields = json.loads(str(data["config"]))
-            if not isinstance(fields, dict) or set(fields) != set(Config.field_names()):
-                raise StateError(f"{path}: its config does not have the fields of Config")
-            step_count = int(data["step_count"])
-            if not 0 <= step_count < 1 << 63:
-                raise StateError(f"{path}: step_count={step_count} is not in [0, 2^63)")
-            cfg = Config(**fields)
-            sim = cls(cfg, backend=backend, threads=threads, steps_per_pass=steps_per_pass)
-            sim._restore(
-                positions=data["positions"],
-                velocities=data["velocities"],
-                pinned=data["pinned"],
-                forces=data["forces"],
-                step_count=step_count,
-                gravity_enabled=bool(data["gravity_enabled"]),
-                external_magnitude=float(data["external_magnitude"]),
-            )
+        """Restore a simulation written by save(), on any backend.
+
+        The file is checked whole before anything large is allocated: bad content raises
+        StateError (or ConfigError for a bad configuration value), I/O failures OSError.
+        """
+        state = savefile.read(path)
+        sim = cls(state.config, backend=backend, threads=threads, steps_per_pass=steps_per_pass)
+        sim._restore(state)
         return sim
 
     # --- internals --------------------------------------------------------------
-    def _copy_state_from(self, src: Simulation) -> None:
-        self._restore(
-            positions=src.positions,
-            velocities=src.velocities,
-            pinned=src._pinned,
-            forces=src._forces,
-            step_count=src._step_count,
-            gravity_enabled=src._gravity_enabled,
-            external_magnitude=src._external_magnitude,
-        )
+    def _snapshot(self) -> savefile.Saved:
+        with self._lock:
+            return savefile.Saved(
+                config=self._config,
+                positions=self._engine.positions(),
+                velocities=self._engine.velocities(),
+                pinned=self._pinned.copy(),
+                forces=self._forces.copy(),
+                step_count=self._step_count,
+                gravity_enabled=self._gravity_enabled,
+                external_magnitude=self._external_magnitude,
+            )
 
-    def _restore(
-        self,
-        *,
-        positions,
-        velocities,
-        pinned,
-        forces,
-        step_count,
-        gravity_enabled,
-        external_magnitude,
-    ) -> None:
-        self.set_state(positions, velocities)
-        self.set_pinned(pinned)
-        self._forces = self._state_array("forces", forces).copy()
-        self._push_forces()
-        self._step_count = step_count
-        self.gravity_enabled = gravity_enabled
-        self.external_magnitude = external_magnitude
+    def _restore(self, state: savefile.Saved) -> None:
+        """Takes over a checked state (on a new Simulation of the same config)."""
+        forces = self._state_array("forces", state.forces)
+        if not np.all(np.abs(forces) <= MAX_FORCE):
+            raise StateError(f"forces must be within ±{MAX_FORCE:g} N per component")
+        self.set_state(state.positions, state.velocities)
+        self.set_pinned(state.pinned)
+        with self._lock, _DeferredSigint():
+            self._push_forces(*_force_lists(forces))
+            self._forces = forces.copy()
+            self._step_count = state.step_count
+            self._gravity_enabled = check_flag("gravity_enabled", state.gravity_enabled)
+            self._external_magnitude = check_real(
+                "external_magnitude", state.external_magnitude, 0.0, 1e9
+            )
 
-    def _push_forces(self) -> None:
+    def _commit_pinned(self, mask: np.ndarray) -> None:
+        """Engine first, then the Python-side copy: a refusal changes neither."""
+        with self._lock, _DeferredSigint():
+            self._engine.set_pinned(mask)
+            self._pinned = mask
+
+    def _commit_force(self, row: int, col: int, value: np.ndarray) -> None:
+        """Sets one point's total force in the engine, then in the Python-side copy."""
+        cols = self.shape[1]
         flat = self._forces.reshape(-1, 2)
-        indices = np.flatnonzero(np.any(flat != 0, axis=1)).astype(np.int64)
-        self._engine.set_forces(indices, np.ascontiguousarray(flat[indices]))
+        live = np.any(flat != 0, axis=1)
+        k = row * cols + col
+        live[k] = bool(np.any(value != 0))
+        indices = np.flatnonzero(live).astype(np.int64)
+        values = np.ascontiguousarray(flat[indices])
+        if live[k]:
+            values[np.searchsorted(indices, k)] = value
+        with _DeferredSigint():
+            self._push_forces(indices, values)
+            self._forces[row, col] = value
+
+    def _push_forces(self, indices: np.ndarray, values: np.ndarray) -> None:
+        self._engine.set_forces(indices, values)
+
+    def _adapt_chunk(self, m: int, elapsed: float) -> None:
+        """Sizes the next chunk so that it takes about CHUNK_SECONDS: smaller after one
+        that took longer, larger (at most CHUNK_GROWTH times) after a full one that was
+        quicker."""
+        if elapsed > CHUNK_SECONDS:
+            chunk = max(1, int(m * CHUNK_SECONDS / elapsed))
+        else:
+            fit = m * CHUNK_SECONDS / elapsed if elapsed > 0 else math.inf
+            chunk = int(min(m * CHUNK_GROWTH, max(m, fit)))
+        k = self._engine.steps_per_pass
+        if chunk > k:
+            chunk -= chunk % k  # whole passes: no partial pass between chunks
+        self._chunk = chunk
+
+    def _divergence_message(self) -> str:
+        return (
+            f"step {self._step_count} (counted from 0) produced a non-finite position; "
+            f"the state is kept as it was after {self._step_count} steps. "
+            "Lower dt or spring_coeff, or raise mass or damping_coeff."
+        )
 
     def _state_array(self, name: str, value) -> np.ndarray:
         arr = np.asarray(value)
@@ -381,10 +523,8 @@ class Simulation:
 
     def _check_point(self, row: int, col: int) -> None:
         rows, cols = self.shape
-        for name, value, size in (("row", row, rows), ("col", col, cols)):
-            ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-            if not ok or not 0 <= value < size:
-                raise ConfigError(name, value, f"an integer in [0, {size - 1}]")
+        check_int("row", row, 0, rows - 1)
+        check_int("col", col, 0, cols - 1)
 
     def __repr__(self) -> str:
         c = self._config
@@ -394,19 +534,16 @@ class Simulation:
         )
 
 
-def _check_threads(threads: object) -> None:
-    ok = isinstance(threads, (int, np.integer)) and not isinstance(threads, bool)
-    if not ok or not 1 <= threads <= MAX_THREADS:  # type: ignore[operator]
-        raise ConfigError("threads", threads, f"None or an integer in [1, {MAX_THREADS}]")
+def _force_lists(forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The engine's form of a force array: the points with a force, and their forces."""
+    flat = forces.reshape(-1, 2)
+    indices = np.flatnonzero(np.any(flat != 0, axis=1)).astype(np.int64)
+    return indices, np.ascontiguousarray(flat[indices])
 
 
-def _check_finite(name: str, value: object) -> None:
-    allowed = f"a finite number within ±{MAX_FORCE:g}"
-    if isinstance(value, (bool, str, bytes)):
-        raise ConfigError(name, value, allowed)
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(name, value, allowed) from None
-    if not np.isfinite(x) or abs(x) > MAX_FORCE:
-        raise ConfigError(name, value, allowed)
+def _bytes_asked(exc: MemoryError, cfg: Config) -> int:
+    """The size a refused allocation asked for (NumPy says so; else the grid's state)."""
+    shape, dtype = getattr(exc, "shape", None), getattr(exc, "dtype", None)
+    if shape is not None and dtype is not None:
+        return math.prod(shape) * np.dtype(dtype).itemsize
+    return cfg.points * 2 * 4
