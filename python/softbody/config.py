@@ -79,6 +79,10 @@ class Config:
 
         A rest_length that was left to follow spacing keeps following it.
         """
+        names = self.field_names()
+        for name, value in changes.items():
+            if name not in names:
+                raise ConfigError(name, value, f"a field of Config: {', '.join(names)}")
         if self._rest_follows_spacing and "rest_length" not in changes:
             changes["rest_length"] = None
         return dataclasses.replace(self, **changes)

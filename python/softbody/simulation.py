@@ -268,7 +268,7 @@ class Simulation:
 
     def set_pinned(self, pinned) -> None:
         """Replace the pin mask with a bool (rows, cols) array."""
-        mask = np.asarray(pinned)
+        mask = _as_array("pinned", pinned)
         if mask.dtype != np.bool_ or mask.shape != self.shape:
             raise StateError(
                 f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
@@ -401,6 +401,7 @@ class Simulation:
         previous file untouched and raises OSError saying so. The state saved is one
         between two calls, even while another thread steps.
         """
+        _check_path(path)
         state = self._snapshot()
         savefile.write(
             path,
@@ -430,6 +431,7 @@ class Simulation:
         The file is checked whole before anything large is allocated: bad content raises
         StateError (or ConfigError for a bad configuration value), I/O failures OSError.
         """
+        _check_path(path)
         state = savefile.read(path)
         sim = cls(state.config, backend=backend, threads=threads, steps_per_pass=steps_per_pass)
         sim._restore(state)
@@ -511,7 +513,7 @@ class Simulation:
         )
 
     def _state_array(self, name: str, value) -> np.ndarray:
-        arr = np.asarray(value)
+        arr = _as_array(name, value)
         want = (*self.shape, 2)
         if arr.dtype != np.float32:
             raise StateError(f"{name} must have dtype float32, got {arr.dtype}")
@@ -532,6 +534,19 @@ class Simulation:
             f"Simulation({c.rows}x{c.cols}, backend={self.backend!r}, threads={self.threads}, "
             f"steps_per_pass={self.steps_per_pass}, step_count={self._step_count})"
         )
+
+
+def _check_path(path: object) -> None:
+    if not isinstance(path, (str, os.PathLike)):
+        raise ConfigError("path", path, "a file path (str or os.PathLike)")
+
+
+def _as_array(name: str, value) -> np.ndarray:
+    """``np.asarray(value)``, or a StateError naming the array (a ragged list, say)."""
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError) as exc:
+        raise StateError(f"{name} is not an array: {exc}") from None
 
 
 def _force_lists(forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
