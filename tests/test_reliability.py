@@ -597,6 +597,21 @@ def test_ctrl_c_interrupts_a_long_step_at_a_committed_step(rows, cols, n):
     assert same_state(sim, ref)
 
 
+def test_ctrl_c_during_many_short_steps_keeps_the_count_with_the_state():
+    """The viewer's pattern: a Ctrl-C that lands while a short step(7) runs must not
+    leave the state 7 steps ahead of step_count (it would repeat the random forces)."""
+    cfg = softbody.Config(rows=8, cols=8, external_magnitude=0.01, seed=2)
+    for _ in range(3):
+        sim = softbody.Simulation(cfg)
+        _interrupt_after(0.2)
+        with pytest.raises(KeyboardInterrupt):
+            while True:
+                sim.step(7)
+        ref = softbody.Simulation(cfg)
+        ref.step(sim.step_count)
+        assert same_state(sim, ref)
+
+
 def test_ctrl_c_with_a_handler_that_does_not_raise_lets_the_step_finish():
     sim = softbody.Simulation(softbody.Config(rows=8, cols=8))
     calls: list[int] = []

@@ -11,7 +11,12 @@ __version__: str
 
 @final
 class Engine:
-    """The Rust engine of one grid; driven by softbody.Simulation."""
+    """The Rust engine of one grid; driven by softbody.Simulation.
+
+    Errors are softbody's own: a bad argument is a ConfigError naming it, a bad array a
+    StateError, a refused allocation an OutOfMemoryError (a MemoryError). A call while
+    another thread is inside ``step`` raises StateError ("busy"); Simulation waits instead.
+    """
 
     def __new__(
         cls,
@@ -39,7 +44,9 @@ class Engine:
     ) -> None: ...
     def step(
         self, n: int, first_step: int, gravity_enabled: bool, external_magnitude: float
-    ) -> int: ...
+    ) -> int:
+        """Runs up to n steps with the GIL released; returns how many completed (fewer:
+        the next one would have produced a non-finite position)."""
 
 def cuda_source() -> str: ...
 def simd_level() -> str: ...

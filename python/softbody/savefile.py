@@ -12,6 +12,11 @@ are ``OSError``.
 
 A format number maps to the member names it holds (``FORMATS``); every member has one
 rule (``MEMBERS``). Adding a format is a new entry in each: older files keep loading.
+For example a format 2 that adds the previous positions is
+``MEMBERS["previous_positions"] = Member("f", 4, "points")``,
+``FORMATS[2] = FORMATS[1] | {"previous_positions"}``, a field of ``Saved`` that is None
+for format 1, and ``SAVE_FORMAT = 2``: its header, size and finiteness are then checked
+like every other array's.
 """
 
 from __future__ import annotations
@@ -41,7 +46,8 @@ class Member:
 
     kinds: str  # accepted NumPy dtype kinds: "f" float, "iu" integer, "b" bool, "U" text
     itemsize: int | None  # bytes per item, or None for any
-    shape: str  # "scalar", "grid" (rows, cols) or "points" (rows, cols, 2)
+    shape: str  # "scalar", "grid" (rows, cols) or "points" (rows, cols, 2), always finite
+    bound: float | None = None  # largest magnitude allowed, for "points" members
 
 
 MEMBERS: dict[str, Member] = {
@@ -50,7 +56,7 @@ MEMBERS: dict[str, Member] = {
     "positions": Member("f", 4, "points"),
     "velocities": Member("f", 4, "points"),
     "pinned": Member("b", 1, "grid"),
-    "forces": Member("f", 4, "points"),
+    "forces": Member("f", 4, "points", bound=MAX_FORCE),  # what apply_force enforces
     "step_count": Member("iu", None, "scalar"),
     "gravity_enabled": Member("b", 1, "scalar"),
     "external_magnitude": Member("f", None, "scalar"),
@@ -206,18 +212,18 @@ class _Reader:
             external_magnitude = check_real("external_magnitude", float(ext), 0.0, 1e9)
         except ConfigError as exc:
             raise self.fail(f"external_magnitude={ext!r} is not {exc.allowed}") from None
-        for key in ("positions", "velocities"):
-            if not np.all(np.isfinite(arrays[key])):
+        for key, arr in arrays.items():
+            rule = MEMBERS[key]
+            if rule.shape == "points" and not np.all(np.isfinite(arr)):
                 raise self.fail(f"{key} must be finite everywhere")
-        forces = arrays["forces"]
-        if not np.all(np.isfinite(forces)) or np.any(np.abs(forces) > MAX_FORCE):
-            raise self.fail(f"forces must be finite and within ±{MAX_FORCE:g} N per component")
+            if rule.bound is not None and np.any(np.abs(arr) > rule.bound):
+                raise self.fail(f"{key} must be within ±{rule.bound:g} per component")
         return Saved(
             config=cfg,
             positions=arrays["positions"],
             velocities=arrays["velocities"],
             pinned=arrays["pinned"],
-            forces=forces,
+            forces=arrays["forces"],
             step_count=step_count,
             gravity_enabled=bool(arrays["gravity_enabled"][()]),
             external_magnitude=external_magnitude,

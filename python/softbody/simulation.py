@@ -56,12 +56,14 @@ class _DeferredSigint:
     ``deliver()`` hands a noted one to the handler that was installed before (the default
     one raises KeyboardInterrupt); leaving the block restores that handler and delivers.
     Where the previous handler is not a Python callable (SIG_IGN, SIG_DFL) nothing changes.
+    Mutators use it so that neither an engine method written in Python (CUDA's) nor the
+    commit of the Python-side copy after it is cut in the middle by KeyboardInterrupt.
     """
 
     __slots__ = ("previous", "pending")
 
     def __enter__(self) -> _DeferredSigint:
-        self.pending = None
+        self.pending: list = []
         self.previous = None
         if threading.current_thread() is threading.main_thread():
             previous = _get_handler(SIGINT)
@@ -71,18 +73,23 @@ class _DeferredSigint:
         return self
 
     def _note(self, signum, frame) -> None:
-        self.pending = (signum, frame)
+        self.pending.append((signum, frame))
 
     def deliver(self) -> None:
-        if self.pending is not None:
-            signum, frame = self.pending
-            self.pending = None
-            self.previous(signum, frame)
+        if self.pending:
+            _hand_over(self.previous, self.pending)
 
     def __exit__(self, *exc_info) -> None:
         if self.previous is not None:
             _set_handler(SIGINT, self.previous)
             self.deliver()
+
+
+def _hand_over(handler, pending: list) -> None:
+    """Calls the previous SIGINT handler once for the signals noted (a burst is one)."""
+    signum, frame = pending[-1]
+    pending.clear()
+    handler(signum, frame)
 
 
 class Simulation:
@@ -374,12 +381,12 @@ class Simulation:
                     if not n:
                         break
                     if previous is not None and pending:  # between chunks: state committed
-                        previous(*pending.pop())
+                        _hand_over(previous, pending)
             finally:
                 if previous is not None:
                     _set_handler(SIGINT, previous)
                     if pending:
-                        previous(*pending.pop())
+                        _hand_over(previous, pending)
 
     def to_backend(
         self, backend: str, threads: int | None = None, steps_per_pass: int | None = None
