@@ -155,25 +155,26 @@ impl PyEngine {
             dt: scalar("dt", dt, REAL)?,
             seed: scalar("seed", seed, "an integer in [0, 2^64)")?,
         };
-        let threads = threads
+        let count = threads
             .map(|t| scalar("threads", t, "None or an integer >= 1"))
             .transpose()?;
-        let engine = Engine::new(params, threads).map_err(|e| match e {
+        let engine = Engine::new(params, count).map_err(|e| match e {
             // Name the value as the caller passed it, not as its float32 rounding.
             CoreError::InvalidParam { field, allowed, .. } => {
                 let given = [
-                    ("spring_coeff", spring_coeff),
-                    ("rest_length", rest_length),
-                    ("damping_coeff", damping_coeff),
-                    ("mass", mass),
-                    ("gravity", gravity),
-                    ("dt", dt),
+                    ("spring_coeff", Some(spring_coeff)),
+                    ("rest_length", Some(rest_length)),
+                    ("damping_coeff", Some(damping_coeff)),
+                    ("mass", Some(mass)),
+                    ("gravity", Some(gravity)),
+                    ("dt", Some(dt)),
+                    ("threads", threads),
                 ];
                 match given.iter().find(|(name, _)| *name == field) {
-                    Some((_, obj)) => {
+                    Some((_, Some(obj))) => {
                         ConfigError::new_err((field, (*obj).clone().unbind(), allowed))
                     }
-                    None => e.into(),
+                    _ => e.into(),
                 }
             }
             other => other.into(),

@@ -130,10 +130,10 @@ def write(path: str | os.PathLike, members: dict[str, np.ndarray]) -> None:
             except OSError:
                 pass
         if isinstance(exc, OSError):
-            what = f"could not save {target}; the previous file there (if any) is untouched"
+            what = "could not save; the previous file there (if any) is untouched"
             if exc.errno is None:
-                raise OSError(f"{exc}: {what}") from exc
-            raise OSError(exc.errno, f"{exc.strerror}: {what}", str(target)) from exc
+                raise OSError(f"{exc}: {what}: {str(target)!r}") from exc
+            raise OSError(exc.errno, f"{exc.strerror}; {what}", str(target)) from exc
         raise
     try:  # make the rename itself durable; not every file system can sync a directory
         dfd = os.open(directory, os.O_RDONLY)

@@ -122,12 +122,7 @@ class Simulation:
         cfg = Config() if config is None else config
         if not isinstance(cfg, Config):
             raise ConfigError("config", cfg, "a softbody.Config")
-        check_backend(backend)
-        if threads is not None:
-            check_int(
-                "threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]"
-            )
-        check_steps_per_pass(backend, steps_per_pass)
+        _check_engine_options(backend, threads, steps_per_pass)
         self._lock = threading.RLock()
         self._config = cfg
         self._gravity_enabled = cfg.gravity_enabled
@@ -439,6 +434,7 @@ class Simulation:
         StateError (or ConfigError for a bad configuration value), I/O failures OSError.
         """
         _check_path(path)
+        _check_engine_options(backend, threads, steps_per_pass)  # before reading the file
         state = savefile.read(path)
         sim = cls(state.config, backend=backend, threads=threads, steps_per_pass=steps_per_pass)
         sim._restore(state)
@@ -541,6 +537,13 @@ class Simulation:
             f"Simulation({c.rows}x{c.cols}, backend={self.backend!r}, threads={self.threads}, "
             f"steps_per_pass={self.steps_per_pass}, step_count={self._step_count})"
         )
+
+
+def _check_engine_options(backend: object, threads: object, steps_per_pass: object) -> None:
+    check_backend(backend)
+    if threads is not None:
+        check_int("threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]")
+    check_steps_per_pass(backend, steps_per_pass)
 
 
 def _check_path(path: object) -> None:
