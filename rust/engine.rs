@@ -109,7 +109,7 @@ impl Engine {
                 allowed: "a count the operating system can start",
             })?;
         let n = params.points();
-        let zero = || alloc::filled(n, Vec2::ZERO);
+        let zero = || alloc::try_vec(Vec2::ZERO, n);
         Ok(Engine {
             pool,
             threads,
@@ -123,7 +123,7 @@ impl Engine {
                     next_prev: Vec::new(),
                     vel: Some(zero()?),
                 },
-                pinned: alloc::filled(n, false)?,
+                pinned: alloc::try_vec(false, n)?,
                 forces: Vec::new(),
                 specials: Vec::new(),
                 depth: steps_per_pass,
@@ -183,17 +183,18 @@ impl Engine {
     }
 
     /// Velocities as the specification defines them: `(p_t - p_{t-1}) / dt`.
-    pub fn velocities(&self) -> Vec<Vec2> {
+    pub fn velocities(&self) -> Result<Vec<Vec2>, CoreError> {
         let st = &self.grid.state;
-        if let Some(v) = &st.vel {
-            return v.clone();
+        let mut out = alloc::try_with_capacity(st.cur.len())?;
+        match &st.vel {
+            Some(v) => out.extend_from_slice(v),
+            None => {
+                let dt = self.grid.params.dt as f32;
+                let v = st.cur.iter().zip(&st.prev);
+                out.extend(v.map(|(c, p)| Vec2::new((c.x - p.x) / dt, (c.y - p.y) / dt)));
+            }
         }
-        let dt = self.grid.params.dt as f32;
-        st.cur
-            .iter()
-            .zip(&st.prev)
-            .map(|(c, p)| Vec2::new((c.x - p.x) / dt, (c.y - p.y) / dt))
-            .collect()
+        Ok(out)
     }
 
     /// Replaces the state; the next step reads these velocities directly.
@@ -201,7 +202,7 @@ impl Engine {
         let n = self.grid.params.points();
         check_len("positions", n, positions.len())?;
         check_len("velocities", n, velocities.len())?;
-        let mut vel = alloc::filled(n, Vec2::ZERO)?;
+        let mut vel = alloc::try_vec(Vec2::ZERO, n)?;
         vel.copy_from_slice(velocities);
         let st = &mut self.grid.state;
         st.cur.copy_from_slice(positions);

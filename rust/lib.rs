@@ -3,7 +3,7 @@
 //! The physics modules know nothing of Python; `python` (behind the `python` feature)
 //! is the only module that touches pyo3.
 
-mod alloc;
+pub mod alloc;
 pub mod consts;
 pub mod engine;
 pub mod error;

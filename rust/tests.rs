@@ -107,7 +107,7 @@ fn grid_at_rest_without_gravity_stays_exactly_at_rest() {
         let start = e.positions().to_vec();
         assert_eq!(e.step(500, controls(false, 0.0)), 500);
         assert_eq!(e.positions(), &start[..]);
-        assert!(e.velocities().iter().all(|v| *v == Vec2::ZERO));
+        assert!(e.velocities().unwrap().iter().all(|v| *v == Vec2::ZERO));
     }
 }
 
@@ -176,7 +176,7 @@ fn pinned_points_never_move() {
         assert_eq!(e.step(25, controls(true, 0.5)), 25);
         for i in [0, 10, 44, 98] {
             assert_eq!(e.positions()[i], start[i]);
-            assert_eq!(e.velocities()[i], Vec2::ZERO);
+            assert_eq!(e.velocities().unwrap()[i], Vec2::ZERO);
         }
     }
     assert_ne!(e.positions()[50], start[50]);
@@ -332,7 +332,7 @@ fn a_state_set_with_velocities_takes_them_in_the_first_step() {
     let pos = e.positions().to_vec();
     let vel = vec![Vec2::new(0.5, -0.25); 12];
     e.set_state(&pos, &vel).unwrap();
-    assert_eq!(e.velocities(), vel);
+    assert_eq!(e.velocities().unwrap(), vel);
     assert!(e.previous_positions().is_none());
     e.step(1, controls(false, 0.0));
     // Moving rigidly, no spring stretches: only the damper acts on d = v dt.

@@ -66,6 +66,67 @@ def compile_mode(mode: str, arch: str = "sm_90") -> tuple[bool, str, dict[str, s
         nvrtc.nvrtcDestroyProgram(prog)
 
 
+def _cubin(mode: str, arch: str) -> bytes:
+    from cuda.bindings import nvrtc
+
+    loader = _loader()
+    err, prog = _check(
+        nvrtc.nvrtcCreateProgram(loader.read_source().encode(), loader.SOURCE_NAME.encode(), 0, [], [])
+    )
+    try:
+        for name in loader.kernel_names():
+            nvrtc.nvrtcAddNameExpression(prog, name.encode())
+        options = [f"--gpu-architecture={arch}", *loader.COMPILE_OPTIONS[mode]]
+        (status,) = nvrtc.nvrtcCompileProgram(prog, len(options), [o.encode() for o in options])
+        if status != nvrtc.nvrtcResult.NVRTC_SUCCESS:
+            raise RuntimeError(f"NVRTC failed: {status}")
+        _, size = _check(nvrtc.nvrtcGetCUBINSize(prog))
+        buf = b" " * size
+        nvrtc.nvrtcGetCUBIN(prog, buf)
+        return buf
+    finally:
+        nvrtc.nvrtcDestroyProgram(prog)
+
+
+def _nvdisasm() -> str | None:
+    import shutil
+
+    try:
+        import nvidia  # the nvidia-cuda-nvdisasm wheel puts it under nvidia/cu*/bin
+    except ImportError:
+        return shutil.which("nvdisasm")
+    for root in getattr(nvidia, "__path__", []):
+        for path in sorted(Path(root).glob("cu*/bin/nvdisasm")):
+            return str(path)
+    return shutil.which("nvdisasm")
+
+
+def ftz_arithmetic(mode: str, arch: str = "sm_90") -> dict[str, list[str]] | None:
+    """{kernel (mangled): its FADD/FMUL/FFMA .FTZ instructions} from the SASS of ``mode``,
+    or None when no nvdisasm is installed."""
+    import re
+    import subprocess
+    import tempfile
+
+    tool = _nvdisasm()
+    if tool is None:
+        return None
+    with tempfile.NamedTemporaryFile(suffix=".cubin") as f:
+        f.write(_cubin(mode, arch))
+        f.flush()
+        sass = subprocess.run([tool, "-c", f.name], capture_output=True, text=True, check=True)
+    found: dict[str, list[str]] = {}
+    kernel = None
+    for line in sass.stdout.splitlines():
+        head = re.match(r"^\.text\.(\S+):", line)
+        if head:
+            kernel = head.group(1)
+            found[kernel] = []
+        elif kernel and re.search(r"\b(FADD|FMUL|FFMA)\.[A-Z.]*FTZ", line):
+            found[kernel].append(line.strip())
+    return found
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arch", default="sm_90", help="GPU architecture (default sm_90)")

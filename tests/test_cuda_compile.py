@@ -52,7 +52,22 @@ def test_compiles_without_errors_or_warnings(checker, mode):
 def test_source_has_a_line_directive():
     text = cuda_loader.read_source()
     assert text.startswith(f'#line 1 "{cuda_loader.SOURCE_NAME}"\n')
-    assert "fused_kernel" in text
+    assert "stream_kernel" in text and "resident_kernel" in text
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
+def test_exact_kernels_have_no_flush_to_zero_arithmetic(checker):
+    # The exact engine keeps subnormal results like the CPU: in its stepping kernels no
+    # add, multiply or fused multiply-add may be an .FTZ instruction. (v1's IEEE
+    # division and square root came as library sequences with FTZ multiplies inside.)
+    found = checker.ftz_arithmetic("parity", "sm_90")
+    if found is None:
+        pytest.skip("nvdisasm is not installed (pip install nvidia-cuda-nvdisasm)")
+    stepping = {k: v for k, v in found.items() if "stream_kernel" in k or "resident_kernel" in k}
+    assert stepping and len(stepping) == sum(
+        1 for n in cuda_loader.kernel_names() if "stream" in n or "resident" in n
+    )
+    assert all(not v for v in stepping.values()), {k: v[:3] for k, v in stepping.items() if v}
 
 
 def test_options_differ_only_in_arithmetic():
