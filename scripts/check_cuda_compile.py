@@ -71,7 +71,9 @@ def _cubin(mode: str, arch: str) -> bytes:
 
     loader = _loader()
     err, prog = _check(
-        nvrtc.nvrtcCreateProgram(loader.read_source().encode(), loader.SOURCE_NAME.encode(), 0, [], [])
+        nvrtc.nvrtcCreateProgram(
+            loader.read_source().encode(), loader.SOURCE_NAME.encode(), 0, [], []
+        )
     )
     try:
         for name in loader.kernel_names():
