@@ -51,7 +51,7 @@ struct Phys {
     float spring_gain;    // spring_coeff * gain
     float rest_length;
     float neg_damp_gain;  // -damping_coeff * dt / (2 m)
-    float unused;
+    float neg_spring_gain_rest;  // -spring_coeff * rest_length * gain
 };
 static_assert(sizeof(Phys) == 40, "Phys must match the host's dtype");
 
@@ -106,8 +106,8 @@ __device__ __forceinline__ float inv_length(float d2) {
     constexpr unsigned int RSQRT_MAGIC = 0x5f3759dfu;  // the bit-pattern guess
     const float h = 0.5f * d2;
     float y = __uint_as_float(RSQRT_MAGIC - (__float_as_uint(d2) >> 1));
-    y = y * (1.5f - (h * y) * y);
-    y = y * (1.5f - (h * y) * y);
+    y = y * __fmaf_rn(-(h * y), y, 1.5f);
+    y = y * __fmaf_rn(-(h * y), y, 1.5f);
     return __fmaf_rn(y, __fmaf_rn(-(h * y), y, 0.5f), y);
 #endif
 }
@@ -115,8 +115,7 @@ __device__ __forceinline__ float inv_length(float d2) {
 // The scale of the spring whose ends differ by (dx, dy); the same bits from either end.
 __device__ __forceinline__ float spring_scale(const Phys& P, float dx, float dy) {
     const float d2 = __fmaf_rn(dx, dx, dy * dy);
-    const float y = inv_length(d2);
-    const float s = (P.spring_gain * __fmaf_rn(d2, y, -P.rest_length)) * y;
+    const float s = __fmaf_rn(P.neg_spring_gain_rest, inv_length(d2), P.spring_gain);
     return d2 > MIN_LENGTH2 ? s : 0.0f;
 }
 

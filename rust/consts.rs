@@ -22,6 +22,8 @@ pub struct StepConsts {
     pub spring_gain: f32,
     /// Spring rest length, m.
     pub rest_length: f32,
+    /// -spring_coeff * rest_length * dt^2 / (2 m), m.
+    pub neg_spring_gain_rest: f32,
     /// -damping_coeff * dt / (2 m), 1: the damper's share of the last displacement.
     pub neg_damp_gain: f32,
     /// -gravity * dt^2 / 2 when gravity is on, else 0, m.
@@ -41,6 +43,7 @@ impl StepConsts {
             gain: gain as f32,
             spring_gain: (p.spring_coeff * gain) as f32,
             rest_length: p.rest_length as f32,
+            neg_spring_gain_rest: (-p.spring_coeff * p.rest_length * gain) as f32,
             neg_damp_gain: (-p.damping_coeff * p.dt / (2.0 * p.mass)) as f32,
             gravity_step: if gravity_enabled {
                 (-p.gravity * p.dt * p.dt / 2.0) as f32
@@ -53,12 +56,13 @@ impl StepConsts {
     }
 
     /// The named float32 values, in a fixed order (for the Python side).
-    pub fn named(&self) -> [(&'static str, f32); 7] {
+    pub fn named(&self) -> [(&'static str, f32); 8] {
         [
             ("dt", self.dt),
             ("gain", self.gain),
             ("spring_gain", self.spring_gain),
             ("rest_length", self.rest_length),
+            ("neg_spring_gain_rest", self.neg_spring_gain_rest),
             ("neg_damp_gain", self.neg_damp_gain),
             ("gravity_step", self.gravity_step),
             ("external_gain", self.external_gain),

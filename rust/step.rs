@@ -26,8 +26,8 @@ pub fn fma(a: f32, b: f32, c: f32) -> f32 {
 pub fn inv_length(d2: f32) -> f32 {
     let h = 0.5 * d2;
     let y = f32::from_bits(RSQRT_MAGIC.wrapping_sub(d2.to_bits() >> 1));
-    let y = y * (1.5 - (h * y) * y);
-    let y = y * (1.5 - (h * y) * y);
+    let y = y * fma(-(h * y), y, 1.5);
+    let y = y * fma(-(h * y), y, 1.5);
     fma(y, fma(-(h * y), y, 0.5), y)
 }
 
@@ -37,8 +37,8 @@ pub fn inv_length(d2: f32) -> f32 {
 #[inline(always)]
 pub fn spring_scale(k: &StepConsts, dx: f32, dy: f32) -> f32 {
     let d2 = fma(dx, dx, dy * dy);
-    let y = inv_length(d2);
-    let s = (k.spring_gain * fma(d2, y, -k.rest_length)) * y;
+    // spring_gain * (|d| - rest_length) / |d|, as spring_gain - spring_gain*rest_length/|d|.
+    let s = fma(k.neg_spring_gain_rest, inv_length(d2), k.spring_gain);
     if d2 > MIN_LENGTH2 {
         s
     } else {

@@ -70,7 +70,14 @@ def main(argv: list[str] | None = None) -> int:
                 _core.step_constants(n, n, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 0, True, 0.0)
             )
             phys = np.zeros(1, dtype=cuda.PHYS_DTYPE)
-            for key in ("dt", "gain", "spring_gain", "rest_length", "neg_damp_gain"):
+            for key in (
+                "dt",
+                "gain",
+                "spring_gain",
+                "rest_length",
+                "neg_damp_gain",
+                "neg_spring_gain_rest",
+            ):
                 phys[key] = consts[key]
             phys["rows"], phys["cols"] = n, n
             ctrl_v = np.zeros(1, dtype=cuda.CONTROL_DTYPE)

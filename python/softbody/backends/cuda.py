@@ -63,7 +63,7 @@ PHYS_DTYPE = np.dtype(
         ("spring_gain", np.float32),
         ("rest_length", np.float32),
         ("neg_damp_gain", np.float32),
-        ("unused", np.float32),
+        ("neg_spring_gain_rest", np.float32),
     ],
     align=True,
 )
