@@ -90,6 +90,14 @@ struct PyEngine {
     steps_per_pass: usize,
 }
 
+/// The points of a checked grid array, without a copy (`Vec2` is two `f32`s).
+fn points<'a>(a: &'a PyReadonlyArray<'_, f32, Ix3>) -> PyResult<&'a [Vec2]> {
+    let flat = a
+        .as_slice()
+        .map_err(|_| StateError::new_err("the array must be C-contiguous"))?;
+    Ok(bytemuck::cast_slice(flat))
+}
+
 impl PyEngine {
     /// The engine, or `StateError` while another thread is inside `step`.
     fn engine(&self) -> PyResult<MutexGuard<'_, Engine>> {
@@ -105,15 +113,18 @@ impl PyEngine {
         })
     }
 
-    fn as_vec2(&self, what: &'static str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Vec2>> {
+    /// A float32 (rows, cols, 2) array argument, checked; `points` views it as `Vec2`s.
+    fn grid_array<'py>(
+        &self,
+        what: &'static str,
+        obj: &Bound<'py, PyAny>,
+    ) -> PyResult<PyReadonlyArray<'py, f32, Ix3>> {
         let a = array::<f32, Ix3>(what, obj, "float32 (rows, cols, 2)")?;
         check_shape(what, a.shape(), &[self.rows, self.cols, 2])?;
-        let flat = a
-            .as_slice()
-            .map_err(|_| StateError::new_err(format!("{what} must be C-contiguous")))?;
-        let mut out = try_with_capacity(self.rows * self.cols)?;
-        out.extend(flat.chunks_exact(2).map(|p| Vec2::new(p[0], p[1])));
-        Ok(out)
+        if !a.is_c_contiguous() {
+            return Err(StateError::new_err(format!("{what} must be C-contiguous")));
+        }
+        Ok(a)
     }
 
     fn to_array<'py>(
@@ -232,9 +243,11 @@ impl PyEngine {
         previous: &Bound<'_, PyAny>,
         positions: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let prev = self.as_vec2("previous_positions", previous)?;
-        let cur = self.as_vec2("positions", positions)?;
-        Ok(self.engine()?.set_positions_pair(&prev, &cur)?)
+        let prev = self.grid_array("previous_positions", previous)?;
+        let cur = self.grid_array("positions", positions)?;
+        Ok(self
+            .engine()?
+            .set_positions_pair(points(&prev)?, points(&cur)?)?)
     }
 
     fn set_state(
@@ -242,9 +255,9 @@ impl PyEngine {
         positions: &Bound<'_, PyAny>,
         velocities: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let pos = self.as_vec2("positions", positions)?;
-        let vel = self.as_vec2("velocities", velocities)?;
-        Ok(self.engine()?.set_state(&pos, &vel)?)
+        let pos = self.grid_array("positions", positions)?;
+        let vel = self.grid_array("velocities", velocities)?;
+        Ok(self.engine()?.set_state(points(&pos)?, points(&vel)?)?)
     }
 
     fn set_pinned(&self, pinned: &Bound<'_, PyAny>) -> PyResult<()> {
