@@ -6,7 +6,10 @@
 #     tests   the GPU tests (CUDA vs CPU parity, fast mode, divergence)
 #     quick   scripts/gpu_quick.py (a few sizes, the small-grid call pattern)
 #     tune    scripts/gpu_tune.py (stream_kernel shapes; TUNE_ARGS)
-#     bench   softbody bench gpu and cpu (BENCH_ARGS), results tarred into $OUT
+#     bench   softbody bench gpu (BENCH_ARGS)
+#     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment
+#     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line)
+#   bench and cpu results are tarred into $OUT/results.tgz (untar into benches/results/).
 #   Logs go to $OUT (default ./out).
 #
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
@@ -61,10 +64,19 @@ fi
 if stage tune; then
   timeout "${TUNE_TIMEOUT:-240}" python3 scripts/gpu_tune.py --out "$OUT/tune.json" ${TUNE_ARGS:-} 2>&1 | tee "$OUT/tune.log"
 fi
+R=/tmp/results
+mkdir -p "$R"
 if stage bench; then
-  R=/tmp/results
-  rm -rf "$R" && mkdir -p "$R"
   timeout "${BENCH_TIMEOUT:-300}" python3 -m softbody.bench gpu --out "$R" ${BENCH_ARGS:-} 2>&1 | tail -n 60 | tee "$OUT/bench.log"
-  tar czf "$OUT/results.tgz" -C "$R" .
 fi
+if stage cpu; then
+  timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R" ${CPU_ARGS:---sizes 64,1024,4096 --threads 16,32,64} 2>&1 | tail -n 40 | tee "$OUT/cpu.log"
+fi
+if stage trace; then
+  mkdir -p "$OUT/traces"
+  while IFS= read -r line; do
+    [ -n "$line" ] && (cd "$OUT/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$OUT/trace.log"
+  done <<<"${TRACE_COMMANDS:-}"
+fi
+if [ -n "$(ls -A "$R" 2>/dev/null)" ]; then tar czf "$OUT/results.tgz" -C "$R" .; fi
 exit $rc
