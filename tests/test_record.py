@@ -1,16 +1,25 @@
-"""`softbody record`: offscreen video with the readout burnt in, read back and checked."""
+"""`softbody record` and `softbody trace`: offscreen video with the readout burnt in,
+read back and checked; traces re-run and checked against their fingerprints."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import softbody
-from softbody import Config
+from softbody import Config, ConfigError, StateError
+from softbody.viewer.colours import BACKGROUND
 from softbody.viewer.environment import ViewerUnavailableError
-from softbody.viewer.geometry import BACKGROUND
-from softbody.viewer.recorder import RecordingError, VideoWriter, parse_size
+from softbody.viewer.recorder import RecordingError, VideoWriter, gif_fps, parse_size
 
 iio = pytest.importorskip("imageio.v3")
+
+needs_cpu = pytest.mark.skipif(
+    "cpu" not in softbody.available_backends(),
+    reason="the CPU engine (softbody._core) is not built",
+)
 
 
 def test_size_and_path_checks():
@@ -20,6 +29,12 @@ def test_size_and_path_checks():
             parse_size(bad)
     with pytest.raises(RecordingError, match=r"\.mp4, \.gif"):
         VideoWriter("clip.avi", fps=30)
+
+
+def test_a_gif_frame_rate_must_be_whole_hundredths():
+    assert gif_fps(25) == 25 and gif_fps(30) == pytest.approx(100 / 3)
+    with pytest.raises(RecordingError, match="hundredths"):
+        VideoWriter("clip.gif", fps=30)
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
@@ -62,9 +77,7 @@ def test_record_writes_the_frames_and_size_asked_for(gl_env, tmp_path, suffix, s
     assert result.frames == n and result.path == out
     video = iio.imread(out, index=None)
     assert video.shape == (n, size[1], size[0], 3)
-    # real time by default: dt 0.01 s at 12 fps -> 8 steps per frame
-    assert result.substeps == max(1, round(1 / (fps * 0.01)))
-    assert result.steps == n * result.substeps
+    assert result.steps == round(seconds * 100)  # real time: 10 ms steps for the whole video
     # the readout is burnt in (light text top-left) and the cloth moved between frames
     first, last = video[0].astype(int), video[-1].astype(int)
     assert (first[6:30, 6:150] > 190).all(axis=-1).any()
@@ -74,30 +87,42 @@ def test_record_writes_the_frames_and_size_asked_for(gl_env, tmp_path, suffix, s
 
 
 @pytest.mark.viewer
+def test_a_gif_plays_at_the_rate_its_summary_says(gl_env, tmp_path):
+    from PIL import Image
+    from softbody.viewer.app import record
+
+    out = tmp_path / "run.gif"
+    result = record(Config(rows=6, cols=6), out, seconds=0.3, fps=30, size=(64, 48))
+    assert result.fps == pytest.approx(100 / 3) and "33.33 fps" in result.summary()
+    assert "30 became 33.33" in result.summary()
+    with Image.open(out) as gif:
+        delays = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            delays.append(gif.info["duration"])
+    assert set(delays) == {30} and len(delays) == result.frames
+    assert result.steps == round(result.frames / result.fps * 100)  # still real time
+
+
+@pytest.mark.viewer
+def test_an_mp4_of_the_demo_has_a_sensible_bit_rate(gl_env, tmp_path):
+    from softbody.viewer.app import record
+
+    out = tmp_path / "demo.mp4"
+    result = record(Config(rows=24, cols=24), out, seconds=2.0, fps=30, size=(640, 480))
+    mbit_per_s = 8e-6 * out.stat().st_size / 2.0
+    assert mbit_per_s < 1.0, result.summary()
+    assert "Mbit/s" in result.summary()
+
+
+@pytest.mark.viewer
 def test_record_command_line(gl_env, tmp_path, capsys):
     from softbody.viewer.cli import main
 
     out = tmp_path / "cli.mp4"
     code = main(
-        [
-            "record",
-            "--out",
-            str(out),
-            "--seconds",
-            "0.5",
-            "--fps",
-            "8",
-            "--size",
-            "160x120",
-            "--rows",
-            "6",
-            "--cols",
-            "6",
-            "--substeps",
-            "2",
-            "--scenario",
-            "hang",
-        ]
+        "record --seconds 0.5 --fps 8 --size 160x120 --rows 6 --cols 6 --substeps 2 "
+        f"--scenario hang --out {out}".split()
     )
     assert code == 0
     assert "wrote" in capsys.readouterr().out
@@ -105,75 +130,145 @@ def test_record_command_line(gl_env, tmp_path, capsys):
     assert video.shape == (4, 120, 160, 3)
 
 
-needs_cpu = pytest.mark.skipif(
-    "cpu" not in softbody.available_backends(),
-    reason="the CPU engine (softbody._core) is not built",
-)
+@pytest.mark.viewer
+def test_recording_a_run_that_diverges_fails_and_leaves_no_video(gl_env, tmp_path, capsys):
+    from softbody.viewer.cli import main
+
+    out = tmp_path / "diverged.mp4"
+    code = main(f"record --seconds 3 --fps 10 --size 160x120 --damping-coeff 5 --out {out}".split())
+    assert code == 1
+    assert not out.exists()
+    err = capsys.readouterr().err
+    assert "DIVERGED" in err and "lower damping_coeff or dt, or raise mass" in err
+
+
+# --- scripted scenes and traces (no Qt) --------------------------------------------
+@needs_cpu
+def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
+    from softbody.viewer.controller import Controller
+    from softbody.viewer.pacing import video_steps
+    from softbody.viewer.scenario import GRAB_AT, Scenario
+
+    ctl = Controller(softbody.Simulation(Config(rows=32, cols=32), backend="cpu"))
+    frames = 15 * 30
+    script = Scenario("demo", ctl, frames)
+    grabbed_at = None
+    captions = []
+    for i in range(frames):
+        script.before_frame(i)
+        ctl.advance(video_steps(i, 30.0, 0.01))
+        if ctl.grab is not None and grabbed_at is None:
+            grabbed_at = ctl.sim.time
+        if ctl.message and (not captions or captions[-1] != ctl.message):
+            captions.append(ctl.message)
+    assert script.hung_at is not None and script.hung_at > 3.0  # it fell first
+    assert grabbed_at >= script.hung_at + GRAB_AT - 0.05
+    assert [c.split(" ")[0] for c in captions] == [
+        "falling",
+        "hanging",
+        "the",
+        "released:",
+        "random",
+        "wind",
+    ]
 
 
 @needs_cpu
 def test_trace_captures_the_same_run_as_the_controller(tmp_path):
-    """`softbody trace` stores exactly the states the scene produces, frame by frame."""
+    """`softbody trace` stores each frame's steps, inputs and fingerprint."""
     from softbody.viewer.controller import Controller
     from softbody.viewer.scenario import Scenario
-    from softbody.viewer.trace import Trace, capture
+    from softbody.viewer.trace import Trace, capture, fingerprint_index
 
     cfg = Config(rows=10, cols=9)
-    result = capture(cfg, tmp_path / "t.npz", seconds=2.0, fps=10, substeps=4)
+    result = capture(cfg, tmp_path / "t.npz", seconds=4.0, fps=10, substeps=4)
     trace = Trace(result.path)
-    assert trace.frames == 20 and trace.fps == 10 and trace.config == cfg
-    assert result.steps == 80 and trace.meta["backend"] == "cpu"
+    assert trace.frames == 40 and trace.fps == 10 and trace.config == cfg
+    assert result.steps == 160 and trace.engine.backend == "cpu" and trace.engine.device
+    assert trace.meta["speed_steps_per_s"] > 0
 
     sim = softbody.Simulation(cfg, backend="cpu")
-    ctl = Controller(sim, substeps=4)
-    script = Scenario("demo", ctl, 20)
+    ctl = Controller(sim)
+    script = Scenario("demo", ctl, 40)
+    rows, cols = fingerprint_index(*cfg.shape)
     grabbed = 0
-    for i in range(20):
+    for i in range(40):
         script.before_frame(i)
-        ctl.advance()
-        np.testing.assert_array_equal(trace.arrays["positions"][i], sim.positions)
-        np.testing.assert_array_equal(trace.arrays["pinned"][i], sim.pinned)
+        ctl.advance(4)
+        np.testing.assert_array_equal(
+            trace.arrays["fingerprint"][i], sim.positions[np.ix_(rows, cols)]
+        )
         grabbed += ctl.grab is not None
         assert np.isnan(trace.arrays["grab"][i, 0]) == (ctl.grab is None)
     assert grabbed > 0  # the demo grabbed a point, and the trace says when
-    assert (trace.arrays["physics_seconds"] > 0).all()
+    assert (trace.arrays["steps"] == 4).all()
+
+
+@needs_cpu
+def test_a_replay_reruns_the_trace_exactly_and_refuses_a_tampered_one(tmp_path):
+    from softbody.viewer.colours import StrainScale
+    from softbody.viewer.readout import video_readout
+    from softbody.viewer.source import FrameSource
+    from softbody.viewer.trace import ReplayController, Trace, capture
+
+    traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.5, fps=8)
+    ctl = ReplayController(Trace(traced.path))
+    assert isinstance(ctl, FrameSource)
+    frames = 0
+    while ctl.advance():
+        frames += 1
+    assert frames == 12 and ctl.max_deviation == 0.0 and ctl.sim.step_count == traced.steps
+    text = "\n".join(video_readout(ctl, 8.0, StrainScale()).lines)
+    assert "CPU engine" in text and "measured on" in text and "engine alone" in text
+
+    with np.load(traced.path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["fingerprint"][5] += 0.01
+    np.savez(tmp_path / "bad.npz", **arrays)
+    bad = ReplayController(Trace(tmp_path / "bad.npz"))
+    with pytest.raises(StateError, match="left the traced run at frame 5"):
+        while bad.advance():
+            pass
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(StateError, match="not a softbody trace"):
+        Trace(tmp_path / "junk.npz")
+
+
+@needs_cpu
+def test_trace_refuses_what_it_cannot_replay_and_runs_that_diverge(tmp_path, capsys):
+    from softbody.viewer.cli import main
+    from softbody.viewer.trace import capture
+
+    with pytest.raises(ConfigError, match="cuda-fast"):
+        capture(Config(rows=4, cols=4), tmp_path / "f.npz", backend="cuda-fast")
+    out = tmp_path / "d.npz"
+    assert main(f"trace --seconds 3 --damping-coeff 5 --out {out}".split()) == 1
+    assert not out.exists() and "lower damping_coeff" in capsys.readouterr().err
 
 
 @pytest.mark.viewer
 def test_replay_films_every_traced_frame_with_the_tracing_machines_readout(gl_env, tmp_path):
     from softbody.viewer.app import record_replay
-    from softbody.viewer.trace import ReplayController, Trace, capture
+    from softbody.viewer.trace import capture
 
     traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.5, fps=8)
     out = tmp_path / "replay.mp4"
     result = record_replay(traced.path, out, size=(240, 180))
     assert result.frames == 12 and result.steps == traced.steps
+    assert "matched the trace's states within 0 m" in result.summary()
     video = iio.imread(out, index=None)
     assert video.shape == (12, 180, 240, 3)
-
-    ctl = ReplayController(Trace(traced.path))
-    from softbody.viewer.readout import readout_lines
-
-    ctl.advance()
-    text = "\n".join(readout_lines(ctl, 0.0, 0.0, video_fps=8))
-    assert "backend cpu" in text and "measured on" in text and "physics" in text
-    while ctl.advance():
-        pass
-    np.testing.assert_array_equal(ctl.sim.positions, Trace(traced.path).arrays["positions"][-1])
 
 
 @needs_cpu
 def test_trace_command_runs_without_qt(tmp_path):
     """The GPU machine has no Qt: `softbody trace` must not import it."""
-    import subprocess
-    import sys
-
     out = tmp_path / "t.npz"
     code = (
         "import sys; from softbody.viewer.cli import main; "
         f"rc = main(['trace', '--out', {str(out)!r}, '--seconds', '0.3', '--rows', '5', "
         "'--cols', '5', '--scenario', 'hang']); "
-        "assert 'PySide6' not in sys.modules and 'pyqtgraph' not in sys.modules; sys.exit(rc)"
+        "assert 'PySide6' not in sys.modules and 'OpenGL' not in sys.modules; sys.exit(rc)"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

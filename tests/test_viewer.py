@@ -1,29 +1,38 @@
-"""The viewer: CLI options, the controller behind the keys and mouse, and the Qt window.
+"""The viewer: CLI options, the controller behind the keys and mouse, pacing, the
+readout, the colours, and the Qt window.
 
 Tests marked ``viewer`` open real OpenGL windows; they need a display (``xvfb-run``)
-and an OpenGL driver (Mesa's llvmpipe is enough) and are skipped, with the reason,
+and an OpenGL 3.3 driver (Mesa's llvmpipe is enough) and are skipped, with the reason,
 where either is missing. The others need neither.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 import pytest
 import softbody
-from softbody import PIN_MODES, Config, Simulation, grid
+from softbody import PIN_MODES, Config, ConfigError, Simulation, SoftbodyError, grid
 from softbody.viewer import cli as viewer_cli
-from softbody.viewer.controller import SUBSTEP_LADDER, Controller
-from softbody.viewer.environment import ViewerUnavailableError, check_environment
-from softbody.viewer.geometry import (
+from softbody.viewer import limits
+from softbody.viewer.colours import (
     BACKGROUND,
     NEUTRAL_COLOUR,
     PLAIN_COLOUR,
-    SpringGeometry,
-    nearest_point,
+    SCALE_LADDER,
+    StrainScale,
+    sample_strains,
     strain_colours,
 )
+from softbody.viewer.controller import Controller
+from softbody.viewer.environment import ViewerUnavailableError, check_environment
+from softbody.viewer.framerate import FrameMeter, SlidingWindow
+from softbody.viewer.geometry import nearest_point, spring_indices
+from softbody.viewer.pacing import SUBSTEP_LADDER, Pacer, video_steps
+from softbody.viewer.readout import live_readout, video_readout
+from softbody.viewer.source import FrameSource
 
 needs_cpu = pytest.mark.skipif(
     "cpu" not in softbody.available_backends(),
@@ -35,6 +44,14 @@ def rgb255(colour) -> np.ndarray:
     return np.round(np.asarray(colour[:3]) * 255).astype(int)
 
 
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
 # --- CLI ------------------------------------------------------------------------
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="softbody")
@@ -42,38 +59,34 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sub(command: str) -> argparse.ArgumentParser:
+    return _parser()._subparsers._group_actions[0].choices[command]
+
+
 def test_cli_has_an_option_for_every_config_field():
-    parser = _parser()
-    for command in ("view", "record"):
-        sub = parser._subparsers._group_actions[0].choices[command]
-        dests = {a.dest for a in sub._actions}
+    for command in ("view", "record", "trace"):
+        dests = {a.dest for a in _sub(command)._actions}
         assert set(Config.field_names()) <= dests, command
-        assert {"backend", "threads", "substeps"} <= dests
+        assert {"backend", "threads", "substeps", "strain_scale"} <= dests
+
+
+def test_no_private_option_in_any_help():
+    for command in ("view", "record", "trace"):
+        text = _sub(command).format_help()
+        assert "---" not in text and "rest-follows" not in text, command
+        assert "exit status: 0 done, 1 failed" in text
 
 
 def test_cli_builds_the_config_and_keeps_defaults_for_unset_fields():
     args = _parser().parse_args(
-        [
-            "view",
-            "--rows",
-            "12",
-            "--spring-coeff",
-            "12.5",
-            "--no-gravity-enabled",
-            "--pin",
-            "top",
-            "--seed",
-            "7",
-            "--substeps",
-            "3",
-            "--threads",
-            "2",
-        ]
+        "view --rows 12 --spring-coeff 12.5 --no-gravity-enabled --pin top --seed 7 "
+        "--substeps 3 --threads 2".split()
     )
     cfg = viewer_cli.config_from_args(args)
     assert cfg == Config(rows=12, spring_coeff=12.5, gravity_enabled=False, pin="top", seed=7)
     assert (args.substeps, args.threads, args.backend) == (3, 2, "cpu")
     assert args.func is viewer_cli.run_view
+    assert _parser().parse_args(["view"]).substeps is None  # real time by default
 
 
 def test_cli_record_needs_out_and_rejects_bad_values(capsys):
@@ -99,19 +112,76 @@ def test_no_display_is_a_clear_error(monkeypatch):
         check_environment()
 
 
-# --- geometry -------------------------------------------------------------------
-def test_spring_vertices_and_strain():
-    cfg = Config(rows=3, cols=4)
-    pos = grid.rest_positions(cfg)
-    pos[:, :, 0] *= 1.5  # horizontal springs 50% longer, vertical unchanged
-    g = SpringGeometry(3, 4, cfg.rest_length)
-    verts = g.update(pos)
-    assert verts.shape == (2 * g.n_springs, 2) and g.n_springs == 3 * 3 + 2 * 4
-    np.testing.assert_array_equal(verts.reshape(-1, 2, 2), pos.reshape(-1, 2)[g.pairs])
-    strain = g.update_strain().reshape(-1, 2)
-    np.testing.assert_allclose(strain[:9], 0.5, rtol=1e-6)  # horizontal first
-    np.testing.assert_allclose(strain[9:], 0.0, atol=1e-6)
-    assert (strain[:, 0] == strain[:, 1]).all()
+# --- item 9 of issue 11: options that used to misbehave -------------------------
+@needs_cpu
+def test_an_unstable_grab_stiffness_is_refused_with_its_range(capsys):
+    sim = Simulation(Config(rows=4, cols=4), backend="cpu")
+    with pytest.raises(ConfigError, match=r"grab_stiffness=1000000000000.0 .*\[0, 800\) N/m"):
+        Controller(sim, grab_stiffness=1e12)
+    assert Controller(sim, grab_stiffness=799.0).grab_stiffness == 799.0
+    code = viewer_cli.main(["trace", "--out", "t.npz", "--grab-stiffness", "1e12"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "grab_stiffness" in err and "stability limit" in err and "Traceback" not in err
+
+
+@needs_cpu
+def test_a_frame_that_fails_stops_once_instead_of_raising_every_frame():
+    sim = Simulation(Config(rows=6, cols=6, gravity_enabled=False), backend="cpu")
+    ctl = Controller(sim, substeps=3, grab_stiffness=700.0)
+    ctl.grab_point(5, 5, target=(1e29, 0.0))  # k (target - p) is past the API's force bound
+    assert ctl.advance() == 0  # no exception
+    assert ctl.paused and ctl.grab is None and "STOPPED" in ctl.message
+    assert ctl.advance() == 0 and "R to reset" in ctl.message
+    ctl.reset()
+    assert not ctl.paused and ctl.advance() == 3
+
+
+def test_stability_condition_and_advice_name_the_right_direction():
+    over_damped = Config(damping_coeff=5.0)
+    advice = limits.divergence_advice(over_damped)
+    assert "damping_coeff·dt/mass = 5 " in advice
+    assert "lower damping_coeff or dt, or raise mass" in advice
+    assert "raise damping" not in advice
+    stiff = Config(spring_coeff=1e6, dt=0.1)
+    assert "lower spring_coeff or dt, or raise mass" in limits.divergence_advice(stiff)
+    assert limits.stability_warning(Config()) is None
+    assert limits.stability_warning(over_damped) is not None
+    assert limits.max_grab_stiffness(Config()) == pytest.approx(800.0)
+
+
+@needs_cpu
+@pytest.mark.parametrize(("damping", "diverges"), [(3.0, False), (3.9, True), (5.0, True)])
+def test_the_damping_limit_is_where_the_engine_diverges(damping, diverges):
+    """c dt/m + K dt^2/(2m) < 4 (K = 4 spring_coeff relaxed): 3.0 + 0.2 holds, 3.9 + 0.2 not."""
+    sim = Simulation(Config(rows=16, cols=16, damping_coeff=damping), backend="cpu")
+    ctl = Controller(sim, substeps=100)
+    for _ in range(30):
+        ctl.advance()
+    assert bool(ctl.diverged) == diverges
+    if diverges:
+        assert "lower damping_coeff" in ctl.message
+
+
+def test_thread_counts_far_beyond_the_cores_warn(monkeypatch, capsys):
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert limits.threads_warning(None) is None
+    assert limits.threads_warning(8) is None
+    text = limits.threads_warning(999)
+    assert "threads=999 on 2 cores" in text and "slower" in text
+    args = _parser().parse_args(["trace", "--out", "x.txt", "--threads", "999"])
+    assert args.func(args) == 2  # the bad --out stops it, after the warning
+    assert "warning: threads=999 on 2 cores" in capsys.readouterr().err
+
+
+# --- geometry and colours -------------------------------------------------------
+def test_spring_index_lists_put_the_strain_vertex_last():
+    h, v = spring_indices(3, 4)
+    assert len(h) == 2 * 3 * 3 and len(v) == 2 * 2 * 4
+    assert list(h[:4]) == [1, 0, 2, 1]  # (q, p): p, whose right neighbour is q, is last
+    assert list(v[:2]) == [4, 0]
+    assert (h.reshape(-1, 2)[:, 0] - h.reshape(-1, 2)[:, 1] == 1).all()
+    assert (v.reshape(-1, 2)[:, 0] - v.reshape(-1, 2)[:, 1] == 4).all()
 
 
 def test_strain_colours_span_blue_grey_red():
@@ -120,10 +190,93 @@ def test_strain_colours_span_blue_grey_red():
     np.testing.assert_allclose(c[1, :3], NEUTRAL_COLOUR)
 
 
+def test_the_auto_strain_scale_follows_the_cloth_on_the_1_2_5_ladder():
+    scale = StrainScale()
+    rng = np.random.default_rng(0)
+    big = rng.uniform(0.0, 0.8, 10_000)  # a large hanging cloth: springs up to +80%
+    assert scale.update(big) == 1.0  # the ladder step above the 98th percentile (0.78)
+    assert np.mean(np.abs(big) >= scale.value) < 0.02  # almost nothing saturates
+    assert scale.update(big * 0.6) == 1.0  # 0.47 > 0.4 x 1.0: stays put (no flicker)
+    assert scale.update(big * 0.04) == 0.05  # a small cloth: down to 5%
+    assert scale.label() == "5%" and scale.auto
+    assert set(SCALE_LADDER) >= {0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0}
+    fixed = StrainScale(0.1)
+    assert fixed.update(big) == 0.1 and not fixed.auto
+    with pytest.raises(ConfigError, match="strain_scale"):
+        StrainScale(-1.0)
+
+
+def test_strain_samples_measure_the_springs():
+    cfg = Config(rows=100, cols=90)
+    pos = grid.rest_positions(cfg)
+    pos[:, :, 0] *= 1.5  # horizontal springs 50% longer, vertical unchanged
+    s = sample_strains(pos, cfg.rest_length)
+    assert len(s) < 2 * 100 * 90 / 2  # a subset
+    assert np.isclose(s.max(), 0.5) and np.isclose(s.min(), 0.0)
+
+
 def test_nearest_point_within_radius():
     pos = grid.rest_positions(Config(rows=4, cols=5))
     assert nearest_point(pos, 2.2, -1.1, 0.5) == (1, 2)
     assert nearest_point(pos, 2.5, -1.5, 0.3) is None
+
+
+# --- pacing and meters (no Qt) ---------------------------------------------------
+def test_the_pacer_follows_the_wall_clock_at_any_frame_rate():
+    clock = FakeClock()
+    pacer = Pacer(0.01, clock=clock)
+    steps = 0
+    for gap in [0.007] * 300 + [0.031] * 100:  # 143 FPS, then 32 FPS
+        clock.t += gap
+        steps += pacer.steps_for_frame()
+    wall = 1 / 60 + 299 * 0.007 + 100 * 0.031  # the first frame counts as 1/60 s
+    assert abs(steps * 0.01 - wall) <= 0.01
+    pacer.faster()
+    assert pacer.time_scale == 2.0
+    clock.t += 1.0 / 60
+    assert pacer.steps_for_frame() in (3, 4)  # 2 x 16.7 ms of 10 ms steps
+    pacer.more_substeps(current=3)
+    assert pacer.substeps == 4 and not pacer.real_time
+    assert pacer.steps_for_frame() == 4
+    pacer.follow_real_time()
+    assert pacer.real_time and pacer.time_scale == 1.0
+
+
+def test_the_pacer_drops_what_the_engine_cannot_keep_up_with():
+    clock = FakeClock()
+    pacer = Pacer(0.01, clock=clock, max_steps=5)
+    pacer.steps_for_frame()
+    clock.t += 0.2  # 20 steps owed, 5 allowed
+    assert pacer.steps_for_frame() == 5 and pacer.limited
+    clock.t += 0.01
+    assert pacer.steps_for_frame() <= 2  # the backlog was dropped, not carried
+    pacer.ran(10, 0.5)  # 50 ms a step: the physics budget allows one per frame
+    clock.t += 0.1
+    assert pacer.steps_for_frame() == 1
+
+
+def test_video_steps_play_in_real_time_exactly():
+    steps = [video_steps(i, 30.0, 0.01) for i in range(300)]
+    assert sum(steps) == 1000 and set(steps) == {3, 4}  # 10 s of 10 ms steps
+    assert sum(video_steps(i, 30.0, 0.01, time_scale=4) for i in range(30)) == 400
+
+
+def test_the_frame_meter_counts_frames_and_spans():
+    clock = FakeClock()
+    meter = FrameMeter(clock=clock)
+    meter.start_span()
+    for _ in range(50):
+        clock.t += 0.02
+        meter.frame(physics=0.004, scene=0.001, paint=0.01)
+    span = meter.span()
+    assert span.frames == 50 and span.fps == pytest.approx(50.0)
+    assert span.phase_ms["paint"] == pytest.approx(10.0)
+    assert span.other_ms == pytest.approx(5.0)
+    assert meter.rate == pytest.approx(50.0)
+    w = SlidingWindow(clock=clock)
+    w.add(10, 0.5)
+    w.add(30, 0.5)
+    assert w.ratio == 40.0
 
 
 # --- controller (the keys' and mouse's actions, no Qt) --------------------------
@@ -131,6 +284,7 @@ def test_nearest_point_within_radius():
 def test_controller_keys_do_what_they_say():
     sim = Simulation(Config(rows=6, cols=6), backend="cpu")
     ctl = Controller(sim, substeps=4)
+    assert isinstance(ctl, FrameSource)
     assert ctl.advance() == 4 and sim.step_count == 4
 
     ctl.toggle_gravity()
@@ -152,20 +306,58 @@ def test_controller_keys_do_what_they_say():
     ctl.toggle_wind()
     assert sim.external_magnitude == 0
 
-    ctl.faster()
+    ctl.more_substeps()
     assert ctl.substeps == 5
     for _ in range(100):
-        ctl.slower()
+        ctl.fewer_substeps()
     assert ctl.substeps == 1
     for _ in range(100):
-        ctl.faster()
+        ctl.more_substeps()
     assert ctl.substeps == SUBSTEP_LADDER[-1]
+    ctl.real_time()
+    assert ctl.pacer.real_time
+    ctl.faster()
+    assert ctl.pacer.time_scale == 2.0 and "2×" in ctl.message
 
     ctl.advance()
     ctl.reset()
     assert sim.step_count == 0 and not ctl.paused
     np.testing.assert_array_equal(sim.positions, grid.rest_positions(sim.config))
     np.testing.assert_array_equal(sim.pinned, grid.pin_mask(6, 6, "corners"))
+
+
+@needs_cpu
+def test_pin_mode_top_holds_the_top_row_straight_at_rest():
+    sim = Simulation(Config(rows=10, cols=12), backend="cpu")
+    ctl = Controller(sim, substeps=50)
+    for _ in range(6):
+        ctl.advance()  # hanging from the corners: the top row sags
+    rest = grid.rest_positions(sim.config)
+    assert np.abs(sim.positions[0] - rest[0]).max() > 0.5
+    ctl.set_pin_mode("top")
+    for _ in range(4):
+        ctl.advance()
+    np.testing.assert_array_equal(sim.positions[0], rest[0])  # straight, where it began
+    np.testing.assert_array_equal(sim.velocities[0], 0.0)
+    assert sim.positions[1:, :, 1].max() < 0  # the rest hangs below it
+
+
+@needs_cpu
+def test_pin_mode_none_lets_it_fall_and_pinning_catches_it():
+    sim = Simulation(Config(rows=8, cols=8), backend="cpu")
+    ctl = Controller(sim, substeps=100)
+    ctl.set_pin_mode("none")
+    for _ in range(5):
+        ctl.advance()
+    assert not sim.pinned.any() and sim.positions[..., 1].max() < -10  # falling
+    ctl.set_pin_mode("corners")
+    rest = grid.rest_positions(sim.config)
+    pos = sim.positions
+    np.testing.assert_array_equal(pos[0, [0, -1]], rest[0, [0, -1]])
+    assert not sim.velocities.any()  # caught at rest, not still falling
+    assert np.abs(pos - rest).max() < 8  # the whole cloth came back with its pins
+    ctl.advance()
+    assert np.isfinite(sim.positions).all()
 
 
 @needs_cpu
@@ -210,6 +402,7 @@ def test_controller_survives_divergence_and_reset_recovers():
             break
     assert ctl.diverged and ctl.paused
     assert "DIVERGED" in ctl.message and "R to reset" in ctl.message
+    assert "lower spring_coeff" in ctl.message
     assert np.isfinite(sim.positions).all()
     assert ctl.advance() == 0
     ctl.reset()
@@ -237,6 +430,41 @@ def test_controller_backend_switch_cycles_or_says_why_not():
         assert "CUDA backend not available" in ctl.message
 
 
+# --- the readout's words (no Qt) --------------------------------------------------
+@needs_cpu
+def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
+    sim = Simulation(Config(rows=8, cols=6), backend="cpu", threads=2)
+    ctl = Controller(sim)
+    for _ in range(5):
+        ctl.advance()
+    r = live_readout(ctl, fps=59.6, sim_rate=1.0, strain=StrainScale())
+    text = "\n".join(r.lines)
+    for part in (
+        "CPU engine, 2 threads · ",
+        "grid 8×6",
+        "1.0× real time",
+        "60 frames/s",
+        "of 10 ms per frame",
+        "engine alone: ",
+        "point updates/s",
+        "gravity on",
+        "pins: corners",
+        "H: help",
+    ):
+        assert part in text, part
+    assert r.legend is not None and len(r.lines) <= 6
+    ctl.toggle_pause()
+    ctl.advance()
+    text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
+    assert "paused" in text and "engine alone: idle" in text  # not a stale rate
+    ctl.toggle_pause()
+    ctl.advance(4)
+    video = "\n".join(video_readout(ctl, 25.0, StrainScale()).lines)
+    assert "CPU engine" in video and "plays at 1.0× real time" in video
+    for absent in ("H: help", "frames/s", "FPS", "pins:"):
+        assert absent not in video, absent
+
+
 # --- the Qt window --------------------------------------------------------------
 @pytest.fixture(scope="session")
 def gl_env():
@@ -255,26 +483,30 @@ def make_window(gl_env, qtbot, tmp_path):
         pytest.skip("the CPU engine (softbody._core) is not built")
     from softbody.viewer.window import ViewerWindow
 
-    def make(cfg=None, size=(640, 480), substeps=10, **options):
+    windows = []
+
+    def make(cfg=None, size=(640, 480), substeps=10, strain_scale=None, **options):
         sim = Simulation(cfg or Config(rows=8, cols=8), backend="cpu")
         win = ViewerWindow(
             Controller(sim, substeps=substeps, **options),
             output_dir=tmp_path,
             gl_renderer=gl_env.renderer,
+            strain_scale=strain_scale,
         )
-        qtbot.addWidget(win)
+        windows.append(win)
         win.resize(*size)
         win.show()
         qtbot.waitExposed(win)
+        qtbot.waitUntil(lambda: win.frames_drawn > 0, timeout=5000)
         return win
 
-    return make
+    yield make
+    for win in windows:
+        win.close()
 
 
 def frame_of(win) -> np.ndarray:
-    from softbody.viewer.recorder import qimage_to_rgb
-
-    return qimage_to_rgb(win.grabFramebuffer()).astype(int)
+    return win.grab_frame().astype(int)
 
 
 def pixel_near(win, frame, x, y, colour, radius=1, tol=12) -> bool:
@@ -318,7 +550,7 @@ def test_window_draws_springs_where_they_are_and_background_elsewhere(make_windo
 
 @pytest.mark.viewer
 def test_springs_are_coloured_by_their_strain(make_window):
-    win = make_window(Config(rows=8, cols=8, gravity_enabled=False))
+    win = make_window(Config(rows=8, cols=8, gravity_enabled=False), strain_scale=0.5)
     sim = win.controller.sim
     pos = grid.rest_positions(sim.config)
     pos[:, :, 0] *= 1.3  # horizontal springs +30%
@@ -327,7 +559,7 @@ def test_springs_are_coloured_by_their_strain(make_window):
     win.controller.paused = True
     win.sync_scene()
     frame = frame_of(win)
-    stretched, compressed = strain_colours(np.array([0.3, -0.3]))
+    stretched, compressed = strain_colours(np.array([0.3, -0.3]), 0.5)
     rows = sim.shape[0]
     h = spring_midpoints(sim, "h").reshape(rows, -1, 2)[3:].reshape(-1, 2)
     v = spring_midpoints(sim, "v").reshape(rows - 1, -1, 2)[3:].reshape(-1, 2)
@@ -342,10 +574,49 @@ def test_springs_are_coloured_by_their_strain(make_window):
     assert all(pixel_near(win, frame, x, y, PLAIN_COLOUR) for x, y in h)
 
 
+@pytest.mark.viewer
+def test_the_auto_scale_keeps_a_strongly_stretched_cloth_readable(make_window):
+    """Springs stretched by 80% are not all saturated red: the scale moves to 100%."""
+    win = make_window(Config(rows=8, cols=8, gravity_enabled=False))
+    sim = win.controller.sim
+    pos = grid.rest_positions(sim.config)
+    pos[:, :, 0] *= 1.8
+    sim.set_state(pos)
+    win.controller.paused = True
+    win.sync_scene()
+    assert win.stage.strain.value == 1.0
+    assert "+100%  (auto scale)" in _legend_text(win)
+    frame = frame_of(win)
+    rows = sim.shape[0]
+    h = spring_midpoints(sim, "h").reshape(rows, -1, 2)[3:].reshape(-1, 2)
+    expected, saturated = strain_colours(np.array([0.8, 1.0]), 1.0)
+    assert all(pixel_near(win, frame, x, y, expected) for x, y in h)
+    assert not pixel_near(win, frame, *h[0], saturated, tol=4)
+
+
+def _legend_text(win) -> str:
+    r = win.stage.readout()
+    return f"+{r.legend.label()}  ({'auto' if r.legend.auto else 'fixed'} scale)"
+
+
 def _key(key):
     from PySide6 import QtCore, QtGui
 
     return QtGui.QKeyEvent(QtCore.QEvent.Type.KeyPress, key, QtCore.Qt.KeyboardModifier.NoModifier)
+
+
+@pytest.mark.viewer
+def test_real_time_pacing_keeps_simulated_time_with_the_wall_clock(make_window, qtbot):
+    win = make_window(Config(rows=32, cols=32), substeps=None)
+    win.start()
+    qtbot.waitUntil(lambda: win.frames_drawn >= 10, timeout=10_000)
+    sim = win.controller.sim
+    t_sim, t_wall = sim.time, time.perf_counter()
+    qtbot.wait(3000)
+    sim_s, wall_s = sim.time - t_sim, time.perf_counter() - t_wall
+    win.stop()
+    assert abs(sim_s - wall_s) <= 0.1 * wall_s, (sim_s, wall_s)
+    assert "1.0× real time" in "\n".join(win.readout_text())
 
 
 @pytest.mark.viewer
@@ -378,11 +649,18 @@ def test_keys(make_window, qtbot, tmp_path):
     qtbot.keyClick(win, Qt.Key.Key_Minus)
     qtbot.keyClick(win, Qt.Key.Key_Minus)
     assert ctl.substeps == 4
+    qtbot.keyClick(win, Qt.Key.Key_T)
+    assert ctl.pacer.real_time
+    qtbot.keyClick(win, Qt.Key.Key_BracketRight)
+    assert ctl.pacer.time_scale == 2.0
+    qtbot.keyClick(win, Qt.Key.Key_BracketLeft)
+    qtbot.keyClick(win, Qt.Key.Key_BracketLeft)
+    assert ctl.pacer.time_scale == 0.5
 
     for mode in (*PIN_MODES[1:], PIN_MODES[0]):
         qtbot.keyClick(win, Qt.Key.Key_P)
         np.testing.assert_array_equal(sim.pinned, grid.pin_mask(8, 8, mode))
-        assert mode in " ".join(win.readout_text())
+        assert f"pins: {mode}" in " ".join(win.readout_text())
 
     qtbot.keyClick(win, Qt.Key.Key_W)
     assert sim.external_magnitude > 0
@@ -409,25 +687,43 @@ def test_keys(make_window, qtbot, tmp_path):
 
 
 @pytest.mark.viewer
-def test_readout_shows_the_state(make_window, qtbot):
+def test_readout_shows_the_state_and_scales_with_the_window(make_window, qtbot):
     win = make_window(Config(rows=8, cols=6), substeps=7)
     win.start()
     qtbot.waitUntil(lambda: win.frames_drawn >= 10, timeout=10_000)
     text = "\n".join(win.readout_text())
-    for part in (
-        "backend cpu",
-        "threads",
-        "grid 8x6",
-        "substeps/frame 7",
-        "steps/s",
-        "FPS",
-        "gravity on",
-    ):
+    for part in ("CPU engine", "threads", "grid 8×6", "7 steps", "frames/s", "gravity on"):
         assert part in text
-    assert win.fps_meter.rate > 0 and win.steps_meter.rate > 0
+    assert win.meter.rate > 0 and win.controller.engine_speed > 0
     win.controller.toggle_pause()
-    assert "PAUSED" in "\n".join(win.readout_text())
+    win.sync_scene()
+    assert "paused" in "\n".join(win.readout_text())
     win.stop()
+    small = win.stage.text.readout(win.stage.readout(), 480, 400)
+    large = win.stage.text.readout(win.stage.readout(), 1920, 1200)
+    assert small.width() <= 480 - 16 and small.height() < 400 / 3  # a few lines, no wrap
+    assert large.height() > 1.3 * small.height()  # the font grows with the window
+
+
+@pytest.mark.viewer
+def test_a_cloth_falling_free_is_let_go_with_a_hint(make_window):
+    win = make_window(Config(rows=8, cols=8), substeps=100)
+    win.controller.set_pin_mode("none")
+    before = win.camera.half_height
+    for _ in range(8):
+        win.advance_frame()
+    assert win.camera.half_height == before  # no zooming out to a speck
+    assert any("fell out of view" in line and "R resets" in line for line in win.readout_text())
+
+
+@pytest.mark.viewer
+def test_a_hanging_cloth_keeps_a_margin_to_the_bottom_edge(make_window):
+    win = make_window(Config(rows=16, cols=16), size=(480, 400), substeps=50)
+    for _ in range(40):
+        win.advance_frame()
+    ymin = win.controller.sim.positions[..., 1].min()
+    gap_px = win.height() - win.world_to_screen(0.0, float(ymin))[1]
+    assert gap_px >= 0.02 * win.height()
 
 
 @pytest.mark.viewer
@@ -520,7 +816,7 @@ def test_wheel_zooms_about_the_cursor_and_drag_on_empty_space_pans(make_window, 
     win = make_window(Config(rows=8, cols=8, gravity_enabled=False))
     at = QPointF(150.0, 300.0)
     before = win.screen_to_world(at.x(), at.y())
-    half = win.half_height
+    half = win.camera.half_height
     wheel = QtGui.QWheelEvent(
         at,
         win.mapToGlobal(at),
@@ -532,7 +828,7 @@ def test_wheel_zooms_about_the_cursor_and_drag_on_empty_space_pans(make_window, 
         False,
     )
     QtCore.QCoreApplication.sendEvent(win, wheel)
-    assert win.half_height < half  # zoomed in
+    assert win.camera.half_height < half  # zoomed in
     assert np.allclose(win.screen_to_world(at.x(), at.y()), before, atol=1e-9)
     assert not win.auto_fit
 
@@ -586,10 +882,12 @@ def test_everything_at_once_while_the_timer_runs(make_window, qtbot):
         Qt.Key.Key_Space,
         Qt.Key.Key_Space,
         Qt.Key.Key_Minus,
+        Qt.Key.Key_BracketRight,
         Qt.Key.Key_P,
         Qt.Key.Key_F,
         Qt.Key.Key_B,
         Qt.Key.Key_H,
+        Qt.Key.Key_T,
         Qt.Key.Key_R,
     ]
     for key in keys:
@@ -606,3 +904,11 @@ def test_everything_at_once_while_the_timer_runs(make_window, qtbot):
     qtbot.waitUntil(lambda: win.frames_drawn > frames + 3, timeout=10_000)
     win.stop()
     assert np.isfinite(win.controller.sim.positions).all()
+
+
+def test_every_viewer_error_is_a_softbody_error():
+    from softbody.viewer.recorder import RecordingError
+    from softbody.viewer.trace import TraceDiverged
+
+    for cls in (RecordingError, ViewerUnavailableError, TraceDiverged, ConfigError):
+        assert issubclass(cls, SoftbodyError), cls

@@ -11,37 +11,6 @@ import os
 from collections.abc import Callable
 
 
-class ViewerFrameRenderer:
-    """One frame as the viewer's recorder makes it, without a window on screen.
-
-    ``render()`` puts the simulation's positions into the viewer's GL items (springs as
-    lines, coloured by strain) and paints them into the window's framebuffer, which is
-    read back (``grabFramebuffer``: ``width * height * 4`` bytes), so the frame is
-    finished when it returns.
-    """
-
-    def __init__(self, sim, width: int, height: int) -> None:
-        from softbody.viewer import environment
-        from softbody.viewer.controller import Controller
-        from softbody.viewer.window import ViewerWindow
-
-        self._app = environment.application()
-        self.gl_renderer = environment.check_opengl().renderer
-        self._win = ViewerWindow(Controller(sim), gl_renderer=self.gl_renderer)
-        self._win.resize(width, height)
-        self._win.fit_to_rest()
-
-    def render(self) -> None:
-        self._win.sync_scene()
-        self._win.render_frame()
-        self._app.processEvents()
-
-    def close(self) -> None:
-        self._win.close()
-        self._win.deleteLater()
-        self._app.processEvents()
-
-
 class EglLineRenderer:
     """The viewer's per-frame OpenGL work where Qt cannot run (a GPU server: EGL, no X).
 
@@ -70,7 +39,7 @@ class EglLineRenderer:
         import numpy as np
 
         from softbody.grid import spring_pairs
-        from softbody.viewer import geometry
+        from softbody.viewer import colours
 
         self._np, self._lines, self._sim = np, moderngl.LINES, sim
         self._ctx = moderngl.create_standalone_context(backend="egl")
@@ -84,8 +53,8 @@ class EglLineRenderer:
             self._prog, [(self._vbo, "2f", "in_pos")], index_buffer=self._ibo, index_element_size=4
         )
         self._fbo = self._ctx.simple_framebuffer((width, height))
-        self._prog["line_colour"].value = geometry.PLAIN_COLOUR
-        self._background = geometry.BACKGROUND
+        self._prog["line_colour"].value = colours.PLAIN_COLOUR
+        self._background = colours.BACKGROUND
 
     def render(self):
         """Draw the current state; returns the frame, (height, width, 4) uint8 RGBA."""
@@ -118,8 +87,10 @@ def _egl_renderer() -> tuple[Callable | None, str | None]:
 def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
     """(factory, None) when a frame can be drawn offscreen here, else (None, reason).
 
-    The viewer itself where Qt and OpenGL work; else the same GL work through EGL
-    (``EglLineRenderer``), which each record names in ``gl_renderer``.
+    The viewer itself where Qt and OpenGL work (``softbody.viewer.app.FrameRenderer``:
+    its window draws and swaps each frame as ``softbody view`` does, counted by the
+    viewer's one frame meter); else the same GL work through EGL (``EglLineRenderer``),
+    which each record names in ``gl_renderer``.
     """
     factory, reason = _viewer_renderer()
     if factory is None:
@@ -141,13 +112,14 @@ def _viewer_renderer() -> tuple[Callable | None, str | None]:
         environment = importlib.import_module("softbody.viewer.environment")
         environment.application()  # shares GL contexts, so every point's window draws
         environment.check_opengl()
+        app = importlib.import_module("softbody.viewer.app")
         importlib.import_module("softbody.viewer.window")
     except Exception as exc:  # noqa: BLE001 - ImportError, no display, no OpenGL: all say why
         return None, (
             f"the viewer cannot draw here ({type(exc).__name__}: {exc}); it needs "
             "pip install 'softbody[viewer]' and OpenGL on a display or under xvfb-run"
         )
-    return ViewerFrameRenderer, None
+    return app.FrameRenderer, None
 
 
 def close_renderer(renderer) -> None:

@@ -1,4 +1,4 @@
-"""The interactive OpenGL viewer and video recorder (pyqtgraph + PySide6).
+"""The interactive OpenGL viewer and video recorder (PySide6 + PyOpenGL).
 
 Importing this package does not start or even import Qt; ``softbody view`` and
 ``softbody record`` (see :mod:`softbody.viewer.cli`) or :func:`view` / :func:`record`

@@ -1,58 +1,50 @@
-"""Entry points: the interactive viewer, its frame-rate benchmark, and offscreen recording."""
+"""Entry points: the interactive viewer, its frame-rate benchmark, and video recording."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import Config, Simulation
+from .. import Config, ConfigError, Simulation
 from . import environment
 from .controller import Controller
+from .environment import ViewerUnavailableError
+from .framerate import FrameSpan
+from .pacing import video_steps
+from .recorder import RecordingError, check_video_path, gif_fps
 from .scenario import Scenario
-from .trace import real_time_substeps
+from .trace import TraceDiverged
 
 WARMUP_FRAMES = 20
+FRAME_TIMEOUT_MS = 10_000  # the bench's frame must be swapped within this
+BENCHMARK_SUBSTEPS = 10  # `view --benchmark-frames` steps per frame unless told
 
 
 @dataclass(frozen=True)
 class BenchmarkResult:
-    frames: int
-    seconds: float
+    span: FrameSpan
     steps: int
     points: int
     substeps: int
-    backend: str
-    threads: int | None
+    engine: str
     renderer: str
-    physics_ms: float  # mean per frame
-    scene_ms: float
-    paint_ms: float
-
-    @property
-    def fps(self) -> float:
-        return self.frames / self.seconds
-
-    @property
-    def steps_per_second(self) -> float:
-        return self.steps / self.seconds
+    size: tuple[int, int]
 
     def summary(self) -> str:
+        s = self.span
+        ms = s.phase_ms
+        rate = self.steps / s.seconds
         return (
-            f"{self.frames} frames in {self.seconds:.2f} s: {self.fps:.1f} FPS, "
-            f"{self.steps_per_second:.0f} steps/s "
-            f"({self.steps_per_second * self.points:.3g} point-steps/s), "
-            f"{self.substeps} substeps/frame, backend {self.backend}, threads {self.threads}, "
-            f"GL {self.renderer}; per frame ({1e3 / self.fps:.2f} ms): physics "
-            f"{self.physics_ms:.2f} ms, scene update {self.scene_ms:.2f} ms, paint calls "
-            f"{self.paint_ms:.2f} ms, rest {self.other_ms:.2f} ms (GL finishing, composing and "
-            "swapping the window, event loop)"
+            f"{s.frames} frames in {s.seconds:.2f} s: {s.fps:.1f} FPS, window "
+            f"{self.size[0]}x{self.size[1]}, {self.substeps} steps/frame "
+            f"({rate:.0f} steps/s, {rate * self.points:.3g} point-steps/s), {self.engine}, "
+            f"GL {self.renderer}; per frame ({1e3 / s.fps:.2f} ms): physics "
+            f"{ms['physics']:.2f} ms, scene update {ms['scene']:.2f} ms, paint calls "
+            f"{ms['paint']:.2f} ms, rest {s.other_ms:.2f} ms (GL finishing, swap, event loop)"
         )
-
-    @property
-    def other_ms(self) -> float:
-        return 1e3 / self.fps - self.physics_ms - self.scene_ms - self.paint_ms
 
 
 @dataclass(frozen=True)
@@ -61,28 +53,27 @@ class RecordResult:
     frames: int
     size: tuple[int, int]
     fps: float
-    substeps: int
     steps: int
     sim_seconds: float
     wall_seconds: float
-    backend: str
+    engine: str
+    note: str = ""
 
     def summary(self) -> str:
         speed = self.sim_seconds / (self.frames / self.fps)
+        mbit = 8e-6 * self.path.stat().st_size / (self.frames / self.fps)
         return (
             f"wrote {self.path}: {self.frames} frames, {self.size[0]}x{self.size[1]}, "
-            f"{self.fps:g} fps, backend {self.backend}, {self.substeps} steps/frame "
-            f"({self.sim_seconds:.2f} simulated s, plays at {speed:.2f}x real time), "
-            f"rendered in {self.wall_seconds:.1f} s"
+            f"{self.fps:.4g} fps ({mbit:.2f} Mbit/s), {self.steps} steps on the {self.engine} "
+            f"({self.sim_seconds:.2f} simulated s: plays at {speed:.2f}x real time), "
+            f"rendered in {self.wall_seconds:.1f} s{self.note}"
         )
 
 
-def _start(cfg: Config, backend: str, threads: int | None, **controller_options):
-    app = environment.application()
-    info = environment.check_opengl()
+def _controller(cfg: Config, backend: str, threads: int | None, **options) -> Controller:
+    environment.application()
     sim = Simulation(cfg, backend=backend, threads=threads)
-    ctl = Controller(sim, cpu_threads=threads, **controller_options)
-    return app, info, ctl
+    return Controller(sim, cpu_threads=threads, **options)
 
 
 def view(
@@ -90,41 +81,50 @@ def view(
     *,
     backend: str = "cpu",
     threads: int | None = None,
-    substeps: int = 10,
+    substeps: int | None = None,
     grab_stiffness: float | None = None,
     wind: float | None = None,
+    strain_scale: float | None = None,
     size: tuple[int, int] = (1024, 800),
     output_dir: str | Path = ".",
     benchmark_frames: int | None = None,
     warmup_frames: int = WARMUP_FRAMES,
-    colour_by_strain: bool = True,
 ) -> BenchmarkResult | None:
-    """Open the viewer and run until it is closed, or for benchmark_frames frames."""
-    from .window import ViewerWindow
+    """Open the viewer and run until it is closed; or, with benchmark_frames, time that
+    many frames (of ``substeps``, default 10, steps each) as fast as they draw."""
+    from .window import MAX_FPS, ViewerWindow
 
-    app, info, ctl = _start(
+    app = environment.application()
+    info = environment.check_opengl()
+    if benchmark_frames and substeps is None:
+        substeps = BENCHMARK_SUBSTEPS
+    ctl = _controller(
         cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
     )
-    ctl.colour_by_strain = colour_by_strain
-    win = ViewerWindow(ctl, output_dir=output_dir, gl_renderer=info.renderer)
+    win = ViewerWindow(
+        ctl,
+        output_dir=output_dir,
+        gl_renderer=info.renderer,
+        strain_scale=strain_scale,
+        max_fps=None if benchmark_frames else MAX_FPS,
+    )
     win.resize(*size)
     bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None
     win.show()
     win.start()
     app.exec()
     win.stop()
-    return bench.result() if bench is not None else None
+    return bench.result(size) if bench is not None else None
 
 
 class _FrameBenchmark:
-    """Times `frames` drawn frames after `warmup` ones, then closes the window."""
+    """Times `frames` drawn frames after `warmup` ones with the window's meter, then
+    closes the window."""
 
     def __init__(self, win, warmup: int, frames: int) -> None:
-
         self.win, self.warmup, self.frames = win, warmup, frames
-        self._t0 = self._t1 = 0.0
-        self._steps0 = self._steps1 = 0
-        self._timings: dict[str, float] = {}
+        self._span: FrameSpan | None = None
+        self._steps0 = self._steps = 0
         win.frame_drawn.connect(self._on_frame)
 
     def _on_frame(self) -> None:
@@ -132,34 +132,26 @@ class _FrameBenchmark:
 
         n = self.win.frames_drawn
         if n == self.warmup:
-            self._t0 = time.perf_counter()
+            self.win.meter.start_span()
             self._steps0 = self.win.controller.sim.step_count
-            self.win.timings.update(physics=0.0, scene=0.0, paint=0.0)
         elif n == self.warmup + self.frames:
-            self._t1 = time.perf_counter()
-            self._steps1 = self.win.controller.sim.step_count
-            self._timings = dict(self.win.timings)
+            self._span = self.win.meter.span()
+            self._steps = self.win.controller.sim.step_count - self._steps0
             self.win.stop()
-            # not from inside paintGL, which emitted this signal
             QtCore.QTimer.singleShot(0, self.win.close)
 
-    def result(self) -> BenchmarkResult:
-        if self._t1 == 0.0:
-            raise RuntimeError("the window closed before the benchmark finished")
+    def result(self, size) -> BenchmarkResult:
+        if self._span is None:
+            raise RecordingError("the window closed before the benchmark finished")
         ctl = self.win.controller
-        ms = {k: 1e3 * v / self.frames for k, v in self._timings.items()}
         return BenchmarkResult(
-            frames=self.frames,
-            seconds=self._t1 - self._t0,
-            steps=self._steps1 - self._steps0,
+            span=self._span,
+            steps=self._steps,
             points=ctl.sim.config.points,
             substeps=ctl.substeps,
-            backend=ctl.sim.backend,
-            threads=ctl.sim.threads,
+            engine=ctl.engine.label,
             renderer=self.win.gl_renderer,
-            physics_ms=ms["physics"],
-            scene_ms=ms["scene"],
-            paint_ms=ms["paint"],
+            size=size,
         )
 
 
@@ -167,75 +159,139 @@ def record(
     cfg: Config,
     out: str | Path,
     *,
-    seconds: float = 10.0,
+    seconds: float = 15.0,
     fps: float = 30.0,
     size: tuple[int, int] = (960, 720),
     backend: str = "cpu",
     threads: int | None = None,
     substeps: int | None = None,
+    time_scale: float = 1.0,
     grab_stiffness: float | None = None,
     wind: float | None = None,
+    strain_scale: float | None = None,
     scenario: str = "demo",
 ) -> RecordResult:
-    """Render round(seconds * fps) frames offscreen to an MP4 or GIF with the readout."""
-    from .recorder import check_video_path
+    """Render round(seconds * fps) frames of a scripted scene offscreen to MP4 or GIF.
 
+    Each frame runs the steps that make the video play at ``time_scale`` x real time
+    (or ``substeps``). A run that diverges raises TraceDiverged and leaves no file.
+    """
     path = check_video_path(out)
+    fps, note = _video_fps(path, fps)
     frames = round(seconds * fps)
     if frames < 1:
-        raise ValueError(f"seconds * fps = {seconds * fps:g} frames: need at least one")
-    if substeps is None:
-        substeps = real_time_substeps(fps, cfg.dt)
-    app, info, ctl = _start(
-        cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
-    )
-    ctl.message_seconds = math.inf  # captions stay until the next, in simulated time
+        raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
+    ctl = _controller(cfg, backend, threads, grab_stiffness=grab_stiffness, wind=wind)
+    ctl.message_seconds = math.inf  # captions stay until the next one
     script = Scenario(scenario, ctl, frames)
-    return _render(app, info, ctl, path, frames, fps, size, script.before_frame)
+
+    def step_frame(i: int) -> None:
+        script.before_frame(i)
+        ctl.advance(substeps or video_steps(i, fps, cfg.dt, time_scale))
+        if ctl.diverged:
+            raise TraceDiverged(ctl.sim.step_count, f"the recorded run {ctl.diverged}")
+
+    return _render(ctl, path, frames, fps, size, step_frame, strain_scale, note)
 
 
 def record_replay(
-    trace_path: str | Path, out: str | Path, *, size: tuple[int, int] = (960, 720)
+    trace_path: str | Path,
+    out: str | Path,
+    *,
+    size: tuple[int, int] = (960, 720),
+    strain_scale: float | None = None,
 ) -> RecordResult:
-    """Render a trace captured by ``softbody trace`` (on any backend, any machine)."""
-    from .recorder import check_video_path
+    """Film a trace from ``softbody trace`` (any engine, any machine), re-run here."""
     from .trace import ReplayController, Trace
 
     path = check_video_path(out)
     trace = Trace(trace_path)
-    app = environment.application()
-    info = environment.check_opengl()
+    fps, note = _video_fps(path, trace.fps)
+    if fps != trace.fps:
+        raise RecordingError(
+            f"the trace has {trace.fps:g} frames/s, which a GIF cannot play{note}: "
+            "film it as .mp4, or trace it again with --fps 25"
+        )
+    environment.application()
     ctl = ReplayController(trace)
-    return _render(app, info, ctl, path, trace.frames, trace.fps, size, lambda i: None)
+    result = _render(ctl, path, trace.frames, fps, size, lambda i: ctl.advance(), strain_scale, "")
+    deviation = f"; matched the trace's states within {ctl.max_deviation:.3g} m"
+    return dataclasses.replace(result, note=result.note + deviation)
 
 
-def _render(app, info, ctl, path, frames, fps, size, before_frame) -> RecordResult:
-    from .recorder import VideoWriter, qimage_to_rgb
-    from .window import ViewerWindow
+def _video_fps(path: Path, fps: float) -> tuple[float, str]:
+    if path.suffix.lower() != ".gif" or gif_fps(fps) == fps:
+        return fps, ""
+    return gif_fps(fps), f" (a GIF plays 100/n fps: {fps:g} became {gif_fps(fps):.4g})"
 
-    win = ViewerWindow(ctl, gl_renderer=info.renderer)
-    win.video_fps = fps
-    win.readout_interval_s = 0.0  # every video frame shows its own clock
-    win.resize(*size)
-    win.fit_to_rest()
+
+def _render(ctl, path: Path, frames, fps, size, step_frame, strain_scale, note) -> RecordResult:
+    from .offscreen import OffscreenCanvas
+    from .recorder import VideoWriter
+
+    environment.check_opengl()
+    canvas = OffscreenCanvas(ctl, size, video_fps=fps, strain_scale=strain_scale)
     t0 = time.perf_counter()
-    with VideoWriter(path, fps, size) as writer:
-        for i in range(frames):
-            before_frame(i)
-            win.advance_frame()
-            writer.add(qimage_to_rgb(win.render_frame(), size))
-            app.processEvents()
-    wall = time.perf_counter() - t0
-    win.close()
+    try:
+        with VideoWriter(path, fps, size) as writer:
+            for i in range(frames):
+                step_frame(i)
+                writer.add(canvas.render())
+    except BaseException:
+        path.unlink(missing_ok=True)  # no half video, no frozen "diverged" frames
+        raise
+    finally:
+        canvas.close()
     sim = ctl.sim
     return RecordResult(
         path=path,
         frames=writer.frames,
         size=size,
         fps=fps,
-        substeps=ctl.substeps,
         steps=sim.step_count,
         sim_seconds=sim.time,
-        wall_seconds=wall,
-        backend=sim.backend,
+        wall_seconds=time.perf_counter() - t0,
+        engine=ctl.engine.label,
+        note=note,
     )
+
+
+class FrameRenderer:
+    """The viewer's frame for ``softbody bench graphics``: the window, shown, drawing
+    and swapping one frame per ``render()`` exactly as the live viewer does (its
+    FrameMeter counts them); the harness steps the simulation itself."""
+
+    def __init__(self, sim: Simulation, width: int, height: int) -> None:
+        from PySide6 import QtCore
+
+        from .window import ViewerWindow
+
+        self._app = environment.application()
+        self.gl_renderer = environment.check_opengl().renderer
+        ctl = Controller(sim, substeps=1)
+        ctl.paused = True  # the harness steps; the window only draws
+        self.window = ViewerWindow(ctl, gl_renderer=self.gl_renderer, max_fps=None)
+        self.window.resize(width, height)
+        self.window.show()
+        self._loop = QtCore.QEventLoop()
+        self._timeout = QtCore.QTimer()
+        self._timeout.setSingleShot(True)
+        self._timeout.timeout.connect(self._loop.quit)
+        self.window.frame_drawn.connect(self._loop.quit)
+        self.render()  # the first frame creates the GL objects
+
+    def render(self) -> None:
+        """Draw and swap one frame of the simulation's current state."""
+        drawn = self.window.frames_drawn
+        self.window.sync_scene(refresh=False)
+        self._timeout.start(FRAME_TIMEOUT_MS)
+        self._loop.exec()  # until the frame is swapped
+        if self.window.frames_drawn == drawn:
+            raise ViewerUnavailableError(
+                f"the window drew no frame within {FRAME_TIMEOUT_MS} ms (is it exposed?)"
+            )
+
+    def close(self) -> None:
+        self.window.close()
+        self.window.deleteLater()
+        self._app.processEvents()

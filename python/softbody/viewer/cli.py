@@ -2,7 +2,8 @@
 
 Every Config field becomes an option (``--spring-coeff 12``), derived from the
 dataclass so nothing is listed twice. ``python -m softbody.viewer.cli view ...`` runs
-them without the main CLI.
+them without the main CLI. Exit codes: 0 done, 1 failed (for example the run
+diverged, or no display), 2 bad usage (an option out of range).
 """
 
 from __future__ import annotations
@@ -12,20 +13,17 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from .. import PIN_MODES, Config, SoftbodyError
-from .controller import (
-    DEFAULT_SUBSTEPS,
-    GRAB_STABLE_FRACTION,
-    GRAB_STIFFNESS_PER_SPRING,
-    WIND_PER_WEIGHT,
-)
+from .. import PIN_MODES, Config, ConfigError, SoftbodyError
+from . import limits
+from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenario import SCENARIOS
 
 DEFAULT_WINDOW_SIZE = "1024x800"
 DEFAULT_VIDEO_SIZE = "960x720"
 DEFAULT_VIDEO_FPS = 30.0
-DEFAULT_VIDEO_SECONDS = 10.0
+DEFAULT_VIDEO_SECONDS = 15.0
+EXIT_CODES = "exit status: 0 done, 1 failed (e.g. the run diverged), 2 bad usage"
 
 
 def register(subparsers) -> None:
@@ -34,10 +32,12 @@ def register(subparsers) -> None:
     view = subparsers.add_parser(
         "view",
         help="open the interactive OpenGL viewer",
-        description="Open a window drawing every spring; H in the window lists the keys.",
+        description="Open a window drawing every spring, in real time; H in the window "
+        "lists the keys.",
+        epilog=EXIT_CODES,
     )
     add_config_options(view)
-    _add_run_options(view, substeps_default=DEFAULT_SUBSTEPS)
+    _add_run_options(view, live=True)
     view.add_argument(
         "--size",
         default=DEFAULT_WINDOW_SIZE,
@@ -56,19 +56,20 @@ def register(subparsers) -> None:
         type=_positive_int,
         default=None,
         metavar="N",
-        help="draw N frames as fast as possible, print the frame rate, exit",
+        help="draw N frames as fast as possible (--substeps steps each, default 10), "
+        "print the frame rate, exit",
     )
     view.set_defaults(func=run_view)
 
     record = subparsers.add_parser(
         "record",
-        help="render a run to a video file (MP4 or GIF) offscreen",
-        description="Render a run offscreen (a display or Xvfb is still needed for OpenGL) "
-        "to MP4 or GIF, chosen by the extension, with the readout burnt in. "
-        "Record once per backend to show both implementations.",
+        help="render a scripted run to a video file (MP4 or GIF) offscreen",
+        description="Render a scripted run offscreen (a display or Xvfb is still needed "
+        "for OpenGL) to MP4 or GIF, chosen by the extension, with the readout burnt in.",
+        epilog=EXIT_CODES,
     )
     add_config_options(record)
-    _add_run_options(record, substeps_default=None)
+    _add_run_options(record, live=False)
     record.add_argument(
         "--out", required=True, type=Path, metavar="FILE", help="output video, .mp4 or .gif"
     )
@@ -84,21 +85,24 @@ def register(subparsers) -> None:
         type=Path,
         default=None,
         metavar="TRACE",
-        help="draw the frames of a trace from `softbody trace` (e.g. captured on a GPU "
-        "machine without a display) instead of running a simulation; the simulation "
-        "options are then the trace's",
+        help="film a trace from `softbody trace` (e.g. captured on a GPU machine without "
+        "a display): its steps are re-run here on the CPU engine, checked against the "
+        "trace, and shown with the tracing machine's engine and speed; the simulation "
+        "and scene options are then the trace's",
     )
     record.set_defaults(func=run_record)
 
     trace = subparsers.add_parser(
         "trace",
-        help="run the recording's scene without Qt and save every frame (.npz)",
+        help="run the recording's scene without Qt and save a trace (.npz) to film later",
         description="Run the scene `record` would film, with no Qt, display or OpenGL "
-        "(a GPU machine will do), timing the physics alone, and save every frame's "
-        "state; `softbody record --replay TRACE.npz --out FILE.mp4` films it later.",
+        "(a GPU machine will do), and save each frame's steps and inputs, a fingerprint "
+        "of its positions, the device's name and the engine's measured speed; "
+        "`softbody record --replay TRACE.npz --out FILE.mp4` films it later.",
+        epilog=EXIT_CODES,
     )
     add_config_options(trace)
-    _add_run_options(trace, substeps_default=None)
+    _add_run_options(trace, live=False)
     trace.add_argument(
         "--out", required=True, type=Path, metavar="TRACE", help="output trace, .npz"
     )
@@ -117,13 +121,21 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
         "--fps",
         type=_positive_float,
         default=DEFAULT_VIDEO_FPS,
-        help=f"video frames per second (default {DEFAULT_VIDEO_FPS:g})",
+        help=f"video frames per second (default {DEFAULT_VIDEO_FPS:g}; a GIF plays 100/n)",
+    )
+    parser.add_argument(
+        "--time-scale",
+        type=_positive_float,
+        default=1.0,
+        metavar="X",
+        help="the video plays at X times real time (default 1)",
     )
     parser.add_argument(
         "--scenario",
         choices=SCENARIOS,
         default="demo",
-        help="demo: hang, pull a corner, release, wind; hang: no interaction (default demo)",
+        help="demo: fall, hang, the mouse pulls a corner, release, wind; hang: no "
+        "interaction (default demo)",
     )
 
 
@@ -131,6 +143,8 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     """One option per Config field; unset options keep Config's defaults."""
     group = parser.add_argument_group("simulation parameters (softbody.Config)")
     for field in dataclasses.fields(Config):
+        if not field.init:  # bookkeeping, not a parameter
+            continue
         default = field.default
         flag = "--" + field.name.replace("_", "-")
         note = field.metadata.get("help", "") if field.metadata else ""
@@ -165,33 +179,36 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return Config(**given)
 
 
-def _add_run_options(parser: argparse.ArgumentParser, substeps_default: int | None) -> None:
+def _add_run_options(parser: argparse.ArgumentParser, *, live: bool) -> None:
     group = parser.add_argument_group("running")
     group.add_argument(
         "--backend",
         default="cpu",
         help="engine to start on (default cpu; `softbody info` lists those that run "
-        "here); B switches live in the viewer",
+        "here)" + ("; B switches live" if live else ""),
     )
     group.add_argument(
         "--threads",
         type=_positive_int,
         default=None,
-        help="CPU worker threads (default: one per core)",
+        help="CPU worker threads (default: one per core; a warning beyond "
+        f"{limits.THREADS_PER_CORE_WARNING} per core)",
     )
-    if substeps_default is None:
-        sub_help = "physics steps per video frame (default: as many as make the video real time)"
-    else:
-        sub_help = f"physics steps per drawn frame (default {substeps_default}; +/- change it)"
-    group.add_argument("--substeps", type=_positive_int, default=substeps_default, help=sub_help)
+    sub_help = (
+        "fix the physics steps per drawn frame (default: real time, as many as the "
+        "frame rate needs; +/- change them, T returns to real time)"
+        if live
+        else "fix the physics steps per video frame (default: as many as --time-scale needs)"
+    )
+    group.add_argument("--substeps", type=_positive_int, default=None, help=sub_help)
     group.add_argument(
         "--grab-stiffness",
         type=_nonnegative_float,
         default=None,
         metavar="K",
-        help="k_grab of the mouse spring F = k_grab (cursor - point), N/m "
-        f"(default {GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, at most "
-        f"{GRAB_STABLE_FRACTION:g} x mass / dt^2 for stability)",
+        help="k_grab of the mouse spring F = k_grab (cursor - point), N/m (default "
+        f"{GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, at most 2 mass/dt^2; it must stay "
+        "below 8 mass/dt^2, the integrator's limit)",
     )
     group.add_argument(
         "--wind",
@@ -201,6 +218,21 @@ def _add_run_options(parser: argparse.ArgumentParser, substeps_default: int | No
         help="random external force the W key switches on, N (default: "
         f"external_magnitude if set, else {WIND_PER_WEIGHT:g} x mass x gravity)",
     )
+    group.add_argument(
+        "--strain-scale",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="strain at which a spring is fully red (stretched) or blue (compressed), "
+        "e.g. 0.05 for 5%% (default: follows the cloth)",
+    )
+
+
+def _warn(command: str, args: argparse.Namespace, cfg: Config) -> None:
+    """Warnings that do not stop the run: too many threads, an unstable configuration."""
+    for text in (limits.threads_warning(args.threads), limits.stability_warning(cfg)):
+        if text:
+            print(f"softbody {command}: warning: {text}", file=sys.stderr)
 
 
 def run_view(args: argparse.Namespace) -> int:
@@ -209,6 +241,7 @@ def run_view(args: argparse.Namespace) -> int:
     try:
         size = parse_size(args.size)
         cfg = config_from_args(args)
+        _warn("view", args, cfg)
         result = view(
             cfg,
             backend=args.backend,
@@ -216,11 +249,12 @@ def run_view(args: argparse.Namespace) -> int:
             substeps=args.substeps,
             grab_stiffness=args.grab_stiffness,
             wind=args.wind,
+            strain_scale=args.strain_scale,
             size=size,
             output_dir=args.output_dir,
             benchmark_frames=args.benchmark_frames,
         )
-    except (SoftbodyError, RecordingError, ValueError) as exc:
+    except (SoftbodyError, OSError) as exc:
         return _fail("view", exc)
     if result is not None:
         print(result.summary())
@@ -234,10 +268,12 @@ def run_record(args: argparse.Namespace) -> int:
         check_video_path(args.out)
         size = parse_size(args.size)
         if args.replay is not None:
-            result = record_replay(args.replay, args.out, size=size)
+            result = record_replay(args.replay, args.out, size=size, strain_scale=args.strain_scale)
         else:
+            cfg = config_from_args(args)
+            _warn("record", args, cfg)
             result = record(
-                config_from_args(args),
+                cfg,
                 args.out,
                 seconds=args.seconds,
                 fps=args.fps,
@@ -245,11 +281,13 @@ def run_record(args: argparse.Namespace) -> int:
                 backend=args.backend,
                 threads=args.threads,
                 substeps=args.substeps,
+                time_scale=args.time_scale,
                 grab_stiffness=args.grab_stiffness,
                 wind=args.wind,
+                strain_scale=args.strain_scale,
                 scenario=args.scenario,
             )
-    except (SoftbodyError, RecordingError, ValueError, OSError) as exc:
+    except (SoftbodyError, OSError) as exc:
         return _fail("record", exc)
     print(result.summary())
     return 0
@@ -259,27 +297,31 @@ def run_trace(args: argparse.Namespace) -> int:
     from .trace import capture
 
     try:
+        cfg = config_from_args(args)
+        _warn("trace", args, cfg)
         result = capture(
-            config_from_args(args),
+            cfg,
             args.out,
             seconds=args.seconds,
             fps=args.fps,
             backend=args.backend,
             threads=args.threads,
             substeps=args.substeps,
+            time_scale=args.time_scale,
             grab_stiffness=args.grab_stiffness,
             wind=args.wind,
             scenario=args.scenario,
         )
-    except (SoftbodyError, ValueError, OSError) as exc:
+    except (SoftbodyError, OSError) as exc:
         return _fail("trace", exc)
     print(result.summary())
     return 0
 
 
 def _fail(command: str, exc: Exception) -> int:
+    """Print the error; 2 for a bad option value, 1 for a run that failed."""
     print(f"softbody {command}: error: {exc}", file=sys.stderr)
-    return 2
+    return 2 if isinstance(exc, (ConfigError, RecordingError)) else 1
 
 
 def _positive_int(text: str) -> int:

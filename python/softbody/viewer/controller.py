@@ -6,78 +6,37 @@ scenes call them directly. Only the public Simulation API is used.
 
 from __future__ import annotations
 
+import math
 import time
-from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
-from .. import PIN_MODES, Simulation, SimulationDiverged, SoftbodyError, available_backends
-from .geometry import nearest_point
-
-SUBSTEP_LADDER = (
-    1,
-    2,
-    3,
-    4,
-    5,
-    6,
-    8,
-    10,
-    12,
-    15,
-    20,
-    25,
-    30,
-    40,
-    50,
-    60,
-    80,
-    100,
-    150,
-    200,
-    300,
-    500,
-    1000,
+from .. import (
+    PIN_MODES,
+    ConfigError,
+    Simulation,
+    SimulationDiverged,
+    SoftbodyError,
+    available_backends,
+    grid,
 )
-DEFAULT_SUBSTEPS = 10
+from . import engine, limits
+from .framerate import SlidingWindow
+from .geometry import nearest_point
+from .pacing import Pacer, scale_text
+from .source import Grab
+
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
-# ... but at most this * mass / dt^2: the integrator is stable for a point's total
-# stiffness below 8 m / dt^2, so the grab takes a quarter and leaves the rest to springs
-GRAB_STABLE_FRACTION = 2.0
+GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
 MESSAGE_SECONDS = 4.0
-PHYSICS_RATE_FRAMES = 30  # the physics-alone rate is averaged over this many frames
 
-
-class PhysicsRate:
-    """Steps per second of time spent in the physics alone, over the last frames."""
-
-    def __init__(self, frames: int = PHYSICS_RATE_FRAMES) -> None:
-        self._frames: deque[tuple[int, float]] = deque(maxlen=frames)
-
-    def add(self, steps: int, seconds: float) -> None:
-        if steps > 0:
-            self._frames.append((steps, seconds))
-
-    @property
-    def rate(self) -> float:
-        seconds = sum(s for _, s in self._frames)
-        return sum(n for n, _ in self._frames) / seconds if seconds > 0 else 0.0
-
-
-@dataclass
-class Grab:
-    """A point held by the mouse: pulled toward target by F = k (target - p)."""
-
-    row: int
-    col: int
-    target: tuple[float, float]
+__all__ = ["Controller", "Grab", "default_grab_stiffness", "default_wind"]
 
 
 def default_grab_stiffness(sim: Simulation) -> float:
     cfg = sim.config
-    stable = GRAB_STABLE_FRACTION * cfg.mass / (cfg.dt * cfg.dt)
+    stable = GRAB_STABLE_FRACTION * limits.max_grab_stiffness(cfg)
     return min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), stable)
 
 
@@ -88,34 +47,54 @@ def default_wind(sim: Simulation) -> float:
     return WIND_PER_WEIGHT * cfg.mass * max(cfg.gravity, 1.0)
 
 
+def check_grab_stiffness(sim: Simulation, k: float) -> float:
+    """k_grab as a float, or a ConfigError naming the stable range."""
+    top = limits.max_grab_stiffness(sim.config)
+    try:
+        value = float(k)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and 0 <= value < top):
+        raise ConfigError(
+            "grab_stiffness",
+            k,
+            f"a number in [0, {top:.4g}) N/m: at 8·mass/dt² or more the grabbed point alone "
+            "is past the integrator's stability limit (k·dt²/(2·mass) < 4)",
+        )
+    return value
+
+
 class Controller:
     """Runs a simulation frame by frame and carries out the user's commands.
 
-    ``substeps`` physics steps of the fixed ``dt`` run per frame; the wall clock never
-    enters the physics. While a point is grabbed, the frame's steps run one at a time
-    so the grab force F = grab_stiffness * (cursor - point) follows the point (a force
-    held for a whole frame of steps would overshoot and oscillate).
+    The pacer decides how many steps of the fixed ``dt`` a frame runs (real time by
+    default); the wall clock never enters the physics. While a point is grabbed, the
+    frame's steps run one at a time so the grab force F = grab_stiffness * (cursor -
+    point) follows the point (a force held for many steps would overshoot).
     """
 
     def __init__(
         self,
         sim: Simulation,
         *,
-        substeps: int = DEFAULT_SUBSTEPS,
+        substeps: int | None = None,
         grab_stiffness: float | None = None,
         wind: float | None = None,
         cpu_threads: int | None = None,
+        pacer: Pacer | None = None,
     ) -> None:
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ValueError(f"substeps={substeps!r} is not allowed: expected an integer >= 1")
+        if substeps is not None and (
+            isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1
+        ):
+            raise ConfigError("substeps", substeps, "None (real time) or an integer >= 1")
         self.sim = sim
-        self.substeps = substeps
+        self.pacer = pacer or Pacer(sim.config.dt, substeps=substeps)
         self.grab_stiffness = (
-            default_grab_stiffness(sim) if grab_stiffness is None else float(grab_stiffness)
+            default_grab_stiffness(sim)
+            if grab_stiffness is None
+            else check_grab_stiffness(sim, grab_stiffness)
         )
         self.wind = default_wind(sim) if wind is None else float(wind)
-        if not (np.isfinite(self.grab_stiffness) and self.grab_stiffness >= 0):
-            raise ValueError(f"grab_stiffness={grab_stiffness!r} must be a finite number >= 0")
         # The same range the simulation accepts for its external force (ConfigError).
         sim.config.replace(external_magnitude=self.wind)
         self.cpu_threads = cpu_threads if sim.backend != "cpu" else (cpu_threads or sim.threads)
@@ -124,45 +103,79 @@ class Controller:
         self.grab: Grab | None = None
         self.colour_by_strain = True
         self.show_help = False
-        self._pin_index = PIN_MODES.index(sim.config.pin)
         self.pin_label = sim.config.pin
         self.message_seconds = MESSAGE_SECONDS
+        self.steps_last_frame = 0
+        self.measured_on = ""  # a replay's: the machine the physics was timed on
         self._message = ""
         self._message_until = 0.0
         self._backends: list[str] | None = None
-        self.physics_rate = PhysicsRate()
-        self.measured_on = ""  # set by replays: where the physics ran
+        self._engine = engine.describe(sim)
+        self._speed = SlidingWindow()  # steps per second of physics alone
+        self.sim_rate = SlidingWindow()  # simulated seconds per wall second
+
+    # --- what the readout shows --------------------------------------------------
+    @property
+    def engine(self) -> engine.EngineInfo:
+        return self._engine
+
+    @property
+    def engine_speed(self) -> float:
+        return self._speed.ratio
+
+    @property
+    def substeps(self) -> int:
+        """Steps per frame: the fixed count, or what the last frame ran."""
+        return self.pacer.substeps or self.steps_last_frame
 
     # --- frames -----------------------------------------------------------------
-    def advance(self) -> int:
-        """Run one frame of physics; returns the number of steps taken."""
+    def advance(self, steps: int | None = None) -> int:
+        """Run one frame of physics (``steps``, or as many as the pacer says)."""
         if self.paused or self.diverged:
+            self.pacer.pause()
+            self._speed.clear()
+            self.sim_rate.clear()
+            self.steps_last_frame = 0
             return 0
+        n = self.pacer.steps_for_frame() if steps is None else steps
         before = self.sim.step_count
         t0 = time.perf_counter()
         try:
             if self.grab is None:
-                self.sim.step(self.substeps)
+                self.sim.step(n)
             else:
-                for _ in range(self.substeps):
+                for _ in range(n):
                     self._apply_grab_force()
                     self.sim.step(1)
         except SimulationDiverged as exc:
-            self.diverged = str(exc)
-            self.paused = True
-            self.release()
-        steps = self.sim.step_count - before
-        self.physics_rate.add(steps, time.perf_counter() - t0)
-        return steps
+            self._stop(f"DIVERGED at t = {exc.step * self.sim.config.dt:.2f} s: {self.advice()}.")
+        except SoftbodyError as exc:  # e.g. a force past the API's bound: stop, once
+            self._stop(f"STOPPED: {exc}")
+        seconds = time.perf_counter() - t0
+        done = self.sim.step_count - before
+        self.pacer.ran(done, seconds)
+        self._speed.add(done, seconds)
+        self.sim_rate.add(done * self.sim.config.dt)
+        self.steps_last_frame = done
+        return done
+
+    def advice(self) -> str:
+        k = self.grab_stiffness if self.grab is not None else 0.0
+        return limits.divergence_advice(self.sim.config, k)
+
+    def _stop(self, why: str) -> None:
+        self.diverged = why
+        self.paused = True
+        self.release()
 
     def _apply_grab_force(self) -> None:
         g = self.grab
         p = self.sim.positions[g.row, g.col]
         k = self.grab_stiffness
-        fx = k * (g.target[0] - float(p[0]))
-        fy = k * (g.target[1] - float(p[1]))
         self.sim.clear_forces(g.row, g.col)
-        self.sim.apply_force(g.row, g.col, fx, fy)
+        self.sim.apply_force(
+            g.row, g.col, k * (g.target[0] - float(p[0])), k * (g.target[1] - float(p[1]))
+        )
 
     # --- messages ---------------------------------------------------------------
     def notify(self, text: str, seconds: float | None = None) -> None:
@@ -179,7 +192,7 @@ class Controller:
     @property
     def message(self) -> str:
         if self.diverged:
-            return f"DIVERGED: {self.diverged} Press R to reset."
+            return f"{self.diverged} Press R to reset."
         return self._message if time.monotonic() < self._message_until else ""
 
     # --- keys -------------------------------------------------------------------
@@ -189,7 +202,7 @@ class Controller:
 
     def toggle_pause(self) -> None:
         if self.diverged and self.paused:
-            self.notify("the simulation diverged: press R to reset")
+            self.notify("the simulation stopped: press R to reset")
             return
         self.paused = not self.paused
 
@@ -198,28 +211,60 @@ class Controller:
         self.sim.reset()
         self.diverged = None
         self.paused = False
-        self._pin_index = PIN_MODES.index(self.sim.config.pin)
         self.pin_label = self.sim.config.pin
+        self.pacer.pause()
         self.notify("reset")
 
     def cycle_pin_mode(self) -> str:
-        self._pin_index = (self._pin_index + 1) % len(PIN_MODES)
-        mode = PIN_MODES[self._pin_index]
-        self.sim.set_pin_mode(mode)
-        self.pin_label = mode
-        self.notify(f"pins: {mode}")
+        order = PIN_MODES
+        i = order.index(self.pin_label) if self.pin_label in order else -1
+        mode = order[(i + 1) % len(order)]
+        self.set_pin_mode(mode)
         return mode
+
+    def set_pin_mode(self, mode: str) -> None:
+        """Pin by mode, the pinned points at their rest positions (so 'top' holds the top
+        row straight). A cloth that was falling free is caught: moved, at rest, to
+        where the new pins hold it."""
+        sim = self.sim
+        mask = grid.pin_mask(*sim.shape, mode)
+        rest = grid.rest_positions(sim.config)
+        pos, vel = sim.positions, sim.velocities
+        if mask.any() and not sim.pinned.any():
+            pos += (rest[mask].mean(axis=0) - pos[mask].mean(axis=0)).astype(np.float32)
+            vel[:] = 0.0
+        pos[mask] = rest[mask]
+        vel[mask] = 0.0
+        sim.set_pinned(mask)
+        sim.set_state(pos, vel)
+        self.pin_label = mode
+        hint = {"top": "top row held straight", "corners": "top corners", "none": "falling free"}
+        self.notify(f"pins: {mode} ({hint[mode]})")
 
     def toggle_wind(self) -> None:
         on = self.sim.external_magnitude > 0
         self.sim.external_magnitude = 0.0 if on else self.wind
-        self.notify(f"random force {'off' if on else f'on ({self.wind:g} N)'}")
+        self.notify(f"random force {'off' if on else f'on ({self.wind:g} N per point)'}")
+
+    def more_substeps(self) -> None:
+        self.pacer.more_substeps(self.steps_last_frame or 1)
+        self.notify(f"{self.pacer.substeps} steps per frame (T: back to real time)")
+
+    def fewer_substeps(self) -> None:
+        self.pacer.fewer_substeps(self.steps_last_frame or 1)
+        self.notify(f"{self.pacer.substeps} steps per frame (T: back to real time)")
 
     def faster(self) -> None:
-        self.substeps = next((s for s in SUBSTEP_LADDER if s > self.substeps), self.substeps)
+        self.pacer.faster()
+        self.notify(f"aiming at {scale_text(self.pacer.time_scale)} real time")
 
     def slower(self) -> None:
-        self.substeps = next((s for s in reversed(SUBSTEP_LADDER) if s < self.substeps), 1)
+        self.pacer.slower()
+        self.notify(f"aiming at {scale_text(self.pacer.time_scale)} real time")
+
+    def real_time(self) -> None:
+        self.pacer.follow_real_time()
+        self.notify("real time")
 
     def toggle_colour(self) -> None:
         self.colour_by_strain = not self.colour_by_strain
@@ -253,7 +298,9 @@ class Controller:
         if current == "cpu":
             self.cpu_threads = self.sim.threads
         self.sim = new
-        self.notify(f"switched to {target}")
+        self._engine = engine.describe(new)
+        self._speed.clear()
+        self.notify(f"switched to the {self._engine.label}")
         return True
 
     # --- mouse ------------------------------------------------------------------

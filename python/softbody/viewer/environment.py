@@ -46,8 +46,8 @@ XCB_LIBRARIES = {
     "fontconfig": "libfontconfig1",
     "dbus-1": "libdbus-1-3",
 }
-PYTHON_PACKAGES = {"PySide6": "PySide6-Essentials", "pyqtgraph": "pyqtgraph", "OpenGL": "PyOpenGL"}
-MIN_GL_VERSION = (2, 1)  # what pyqtgraph.opengl needs
+PYTHON_PACKAGES = {"PySide6": "PySide6-Essentials", "OpenGL": "PyOpenGL"}
+MIN_GL_VERSION = (3, 3)  # the renderer's shaders are GLSL 3.30 core
 
 
 class ViewerUnavailableError(SoftbodyError, RuntimeError):
@@ -90,12 +90,20 @@ def check_environment() -> None:
 def application():
     """The one QApplication (created on first use), after check_environment()."""
     check_environment()
-    from PySide6 import QtCore, QtWidgets
+    from PySide6 import QtCore, QtGui, QtWidgets
 
     app = QtWidgets.QApplication.instance()
     if app is None:
-        # pyqtgraph caches its shader programs per class, not per context: every
-        # window must share one GL context group for a second window to draw
+        # Qt waits this many ms before serving a window's update request (default 5):
+        # a whole frame's budget at 200 FPS, and a third of one at 60
+        os.environ.setdefault("QT_QPA_UPDATE_IDLE_TIME", "0")
+        fmt = QtGui.QSurfaceFormat()
+        fmt.setVersion(*MIN_GL_VERSION)
+        fmt.setProfile(QtGui.QSurfaceFormat.OpenGLContextProfile.CoreProfile)
+        fmt.setDepthBufferSize(0)
+        fmt.setSwapInterval(1)  # vsync where the display has it; Xvfb has none
+        QtGui.QSurfaceFormat.setDefaultFormat(fmt)
+        # windows and offscreen canvases share textures and buffers
         QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
         app = QtWidgets.QApplication(sys.argv[:1])
         app.setApplicationName("softbody")
@@ -127,7 +135,7 @@ def check_opengl() -> GLInfo:
     finally:
         surface.destroy()
     fmt = ctx.format()
-    if not ctx.isOpenGLES() and (fmt.majorVersion(), fmt.minorVersion()) < MIN_GL_VERSION:
+    if ctx.isOpenGLES() or (fmt.majorVersion(), fmt.minorVersion()) < MIN_GL_VERSION:
         raise ViewerUnavailableError(
             f"OpenGL {version} ({renderer}) is too old: the viewer needs "
             f"{MIN_GL_VERSION[0]}.{MIN_GL_VERSION[1]} or newer. To fix, {MESA_HINT}"

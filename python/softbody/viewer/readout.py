@@ -1,122 +1,134 @@
-"""The on-screen readout and help text, and the rate meters behind them (no Qt)."""
+"""The readout's words (no Qt): what runs, how fast, what the colours mean.
+
+Live, it says what a newcomer needs to read the window: the engine and its device,
+the grid, how simulated time compares with real time, the frame rate, how fast the
+engine alone runs, and the keys' state. In a video it says only what a viewer of the
+video needs: no frame rate of the renderer, no key hints.
+"""
 
 from __future__ import annotations
 
-import time
-from collections import deque
+from dataclasses import dataclass
 
-from .controller import Controller
-from .geometry import STRAIN_FULL_SCALE
-
-
-class RateMeter:
-    """Events per second over a sliding wall-clock window (display only)."""
-
-    def __init__(self, window_s: float = 1.0, clock=time.perf_counter) -> None:
-        self.window_s = window_s
-        self._clock = clock
-        self._events: deque[tuple[float, int]] = deque()
-        self._total = 0
-
-    def add(self, count: int = 1) -> None:
-        now = self._clock()
-        self._events.append((now, count))
-        self._total += count
-        while len(self._events) > 2 and now - self._events[0][0] > self.window_s:
-            self._total -= self._events.popleft()[1]
-
-    @property
-    def rate(self) -> float:
-        if len(self._events) < 2:
-            return 0.0
-        span = self._events[-1][0] - self._events[0][0]
-        if span <= 0:
-            return 0.0
-        # the first event opens the window; its count happened before it
-        return (self._total - self._events[0][1]) / span
+from .colours import StrainScale
+from .pacing import scale_text
+from .source import FrameSource
 
 
-def _si(x: float) -> str:
-    for scale, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+@dataclass(frozen=True)
+class Readout:
+    lines: list[str]
+    legend: StrainScale | None  # the strain colours' scale, when springs are coloured
+    alert: str = ""  # a line shown in red (the run stopped)
+
+
+def amount(x: float) -> str:
+    """26_400_000 -> '26 M', in the style a person reads aloud."""
+    for scale, suffix in ((1e12, "T"), (1e9, "G"), (1e6, "M"), (1e3, "k")):
         if x >= scale:
-            return f"{x / scale:.2f}{suffix}"
+            v = x / scale
+            return f"{v:.3g} {suffix}" if v < 100 else f"{v:.0f} {suffix}"
     return f"{x:.0f}"
 
 
-def readout_lines(
-    ctl: Controller,
-    fps: float,
-    steps_per_s: float,
-    *,
-    gl_renderer: str = "",
-    recording: str = "",
-    video_fps: float | None = None,
-) -> list[str]:
-    """The readout lines.
+def factor(x: float) -> str:
+    """A real-time factor: '1.0×', '0.42×', '160×'."""
+    if x >= 100:
+        return f"{x:,.0f}×"
+    return f"{x:.1f}×" if x >= 0.95 else f"{x:.2g}×"
 
-    steps/s and FPS are the window's (wall clock, drawing included); "physics alone"
-    counts only the time in Simulation.step, which is what compares the backends.
-    With video_fps (offscreen recording) the FPS is the renderer's.
-    """
-    sim = ctl.sim
-    rows, cols = sim.shape
-    threads = sim.threads if sim.threads is not None else "-"
-    wind = sim.external_magnitude
-    physics = ctl.physics_rate.rate
-    if ctl.measured_on:  # a replay: the physics ran elsewhere, earlier
-        speed = f"physics {_si(physics)} steps/s = {_si(physics * rows * cols)} point-steps/s"
-        speed += f" (measured {ctl.measured_on})"
+
+def engine_line(src: FrameSource) -> str:
+    rows, cols = src.sim.shape
+    return f"{src.engine.label} · grid {rows}×{cols}"
+
+
+def speed_line(src: FrameSource, where: str = "") -> str:
+    speed = src.engine_speed
+    if speed <= 0:
+        return "engine alone: idle"
+    dt, points = src.sim.config.dt, src.sim.config.points
+    return (
+        f"engine alone: {factor(speed * dt)} real time "
+        f"({amount(speed * points)} point updates/s{where})"
+    )
+
+
+def live_readout(
+    src: FrameSource, fps: float, sim_rate: float, strain: StrainScale, *, extra: str = ""
+) -> Readout:
+    """The interactive window's readout."""
+    sim, pacer = src.sim, src.pacer
+    if src.paused:
+        pace = "paused"
     else:
-        speed = (
-            f"steps/s {_si(steps_per_s)}   "
-            + (f"render FPS {fps:.1f}" if video_fps else f"FPS {fps:.1f}")
-            + f"   physics alone {_si(physics * rows * cols)} point-steps/s"
-        )
-    lines = [
-        f"backend {sim.backend}   threads {threads}   grid {rows}x{cols}"
-        + (f"   GL {gl_renderer}" if gl_renderer else ""),
-        f"substeps/frame {ctl.substeps}   {speed}",
-        f"t = {sim.time:.2f} s (step {sim.step_count}, dt {sim.config.dt:g} s)"
-        f"   gravity {'on' if sim.gravity_enabled else 'off'}"
-        f"   wind {f'{wind:g} N' if wind > 0 else 'off'}   pins {ctl.pin_label}",
-    ]
-    status = []
-    if video_fps:
-        pace = ctl.substeps * sim.config.dt * video_fps
-        status.append(f"video {video_fps:g} fps, {pace:.2f}x real time")
-    if ctl.paused:
-        status.append("PAUSED")
-    if recording:
-        status.append(f"REC {recording}")
-    if ctl.grab is not None:
-        status.append(f"grabbing ({ctl.grab.row}, {ctl.grab.col})")
-    if ctl.colour_by_strain:
-        status.append(
-            f"colour: strain  blue -{STRAIN_FULL_SCALE:.0%} .. grey 0 .. red +{STRAIN_FULL_SCALE:.0%}"
-        )
+        steps = pacer.substeps or src.steps_last_frame
+        per = f"{steps} step{'s' if steps != 1 else ''} of {sim.config.dt * 1e3:g} ms per frame"
+        if pacer.real_time:
+            aim = "" if pacer.time_scale == 1 else f", aiming at {scale_text(pacer.time_scale)}"
+            slow = " (the engine cannot keep up)" if pacer.limited else ""
+            pace = f"{factor(sim_rate)} real time{aim}{slow} · {fps:.0f} frames/s · {per}"
+        else:
+            pace = f"{factor(sim_rate)} real time · {fps:.0f} frames/s · {per} (fixed)"
+    wind = sim.external_magnitude
+    state = (
+        f"t = {sim.time:.2f} s · gravity {'on' if sim.gravity_enabled else 'off'}"
+        f" · wind {f'{wind:g} N' if wind > 0 else 'off'} · pins: {src.pin_label}"
+    )
+    lines = [engine_line(src), pace, speed_line(src), state]
+    status = [s for s in (extra, _grab_text(src)) if s]
     status.append("H: help")
-    lines.append("   ".join(status))
-    return lines
+    lines.append(" · ".join(status))
+    return _with_message(src, lines, strain)
 
 
-def help_lines(ctl: Controller) -> list[str]:
+def video_readout(src: FrameSource, video_fps: float, strain: StrainScale) -> Readout:
+    """A video frame's readout: what ran, how fast, the colours and the caption."""
+    sim = src.sim
+    pace = src.steps_last_frame * sim.config.dt * video_fps if src.steps_last_frame else 0
+    where = f", measured on {src.measured_on}" if src.measured_on else ""
+    lines = [
+        engine_line(src),
+        f"t = {sim.time:.2f} s · plays at {factor(pace)} real time"
+        if pace
+        else f"t = {sim.time:.2f} s",
+        speed_line(src, where),
+    ]
+    return _with_message(src, lines, strain)
+
+
+def _grab_text(src: FrameSource) -> str:
+    g = src.grab
+    return f"pulling point ({g.row}, {g.col})" if g is not None else ""
+
+
+def _with_message(src: FrameSource, lines: list[str], strain: StrainScale) -> Readout:
+    message = src.message
+    alert = message if src.diverged else ""
+    if message and not alert:
+        lines.append(message)
+    return Readout(lines=lines, legend=strain if src.colour_by_strain else None, alert=alert)
+
+
+def help_lines(src: FrameSource) -> list[str]:
     return [
         "Keys",
-        "  G       gravity on/off",
-        "  Space   pause / resume",
-        "  R       reset to the start",
-        "  P       next pin mode (corners, top, none)",
-        f"  W       random external force on/off ({ctl.wind:g} N)",
-        "  + / -   more / fewer physics steps per frame",
-        "  B       next backend: CPU -> CUDA (-> CUDA fast) -> CPU, state kept",
-        "  C       colour springs by strain / plain",
-        "  S       screenshot (PNG)",
-        "  V       start / stop recording (MP4)",
-        "  F       fit the view to the cloth",
-        "  H       this help      Esc / Q   quit",
+        "  G          gravity on/off",
+        "  Space      pause / resume",
+        "  R          reset to the start",
+        "  P          next pin mode: corners, top (row held straight), none (falls free)",
+        f"  W          random external force on/off ({src.wind:g} N per point)",
+        "  ] / [      run faster / slower than real time (x2, /2)",
+        "  T          back to real time",
+        "  + / -      fix the physics steps per frame (more / fewer)",
+        "  B          next engine: CPU -> CUDA (-> CUDA fast) -> CPU, state kept",
+        "  C          colour springs by strain / plain",
+        "  S          screenshot (PNG)      V   start / stop recording (MP4)",
+        "  F          fit the view to the cloth",
+        "  H          this help             Esc / Q   quit",
         "Mouse",
         "  left-drag on a point   pull it toward the cursor:",
-        f"                         F = k_grab (cursor - point), k_grab = {ctl.grab_stiffness:g} N/m",
+        f"                         F = k_grab (cursor - point), k_grab = {src.grab_stiffness:g} N/m",
         "  left-drag elsewhere    pan       wheel   zoom",
         "  right-click a point    pin / unpin it",
     ]

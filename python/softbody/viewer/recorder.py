@@ -7,12 +7,22 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SoftbodyError
+
 VIDEO_SUFFIXES = (".mp4", ".gif")
-MP4_QUALITY = 8  # imageio-ffmpeg's 0..10 scale
+# H.264 at constant quality: flat-coloured line art needs far fewer bits than the
+# fixed-quantiser default (about 0.5-1 Mbit/s at 960x720 instead of 5)
+MP4_OPTIONS = ["-crf", "26", "-preset", "slow", "-tune", "animation"]
 
 
-class RecordingError(ValueError):
+class RecordingError(SoftbodyError, ValueError):
     """A bad recording request (file type, size, frame rate)."""
+
+
+def gif_fps(fps: float) -> float:
+    """The GIF frame rate nearest fps: GIF delays are whole hundredths of a second, so
+    30 fps cannot be (a 3/100 s delay plays at 33.3)."""
+    return 100.0 / max(1, round(100.0 / fps))
 
 
 def check_video_path(path: str | os.PathLike) -> Path:
@@ -55,11 +65,17 @@ class VideoWriter:
         self.fps = float(fps)
         self.size = size
         self.frames = 0
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.path.suffix.lower() == ".gif":
-            self._writer = imageio.get_writer(
-                self.path, mode="I", duration=1000.0 / self.fps, loop=0
+        gif = self.path.suffix.lower() == ".gif"
+        if gif and abs(gif_fps(self.fps) - self.fps) > 1e-9:
+            raise RecordingError(
+                f"fps={fps:g}: a GIF's frame delays are whole hundredths of a second, so it "
+                f"plays at 100/n fps (nearest: {gif_fps(self.fps):.4g})"
             )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if gif:
+            # whole milliseconds: Pillow truncates 29.999 ms to 2/100 s
+            delay_ms = 10 * round(100.0 / self.fps)
+            self._writer = imageio.get_writer(self.path, mode="I", duration=delay_ms, loop=0)
         else:
             self._writer = imageio.get_writer(
                 self.path,
@@ -67,7 +83,8 @@ class VideoWriter:
                 mode="I",
                 fps=self.fps,
                 codec="libx264",
-                quality=MP4_QUALITY,
+                quality=None,
+                output_params=MP4_OPTIONS,
                 pixelformat="yuv420p",
                 macro_block_size=1,
                 ffmpeg_log_level="error",
@@ -100,20 +117,3 @@ class VideoWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def qimage_to_rgb(image, size: tuple[int, int] | None = None) -> np.ndarray:
-    """A QImage as a fresh uint8 (h, w, 3) array, scaled to size=(w, h) when given."""
-    from PySide6 import QtCore, QtGui
-
-    if size is not None and (image.width(), image.height()) != tuple(size):
-        image = image.scaled(
-            size[0],
-            size[1],
-            QtCore.Qt.AspectRatioMode.IgnoreAspectRatio,
-            QtCore.Qt.TransformationMode.SmoothTransformation,
-        )
-    image = image.convertToFormat(QtGui.QImage.Format.Format_RGB888)
-    w, h, stride = image.width(), image.height(), image.bytesPerLine()
-    buf = np.frombuffer(image.constBits(), dtype=np.uint8, count=stride * h)
-    return buf.reshape(h, stride)[:, : 3 * w].reshape(h, w, 3).copy()

@@ -1,53 +1,96 @@
-"""Scripted runs for recordings and traces (no Qt): what a user would do, frame by frame."""
+"""Scripted runs for recordings and traces (no Qt): what a user would do, in order.
+
+demo: the cloth falls from rest; once it hangs (its mean speed has dropped to half
+its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
+corner out and up, lets go, and later the random wind blows for a while.
+hang: no interaction.
+
+Events are placed in simulated time after the cloth hangs, so they read the same
+at any frame rate or speed-up; the captions say what happens.
+"""
 
 from __future__ import annotations
 
+import numpy as np
+
+from .. import ConfigError
 from .controller import Controller
 
 SCENARIOS = ("demo", "hang")
+HUNG_SPEED_FRACTION = 0.5  # hanging: the RMS speed is below this share of its peak
+LATEST_HANG_FRACTION = 0.45  # ...or this share of the video has passed
+CHECK_EVERY_FRAMES = 5  # the speed is sampled this often while the cloth falls
+SAMPLE_SIDE = 64  # ...at about this many points per side
+# seconds of simulated time after the cloth hangs
+GRAB_AT, PULL_FOR, RELEASE_AT = 0.5, 1.5, 2.5
+WIND_ON_AT, WIND_OFF_AT = 4.0, 6.5
+PULL_X, PULL_Y = -0.5, 0.3  # where the corner is pulled, in cloth widths and heights
 
 
 class Scenario:
-    """A scripted run for recordings, timed in frames (so in simulated time).
-
-    demo: hang for 30% of the video; from 30% pull the bottom-left corner out to the
-    left with the mouse spring; release at 55%; random force from 65% to 85%.
-    hang: no interaction.
-    """
+    """Calls ``before_frame(i)`` before each of ``frames`` frames."""
 
     def __init__(self, kind: str, ctl: Controller, frames: int) -> None:
         if kind not in SCENARIOS:
-            raise ValueError(f"scenario={kind!r} is not allowed: expected one of {SCENARIOS}")
+            raise ConfigError("scenario", kind, f"one of {', '.join(SCENARIOS)}")
         self.kind, self.ctl, self.frames = kind, ctl, frames
         cfg = ctl.sim.config
         self.width = (cfg.cols - 1) * cfg.spacing
         self.height = (cfg.rows - 1) * cfg.spacing
+        self.hung_at: float | None = None  # simulated seconds
+        self._peak = 0.0
         self._start_xy: tuple[float, float] | None = None
-        f = frames
-        self._grab, self._pull_end, self._release = int(0.30 * f), int(0.45 * f), int(0.55 * f)
-        self._wind_on, self._wind_off = int(0.65 * f), int(0.85 * f)
+        self._done: set[str] = set()
 
     def before_frame(self, i: int) -> None:
+        ctl = self.ctl
+        if i == 0:
+            pins = {"corners": "its top corners", "top": "its top row", "none": "nothing"}
+            ctl.notify(f"falling from rest, held by {pins.get(ctl.pin_label, 'its pins')}")
         if self.kind != "demo":
             return
-        ctl = self.ctl
+        if self.hung_at is None:
+            self._watch_fall(i)
+            return
+        t = ctl.sim.time - self.hung_at
         row, col = ctl.sim.config.rows - 1, 0
-        if i == 0:
-            ctl.notify("cloth hanging from its pinned corners")
-        if i == self._grab and self._release > self._grab:
+        if t >= GRAB_AT and self._once("grab"):
             p = ctl.sim.positions[row, col]
             self._start_xy = (float(p[0]), float(p[1]))
             ctl.grab_point(row, col, target=self._start_xy)
-            ctl.notify(f"mouse grab: pulling point ({row}, {col})")
-        if self._start_xy is not None and self._grab <= i < self._release:
-            s = min(1.0, (i - self._grab) / max(1, self._pull_end - self._grab))
+            ctl.notify(
+                f"the mouse pulls the bottom-left corner (k_grab {ctl.grab_stiffness:g} N/m)"
+            )
+        if self._start_xy is not None and ctl.grab is not None:
+            s = min(1.0, max(0.0, (t - GRAB_AT) / PULL_FOR))
             x0, y0 = self._start_xy
-            ctl.drag_to(x0 - 0.6 * s * self.width, y0 + 0.25 * s * self.height)
-        if i == self._release and ctl.grab is not None:
+            ctl.drag_to(x0 + PULL_X * s * self.width, y0 + PULL_Y * s * self.height)
+        if t >= RELEASE_AT and self._once("release"):
             ctl.release()
-            self._start_xy = None
-            ctl.notify("released")
-        if i == self._wind_on and ctl.sim.external_magnitude == 0:
+            ctl.notify("released: it swings back")
+        if t >= WIND_ON_AT and self._once("wind on") and ctl.sim.external_magnitude == 0:
             ctl.toggle_wind()
-        if i == self._wind_off and ctl.sim.external_magnitude > 0:
+            ctl.notify(f"random wind on: up to {ctl.wind:g} N per point")
+        if t >= WIND_OFF_AT and self._once("wind off") and ctl.sim.external_magnitude > 0:
             ctl.toggle_wind()
+            ctl.notify("wind off: it settles again")
+
+    def _once(self, event: str) -> bool:
+        if event in self._done:
+            return False
+        self._done.add(event)
+        return True
+
+    def _watch_fall(self, i: int) -> None:
+        late = i >= LATEST_HANG_FRACTION * self.frames
+        if not late and i % CHECK_EVERY_FRAMES:
+            return
+        v = self.ctl.sim.velocities
+        rows, cols = v.shape[:2]
+        sample = v[:: max(1, rows // SAMPLE_SIDE), :: max(1, cols // SAMPLE_SIDE)]
+        rms = float(np.sqrt(np.mean(sample.astype(np.float64) ** 2) * 2))
+        self._peak = max(self._peak, rms)
+        if late or (self._peak > 0 and rms < HUNG_SPEED_FRACTION * self._peak):
+            self.hung_at = self.ctl.sim.time
+            still = "" if not late or rms < HUNG_SPEED_FRACTION * self._peak else ", still moving"
+            self.ctl.notify(f"hanging after {self.hung_at:.1f} s{still}")

@@ -1,10 +1,18 @@
-"""Capture a run frame by frame without Qt, and replay it into the recorder.
+"""Run the recording's scene without Qt on any machine, and replay it into a video here.
 
-A GPU machine without a display, Qt or Mesa can still make the CUDA video: ``softbody
-trace --backend cuda`` runs the same scripted scene as ``softbody record`` through the
-same Controller, timing the physics alone, and writes every frame's state to an .npz;
-``softbody record --replay TRACE.npz`` then draws those frames here with the readout
-(backend, threads, measured steps/s) of the machine that ran them.
+``softbody trace`` runs the scripted scene through the Controller, as ``softbody
+record`` would, on any engine (a GPU machine without display or Qt will do), and
+saves what the replay needs to run it again: the configuration, each frame's step
+count and inputs (gravity, wind, the mouse's grab), a fingerprint of each frame's
+positions (a grid of at most 16 x 16 sample points), and where and how fast it ran
+(the device's name, the engine's sustained speed on this grid, each frame's physics
+time). A 1024x1024 run's trace is a few hundred kB where its positions would be
+gigabytes.
+
+``softbody record --replay`` runs the same steps with the same inputs on the CPU
+engine here, checks every frame against the fingerprint (the CUDA engine is
+bit-identical to the CPU engine, so they agree exactly), and films it with the
+tracing machine's engine, device and speed in the readout.
 """
 
 from __future__ import annotations
@@ -12,23 +20,52 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .. import Config, Simulation, __version__
-from .controller import Controller, Grab, PhysicsRate
+from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
+from .controller import Controller
+from .engine import EngineInfo
+from .pacing import Pacer, video_steps
 from .scenario import Scenario
+from .source import Grab
 
-TRACE_FORMAT = 1
+TRACE_FORMAT = 2
+FINGERPRINT_SIDE = 16  # sample points per side of the fingerprint
+FINGERPRINT_TOLERANCE_M = 1e-4  # a replay further than this from the trace is refused
+SPEED_MIN_SECONDS = 0.3  # the sustained-speed measurement steps at least this long
+REPLAYABLE = ("cpu", "cuda")  # bit-identical engines: the CPU replays them exactly
 
 
-def real_time_substeps(fps: float, dt: float) -> int:
-    """Steps per frame that make a video at fps play the simulation in real time."""
-    return max(1, round(1.0 / (fps * dt)))
+class TraceDiverged(SimulationDiverged):
+    """The traced or recorded run diverged: no file is written."""
+
+
+def fingerprint_index(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the sample grid (edges included)."""
+    r = np.unique(np.linspace(0, rows - 1, min(rows, FINGERPRINT_SIDE)).round().astype(int))
+    c = np.unique(np.linspace(0, cols - 1, min(cols, FINGERPRINT_SIDE)).round().astype(int))
+    return r, c
+
+
+def sustained_speed(cfg: Config, backend: str, threads: int | None) -> float:
+    """Steps per second of one long step() call on a fresh simulation of this grid."""
+    sim = Simulation(cfg, backend=backend, threads=threads)
+    try:
+        sim.step(5)  # warm-up: pools, kernels, caches
+        n = 8
+        while True:
+            t0 = time.perf_counter()
+            sim.step(n)
+            seconds = time.perf_counter() - t0
+            if seconds >= SPEED_MIN_SECONDS or n >= 1 << 22:
+                return n / seconds
+            n *= 4
+    except SimulationDiverged:
+        return 0.0
 
 
 @dataclass(frozen=True)
@@ -36,17 +73,16 @@ class CaptureResult:
     path: Path
     frames: int
     steps: int
-    physics_seconds: float
-    backend: str
-    threads: int | None
+    engine: EngineInfo
+    speed: float  # sustained steps/s
     points: int
+    dt: float
 
     def summary(self) -> str:
-        rate = self.steps / self.physics_seconds if self.physics_seconds > 0 else 0.0
         return (
-            f"wrote {self.path}: {self.frames} frames, {self.steps} steps on {self.backend} "
-            f"(threads {self.threads}), physics alone {rate:.0f} steps/s = "
-            f"{rate * self.points:.3g} point-steps/s"
+            f"wrote {self.path}: {self.frames} frames, {self.steps} steps on the "
+            f"{self.engine.label}; engine alone {self.speed:,.0f} steps/s = "
+            f"{self.speed * self.points:.3g} point-steps/s ({self.speed * self.dt:,.1f}x real time)"
         )
 
 
@@ -54,194 +90,209 @@ def capture(
     cfg: Config,
     out: str | os.PathLike,
     *,
-    seconds: float = 10.0,
+    seconds: float = 15.0,
     fps: float = 30.0,
     backend: str = "cpu",
     threads: int | None = None,
     substeps: int | None = None,
+    time_scale: float = 1.0,
     grab_stiffness: float | None = None,
     wind: float | None = None,
     scenario: str = "demo",
 ) -> CaptureResult:
-    """Run round(seconds * fps) frames of the scenario and save each frame's state."""
+    """Run round(seconds * fps) frames of the scenario and save the trace."""
     path = Path(out)
     if path.suffix != ".npz":
-        raise ValueError(f"out={str(path)!r}: a trace is an .npz file")
-    frames = round(seconds * fps)
-    if frames < 1:
-        raise ValueError(f"seconds * fps = {seconds * fps:g} frames: need at least one")
-    if substeps is None:
-        substeps = real_time_substeps(fps, cfg.dt)
+        raise ConfigError("out", str(path), "a file name ending in .npz")
+    if backend not in REPLAYABLE:
+        raise ConfigError(
+            "backend",
+            backend,
+            f"one of {', '.join(REPLAYABLE)}: a replay re-runs the trace on "
+            "the CPU engine, which only the bit-identical engines match",
+        )
+    frames = _frame_count(seconds, fps)
     sim = Simulation(cfg, backend=backend, threads=threads)
-    ctl = Controller(
-        sim, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind, cpu_threads=threads
-    )
+    ctl = Controller(sim, grab_stiffness=grab_stiffness, wind=wind, cpu_threads=threads)
     ctl.message_seconds = math.inf
     script = Scenario(scenario, ctl, frames)
-    rows, cols = cfg.shape
-    positions = np.empty((frames, rows, cols, 2), np.float32)
-    pinned = np.empty((frames, rows, cols), bool)
-    step_count = np.empty(frames, np.int64)
-    physics_s = np.empty(frames, np.float64)
-    gravity = np.empty(frames, bool)
-    wind_n = np.empty(frames, np.float64)
-    grab = np.full((frames, 4), np.nan)  # row, col, target x, target y
-    messages, pin_labels = [], []
+    rows_i, cols_i = fingerprint_index(*cfg.shape)
+    log = _FrameLog(frames, len(rows_i), len(cols_i))
     for i in range(frames):
         script.before_frame(i)
+        log.inputs(i, ctl)
+        n = substeps or video_steps(i, fps, cfg.dt, time_scale)
         t0 = time.perf_counter()
-        ctl.advance()
-        physics_s[i] = time.perf_counter() - t0
-        s = ctl.sim
-        positions[i] = s.positions
-        pinned[i] = s.pinned
-        step_count[i] = s.step_count
-        gravity[i] = s.gravity_enabled
-        wind_n[i] = s.external_magnitude
-        if ctl.grab is not None:
-            grab[i] = (ctl.grab.row, ctl.grab.col, *ctl.grab.target)
-        messages.append(ctl.message)
-        pin_labels.append(ctl.pin_label)
+        ctl.advance(n)
+        log.physics_seconds[i] = time.perf_counter() - t0
+        if ctl.diverged:
+            raise TraceDiverged(
+                ctl.sim.step_count, f"the traced run {ctl.diverged} No trace written."
+            )
+        log.outputs(i, ctl, rows_i, cols_i)
+    speed = sustained_speed(cfg, backend, threads)
     meta = {
         "format": TRACE_FORMAT,
         "config": cfg.to_dict(),
-        "backend": sim.backend,
-        "threads": sim.threads,
+        "engine": ctl.engine.to_dict(),
         "fps": fps,
-        "substeps": substeps,
+        "time_scale": time_scale,
         "scenario": scenario,
         "grab_stiffness": ctl.grab_stiffness,
         "wind": ctl.wind,
-        "host": platform.node(),
+        "speed_steps_per_s": speed,
         "softbody": __version__,
+        "fingerprint_rows": rows_i.tolist(),
+        "fingerprint_cols": cols_i.tolist(),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(
-        path,
-        meta=np.array(json.dumps(meta)),
-        positions=positions,
-        pinned=pinned,
-        step_count=step_count,
-        physics_seconds=physics_s,
-        gravity_enabled=gravity,
-        external_magnitude=wind_n,
-        grab=grab,
-        message=np.array(messages, dtype=str),
-        pin_label=np.array(pin_labels, dtype=str),
-    )
+    np.savez_compressed(path, meta=np.array(json.dumps(meta)), **log.arrays())
     return CaptureResult(
         path=path,
         frames=frames,
-        steps=int(step_count[-1]),
-        physics_seconds=float(physics_s.sum()),
-        backend=sim.backend,
-        threads=sim.threads,
+        steps=int(log.steps.sum()),
+        engine=ctl.engine,
+        speed=speed,
         points=cfg.points,
+        dt=cfg.dt,
     )
 
 
+def _frame_count(seconds: float, fps: float) -> int:
+    frames = round(seconds * fps)
+    if frames < 1:
+        raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
+    return frames
+
+
+class _FrameLog:
+    """Per-frame arrays of a trace: the inputs before, the results after each frame."""
+
+    def __init__(self, frames: int, fr: int, fc: int) -> None:
+        self.steps = np.zeros(frames, np.int64)
+        self.physics_seconds = np.zeros(frames, np.float64)
+        self.gravity_enabled = np.zeros(frames, bool)
+        self.external_magnitude = np.zeros(frames, np.float64)
+        self.grab = np.full((frames, 4), np.nan)  # row, col, target x, target y
+        self.pin_label = [""] * frames
+        self.message = [""] * frames
+        self.fingerprint = np.zeros((frames, fr, fc, 2), np.float32)
+
+    def inputs(self, i: int, ctl: Controller) -> None:
+        s = ctl.sim
+        self.gravity_enabled[i] = s.gravity_enabled
+        self.external_magnitude[i] = s.external_magnitude
+        if ctl.grab is not None:
+            self.grab[i] = (ctl.grab.row, ctl.grab.col, *ctl.grab.target)
+        self.pin_label[i] = ctl.pin_label
+
+    def outputs(self, i: int, ctl: Controller, rows_i, cols_i) -> None:
+        self.steps[i] = ctl.steps_last_frame
+        self.message[i] = ctl.message
+        self.fingerprint[i] = ctl.sim.positions[np.ix_(rows_i, cols_i)]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "steps": self.steps,
+            "physics_seconds": self.physics_seconds,
+            "gravity_enabled": self.gravity_enabled,
+            "external_magnitude": self.external_magnitude,
+            "grab": self.grab,
+            "pin_label": np.array(self.pin_label, dtype=str),
+            "message": np.array(self.message, dtype=str),
+            "fingerprint": self.fingerprint,
+        }
+
+
 class Trace:
-    """A captured run, loaded."""
+    """A captured run, loaded and checked."""
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
-        with np.load(self.path, allow_pickle=False) as data:
-            self.meta = json.loads(str(data["meta"]))
-            if self.meta.get("format") != TRACE_FORMAT:
-                raise ValueError(
-                    f"{path}: trace format {self.meta.get('format')} is not {TRACE_FORMAT}"
-                )
-            self.arrays = {k: data[k] for k in data.files if k != "meta"}
+        try:
+            with np.load(self.path, allow_pickle=False) as data:
+                self.meta = json.loads(str(data["meta"]))
+                self.arrays = {k: data[k] for k in data.files if k != "meta"}
+        except (OSError, ValueError, KeyError, EOFError) as exc:
+            if isinstance(exc, FileNotFoundError):
+                raise
+            raise StateError(f"{self.path} is not a softbody trace: {exc}") from None
+        if self.meta.get("format") != TRACE_FORMAT:
+            raise StateError(
+                f"{self.path}: trace format {self.meta.get('format')} is not {TRACE_FORMAT} "
+                "(trace it again with this version)"
+            )
         self.config = Config(**self.meta["config"])
-        self.frames = len(self.arrays["positions"])
+        self.frames = len(self.arrays["steps"])
         self.fps = float(self.meta["fps"])
+        self.engine = EngineInfo.from_dict(self.meta["engine"])
 
 
-class _ReplayState:
-    """The read side of a Simulation, frame by frame from a trace (what the window reads)."""
+class ReplayController(Controller):
+    """Re-runs a trace on the CPU engine here, one traced frame per advance(), each
+    checked against the trace's fingerprint; the readout shows the tracing machine's
+    engine and speed."""
 
-    def __init__(self, trace: Trace) -> None:
-        self._t = trace
-        self.config = trace.config
-        self.shape = trace.config.shape
-        self.backend = trace.meta["backend"]
-        self.threads = trace.meta["threads"]
-        self.index = 0
-
-    def _a(self, name):
-        return self._t.arrays[name][self.index]
-
-    @property
-    def positions(self) -> np.ndarray:
-        return self._a("positions").copy()
-
-    @property
-    def pinned(self) -> np.ndarray:
-        return self._a("pinned").copy()
-
-    @property
-    def step_count(self) -> int:
-        return int(self._a("step_count"))
-
-    @property
-    def time(self) -> float:
-        return self.step_count * self.config.dt
-
-    @property
-    def gravity_enabled(self) -> bool:
-        return bool(self._a("gravity_enabled"))
-
-    @property
-    def external_magnitude(self) -> float:
-        return float(self._a("external_magnitude"))
-
-
-class ReplayController:
-    """Stands in for a Controller: each advance() shows the next captured frame."""
-
-    def __init__(self, trace: Trace) -> None:
+    def __init__(self, trace: Trace, threads: int | None = None) -> None:
+        meta = trace.meta
+        sim = Simulation(trace.config, backend="cpu", threads=threads)
+        super().__init__(
+            sim,
+            grab_stiffness=meta["grab_stiffness"],
+            wind=meta["wind"],
+            pacer=Pacer(trace.config.dt, substeps=1),
+        )
         self.trace = trace
-        self.sim = _ReplayState(trace)
-        self.substeps = int(trace.meta["substeps"])
-        self.grab_stiffness = float(trace.meta["grab_stiffness"])
-        self.wind = float(trace.meta["wind"])
-        self.colour_by_strain = True
-        self.show_help = False
-        self.paused = False
-        self.diverged: str | None = None
-        self.physics_rate = PhysicsRate()
-        host = trace.meta.get("host") or "another machine"
-        self.measured_on = f"on {host} while capturing"
-        self._started = False
+        self._engine = trace.engine
+        self.measured_on = trace.engine.host or "the tracing machine"
+        self.index = -1
+        self.max_deviation = 0.0
+        self._rows = np.asarray(meta["fingerprint_rows"])
+        self._cols = np.asarray(meta["fingerprint_cols"])
 
     @property
-    def _i(self) -> int:
-        return self.sim.index
-
-    @property
-    def grab(self) -> Grab | None:
-        row, col, x, y = self.trace.arrays["grab"][self._i]
-        if np.isnan(row):
-            return None
-        return Grab(int(row), int(col), (float(x), float(y)))
+    def engine_speed(self) -> float:
+        return float(self.trace.meta["speed_steps_per_s"])
 
     @property
     def message(self) -> str:
-        return str(self.trace.arrays["message"][self._i])
+        return str(self.trace.arrays["message"][self.index]) if self.index >= 0 else ""
 
-    @property
-    def pin_label(self) -> str:
-        return str(self.trace.arrays["pin_label"][self._i])
-
-    def advance(self) -> int:
-        """Move to the next frame (the first call shows frame 0); returns its steps."""
-        if self._started:
-            if self._i + 1 >= self.trace.frames:
-                return 0
-            self.sim.index += 1
-        self._started = True
+    def advance(self, steps: int | None = None) -> int:
+        """The next traced frame (the first call runs frame 0); 0 past the end."""
         a = self.trace.arrays
-        i = self._i
-        steps = int(a["step_count"][i] - (a["step_count"][i - 1] if i else 0))
-        self.physics_rate.add(steps, float(a["physics_seconds"][i]))
-        return steps
+        i = self.index + 1
+        if i >= self.trace.frames:
+            self.steps_last_frame = 0
+            return 0
+        self.index = i
+        self._apply_inputs(i)
+        done = super().advance(int(a["steps"][i]))
+        if self.diverged:
+            raise StateError(f"the replay stopped at frame {i}: {self.diverged}")
+        got = self.sim.positions[np.ix_(self._rows, self._cols)]
+        deviation = float(np.max(np.abs(got.astype(np.float64) - a["fingerprint"][i])))
+        self.max_deviation = max(self.max_deviation, deviation)
+        if not deviation <= FINGERPRINT_TOLERANCE_M:
+            raise StateError(
+                f"the replay of {self.trace.path} left the traced run at frame {i}: positions "
+                f"differ by {deviation:.3g} m (> {FINGERPRINT_TOLERANCE_M:g}); was it traced "
+                "with another softbody version?"
+            )
+        return done
+
+    def _apply_inputs(self, i: int) -> None:
+        a = self.trace.arrays
+        sim = self.sim
+        label = str(a["pin_label"][i])
+        if label != self.pin_label and label in ("corners", "top", "none"):
+            self.set_pin_mode(label)
+        sim.gravity_enabled = bool(a["gravity_enabled"][i])
+        sim.external_magnitude = float(a["external_magnitude"][i])
+        row, col, x, y = a["grab"][i]
+        if np.isnan(row):
+            self.release()
+        elif self.grab is None or (self.grab.row, self.grab.col) != (int(row), int(col)):
+            self.grab_point(int(row), int(col), (float(x), float(y)))
+        else:
+            self.grab = Grab(int(row), int(col), (float(x), float(y)))

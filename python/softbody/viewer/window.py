@@ -1,34 +1,36 @@
-"""The interactive window: owns the GL items, a frame timer, keys, mouse and readout."""
+"""The interactive window: draws straight into its own surface, runs the frame loop,
+and turns keys and mouse into Controller calls.
+
+A QOpenGLWindow with no partial updates paints into the window's back buffer and
+swaps; a QOpenGLWidget (pyqtgraph's GLViewWidget) paints into an offscreen
+framebuffer that Qt then composes into the window, which on a software rasteriser
+cost more than the drawing itself. Each frame: the controller's physics, the new
+positions into the renderer, a repaint; the next frame starts when that one has
+been swapped to the screen.
+"""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
 
-from PySide6 import QtCore, QtGui
+import numpy as np
+from PySide6 import QtCore, QtGui, QtOpenGL
 
-from .. import grid
+from .camera import ZOOM_PER_WHEEL_STEP
 from .controller import Controller
-from .geometry import BACKGROUND, bounds
-from .readout import RateMeter, help_lines, readout_lines
-from .recorder import VideoWriter, qimage_to_rgb
-from .scene import ClothScene
-from .view import ZOOM_PER_WHEEL_STEP, OrthoView
+from .framerate import FrameMeter
+from .recorder import RecordingError, VideoWriter
+from .stage import Stage
 
 Qt = QtCore.Qt
 PICK_RADIUS_PX = 18.0  # a press this close (in pixels) to a point grabs or pins it
 INTERACTIVE_RECORD_FPS = 30.0
-FONT_POINT_SIZE = 10
-READOUT_INSET_PX = 96  # fit() keeps the cloth below the readout box
-READOUT_REFRESH_S = 0.1  # the readout's rates and clock are redrawn 10 times a second
+MAX_FPS = 120.0  # a display without vsync (Xvfb) would otherwise spin the CPU
 
 
-class ViewerWindow(OrthoView):
-    """Draws a Controller's simulation and forwards the user's input to it.
-
-    Frames are paced by the display: the timer runs a frame of physics, updates the
-    items and asks for a repaint, then waits until that frame has been painted.
-    """
+class ViewerWindow(QtOpenGL.QOpenGLWindow):
+    """Draws a Controller's simulation and forwards the user's input to it."""
 
     frame_drawn = QtCore.Signal()
 
@@ -39,201 +41,170 @@ class ViewerWindow(OrthoView):
         output_dir: str | Path = ".",
         gl_renderer: str = "",
         record_fps: float = INTERACTIVE_RECORD_FPS,
+        strain_scale: float | None = None,
+        max_fps: float | None = MAX_FPS,
     ) -> None:
-        super().__init__()
+        super().__init__(QtOpenGL.QOpenGLWindow.UpdateBehavior.NoPartialUpdate)
         self.controller = controller
+        self.stage = Stage(controller, strain_scale=strain_scale)
         self.output_dir = Path(output_dir)
         self.gl_renderer = gl_renderer
         self.record_fps = record_fps
-        self.setWindowTitle("softbody")
-        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
-        self.setBackgroundColor(tuple(int(255 * c) for c in BACKGROUND))
-        sim = controller.sim
-        self.scene = ClothScene(self, *sim.shape, sim.config.rest_length)
-        self.auto_fit = True
-        self.inset_top_px = READOUT_INSET_PX
-        self.frames_drawn = 0
-        self.fps_meter = RateMeter()
-        self.steps_meter = RateMeter()
-        self.timings = {"physics": 0.0, "scene": 0.0, "paint": 0.0}
+        self.max_fps = max_fps
+        self.setTitle("softbody")
+        self.meter = FrameMeter()
         self.recorder: VideoWriter | None = None
-        self.video_fps: float | None = None  # set when rendering a video offscreen
         self.last_saved: Path | None = None
-        self._awaiting_paint = False
+        self._running = False
+        self._loop_frame = False  # the frame in flight is the loop's (not a repaint)
+        self._frame_started = 0.0
+        self._physics_s = self._scene_s = self._paint_s = 0.0
+        self._capture: np.ndarray | None = None  # the last frame read back (recording)
+        self._want_capture = False
         self._drag: str | None = None  # "grab", "pan" or None
         self._last_mouse = (0.0, 0.0)
-        self._font = QtGui.QFont("monospace", FONT_POINT_SIZE)
-        self._font.setStyleHint(QtGui.QFont.StyleHint.TypeWriter)
-        self._timer = QtCore.QTimer(self)
-        self._timer.setInterval(0)
-        self._timer.timeout.connect(self._on_timer)
-        self._positions = sim.positions
         self._framed = False
-        self.readout_interval_s = READOUT_REFRESH_S  # 0: refresh every frame (recording)
-        self._readout_lines: list[str] = []
-        self._readout_time = -1e9
-        self._readout_dirty = True
-        self._text_cache: dict[tuple, QtGui.QImage] = {}
-        self.scene.sync(self._positions, sim.pinned, None, controller.colour_by_strain)
+        self.frameSwapped.connect(self._on_swapped)
+
+    # --- what tests and callers use ------------------------------------------------
+    @property
+    def camera(self):
+        return self.stage.camera
+
+    @property
+    def frames_drawn(self) -> int:
+        return self.meter.frames
+
+    @property
+    def auto_fit(self) -> bool:
+        return self.stage.auto_fit
+
+    def screen_to_world(self, px: float, py: float) -> tuple[float, float]:
+        return self.camera.screen_to_world(px, py)
+
+    def world_to_screen(self, x: float, y: float) -> tuple[float, float]:
+        return self.camera.world_to_screen(x, y)
+
+    def world_rect(self):
+        return self.camera.world_rect()
+
+    def world_per_pixel(self) -> float:
+        return self.camera.world_per_pixel()
+
+    def readout_text(self) -> list[str]:
+        r = self._readout()
+        return [*r.lines, *([r.alert] if r.alert else [])]
 
     # --- the frame loop ----------------------------------------------------------
     def start(self) -> None:
-        self._timer.start()
+        self._running = True
+        self._next_frame()
 
     def stop(self) -> None:
-        self._timer.stop()
+        self._running = False
 
     @property
     def running(self) -> bool:
-        return self._timer.isActive()
+        return self._running
 
-    def _on_timer(self) -> None:
-        if self._awaiting_paint and self.isVisible():
+    def _next_frame(self) -> None:
+        if not self._running:
             return
+        self._frame_started = time.perf_counter()
+        self._loop_frame = True
         self.advance_frame()
-        if self.recorder is not None:
-            self._record_frame()
-        self._awaiting_paint = True
-        self.update()
 
     def advance_frame(self) -> int:
-        """One frame: the controller's physics steps, then the items' new data."""
+        """One frame's physics, then the new state into the stage."""
         t0 = time.perf_counter()
         steps = self.controller.advance()
         t1 = time.perf_counter()
-        self.steps_meter.add(steps)
-        self.sync_scene(readout=self.readout_interval_s <= 0)
-        self.timings["physics"] += t1 - t0
-        self.timings["scene"] += time.perf_counter() - t1
+        self.sync_scene(refresh=False)
+        self._physics_s += t1 - t0
+        self._scene_s += time.perf_counter() - t1
         return steps
 
-    def sync_scene(self, *, readout: bool = True) -> None:
-        """Push the simulation's state into the items (and, by default, the readout)."""
-        self._readout_dirty = self._readout_dirty or readout
-        ctl = self.controller
-        sim = ctl.sim
-        self._positions = sim.positions
-        self.scene.sync(self._positions, sim.pinned, ctl.grab, ctl.colour_by_strain)
-        # not while the user drags a point: the view would slide under the cursor
-        if self.auto_fit and self._drag != "grab" and self._framed:
-            b = bounds(self._positions)
-            if ctl.grab is not None:  # a scripted grab: keep its target in view too
-                x, y = ctl.grab.target
-                b = (min(b[0], x), max(b[1], x), min(b[2], y), max(b[3], y))
-            if not self.contains(*b):
-                self.grow_to(*b)
+    def sync_scene(self, *, refresh: bool = True) -> None:
+        """Push the simulation's state to the stage (``refresh``: the readout too)."""
+        self.stage.hold_view = self._drag == "grab"
+        self.stage.sync(refresh=refresh)
         self.update()
 
-    def render_frame(self) -> QtGui.QImage:
-        """Paint the current frame offscreen and return it (recording without a window)."""
-        self._awaiting_paint = True
-        return self.grabFramebuffer()
-
-    def fit_to_cloth(self) -> None:
-        self.fit(*bounds(self._positions))
-        self.auto_fit = self._framed = True
-
-    def fit_to_rest(self) -> None:
-        self.fit(*bounds(grid.rest_positions(self.controller.sim.config)))
-        self.auto_fit = self._framed = True
+    def _on_swapped(self) -> None:
+        self.meter.frame(physics=self._physics_s, scene=self._scene_s, paint=self._paint_s)
+        self._physics_s = self._scene_s = self._paint_s = 0.0
+        if self.recorder is not None and self._capture is not None:
+            try:
+                self.recorder.add(self._capture)
+            except RecordingError as exc:  # the window was resized: the video keeps its size
+                self.toggle_recording()
+                self.controller.notify(f"recording stopped: {exc}")
+        self.frame_drawn.emit()
+        if not (self._running and self._loop_frame):
+            return  # a repaint for a key or the mouse: the loop's own frame is still coming
+        self._loop_frame = False
+        wait_ms = 0
+        if self.max_fps:
+            spent = time.perf_counter() - self._frame_started
+            wait_ms = max(0, int(1e3 * (1.0 / self.max_fps - spent)))
+        QtCore.QTimer.singleShot(wait_ms, self._next_frame)
 
     # --- painting ----------------------------------------------------------------
+    def initializeGL(self) -> None:  # noqa: N802 - Qt's name
+        self.stage.initialize_gl()
+
     def resizeGL(self, w: int, h: int) -> None:  # noqa: N802 - Qt's name
-        super().resizeGL(w, h)
+        self.camera.resize(self.width(), self.height())
         if not self._framed:
             self.fit_to_rest()
 
-    def showEvent(self, ev) -> None:  # noqa: N802 - Qt's name
-        if not self._framed and self.width() > 1:
-            self.fit_to_rest()
-        super().showEvent(ev)
-
     def paintGL(self) -> None:  # noqa: N802 - Qt's name
-        if QtGui.QOpenGLContext.currentContext() is None:
-            return  # a widget being torn down: pyqtgraph's items would fail without one
         t0 = time.perf_counter()
-        super().paintGL()
-        painter = QtGui.QPainter(self)
-        try:
-            self._paint_overlay(painter)
-        finally:
-            painter.end()
-        if self._awaiting_paint:  # a new frame reached the screen (not a grab)
-            self._awaiting_paint = False
-            self.frames_drawn += 1
-            self.fps_meter.add(1)
-            self.timings["paint"] += time.perf_counter() - t0
-            self.frame_drawn.emit()
+        if not self._framed:
+            self.fit_to_rest()
+        dpr = self.devicePixelRatio()
+        self.stage.paint(self.width(), self.height(), dpr, **self._readout_args())
+        if self._want_capture:
+            w, h = int(self.width() * dpr), int(self.height() * dpr)
+            w, h = w - w % 2, h - h % 2  # H.264 needs even sizes
+            if self._capture is None or self._capture.shape[:2] != (h, w):
+                self._capture = np.empty((h, w, 3), np.uint8)
+            self.stage.renderer.read_rgb(w, h, self._capture, y0=int(self.height() * dpr) - h)
+        self._paint_s += time.perf_counter() - t0
 
-    def readout_text(self) -> list[str]:
-        rec = ""
+    def _readout_args(self) -> dict:
+        extra = ""
         if self.recorder is not None:
-            rec = f"{self.recorder.path.name} ({self.recorder.frames} frames)"
-        lines = readout_lines(
-            self.controller,
-            self.fps_meter.rate,
-            self.steps_meter.rate,
-            gl_renderer=self.gl_renderer,
-            recording=rec,
-            video_fps=self.video_fps,
-        )
-        message = self.controller.message
-        if message:
-            lines.append(message)
-        return lines
+            extra = f"REC {self.recorder.path.name} ({self.recorder.frames} frames)"
+        return {"fps": self.meter.rate, "sim_rate": self.controller.sim_rate.rate, "extra": extra}
 
-    def _paint_overlay(self, painter: QtGui.QPainter) -> None:
-        now = time.perf_counter()
-        if self._readout_dirty or now - self._readout_time >= self.readout_interval_s:
-            self._readout_lines = self.readout_text()
-            self._readout_time = now
-            self._readout_dirty = False
-        painter.drawImage(8, 8, self._text_image(self._readout_lines, self.width() - 16))
-        if self.controller.show_help:
-            img = self._text_image(help_lines(self.controller), self.width() - 16)
-            w, h = img.width() / img.devicePixelRatio(), img.height() / img.devicePixelRatio()
-            painter.drawImage(
-                int(max(8, (self.width() - w) // 2)), int(max(8, (self.height() - h) // 2)), img
-            )
+    def _readout(self):
+        return self.stage.readout(**self._readout_args())
 
-    def _text_image(self, lines: list[str], max_width: int) -> QtGui.QImage:
-        """A dark translucent box with the lines (wrapped to max_width), drawn once per text.
+    def fit_to_rest(self) -> None:
+        self.stage.fit_to_rest(self.width(), self.height())
+        self._framed = True
+        self.update()
 
-        Text goes through Qt's raster engine into an image, which the GL paint engine
-        keeps as a texture while the text stays the same: far cheaper per frame on a
-        software rasteriser than drawing glyphs through the GL engine.
-        """
-        key = (tuple(lines), max_width, self.devicePixelRatioF())
-        cached = self._text_cache.get(key)
-        if cached is not None:
-            return cached
-        fm = QtGui.QFontMetrics(self._font)
-        limit = max(max_width - 16, 80)
-        rows: list[tuple[str, bool]] = []
-        for line in lines:
-            warn = line.startswith("DIVERGED")
-            rows.extend((part, warn) for part in _wrap(line, fm, limit))
-        w = max(fm.horizontalAdvance(text) for text, _ in rows) + 16
-        h = fm.lineSpacing() * len(rows) + 10
-        dpr = self.devicePixelRatioF()
-        img = QtGui.QImage(
-            int(w * dpr), int(h * dpr), QtGui.QImage.Format.Format_ARGB32_Premultiplied
-        )
-        img.setDevicePixelRatio(dpr)
-        img.fill(QtGui.QColor(0, 0, 0, 170))
-        p = QtGui.QPainter(img)
+    def fit_to_cloth(self) -> None:
+        self.stage.fit_to_cloth()
+        self._framed = True
+        self.update()
+
+    def grab_frame(self) -> np.ndarray:
+        """What the window shows now, readout included, as uint8 (h, w, 3): painted
+        again into the back buffer and read back there, without a swap."""
+        if not self.isValid():
+            raise RuntimeError("the window has no GL context yet: show it first")
+        want = self._want_capture
+        self._want_capture = True
+        self.makeCurrent()
         try:
-            p.setRenderHint(QtGui.QPainter.RenderHint.TextAntialiasing, True)
-            p.setFont(self._font)
-            for i, (text, warn) in enumerate(rows):
-                p.setPen(QtGui.QColor(255, 110, 90) if warn else QtGui.QColor(235, 235, 235))
-                p.drawText(8, 5 + fm.ascent() + i * fm.lineSpacing(), text)
+            self.paintGL()
         finally:
-            p.end()
-        if len(self._text_cache) > 8:
-            self._text_cache.clear()
-        self._text_cache[key] = img
-        return img
+            self.doneCurrent()
+            self._want_capture = want
+        return self._capture.copy()
 
     # --- keys --------------------------------------------------------------------
     def keyPressEvent(self, ev: QtGui.QKeyEvent) -> None:  # noqa: N802 - Qt's name
@@ -244,11 +215,14 @@ class ViewerWindow(OrthoView):
             Qt.Key.Key_R: self.reset_simulation,
             Qt.Key.Key_P: ctl.cycle_pin_mode,
             Qt.Key.Key_W: ctl.toggle_wind,
-            Qt.Key.Key_Plus: ctl.faster,
-            Qt.Key.Key_Equal: ctl.faster,
-            Qt.Key.Key_Minus: ctl.slower,
-            Qt.Key.Key_Underscore: ctl.slower,
-            Qt.Key.Key_B: self.switch_backend,
+            Qt.Key.Key_Plus: ctl.more_substeps,
+            Qt.Key.Key_Equal: ctl.more_substeps,
+            Qt.Key.Key_Minus: ctl.fewer_substeps,
+            Qt.Key.Key_Underscore: ctl.fewer_substeps,
+            Qt.Key.Key_BracketRight: ctl.faster,
+            Qt.Key.Key_BracketLeft: ctl.slower,
+            Qt.Key.Key_T: ctl.real_time,
+            Qt.Key.Key_B: ctl.switch_backend,
             Qt.Key.Key_C: ctl.toggle_colour,
             Qt.Key.Key_S: self.screenshot,
             Qt.Key.Key_V: self.toggle_recording,
@@ -263,7 +237,8 @@ class ViewerWindow(OrthoView):
             super().keyPressEvent(ev)
             return
         ev.accept()
-        if ev.isAutoRepeat() and action not in (ctl.faster, ctl.slower):
+        repeatable = (ctl.more_substeps, ctl.fewer_substeps, ctl.faster, ctl.slower)
+        if ev.isAutoRepeat() and action not in repeatable:
             return
         action()
         self.sync_scene()
@@ -274,17 +249,18 @@ class ViewerWindow(OrthoView):
         self.sync_scene()
         self.fit_to_rest()
 
-    def switch_backend(self) -> None:
-        self.controller.switch_backend()
-
     def screenshot(self, path: str | Path | None = None) -> Path:
         """Save what the window shows (readout included) as a PNG; returns the path."""
+        import imageio.v3 as iio
+
         if path is None:
             path = self.output_dir / f"softbody-{time.strftime('%Y%m%d-%H%M%S')}.png"
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if not self.grabFramebuffer().save(str(path)):
-            self.controller.notify(f"could not write {path}")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            iio.imwrite(path, self.grab_frame())
+        except OSError as exc:
+            self.controller.notify(f"could not write {path}: {exc}")
         else:
             self.controller.notify(f"saved {path}")
             self.last_saved = path
@@ -293,6 +269,7 @@ class ViewerWindow(OrthoView):
     def toggle_recording(self, path: str | Path | None = None) -> None:
         if self.recorder is not None:
             rec, self.recorder = self.recorder, None
+            self._want_capture = False
             rec.close()
             self.last_saved = rec.path
             self.controller.notify(f"saved {rec.path} ({rec.frames} frames at {rec.fps:g} fps)")
@@ -300,22 +277,19 @@ class ViewerWindow(OrthoView):
         if path is None:
             path = self.output_dir / f"softbody-{time.strftime('%Y%m%d-%H%M%S')}.mp4"
         self.recorder = VideoWriter(path, self.record_fps)
+        self._want_capture = True
+        self._capture = None
         self.controller.notify(f"recording to {path}")
-
-    def _record_frame(self) -> None:
-        size = self.recorder.size
-        if size is None:  # the first frame fixes the size: even, for H.264
-            img = self.grabFramebuffer()
-            size = (img.width() - img.width() % 2, img.height() - img.height() % 2)
-            frame = qimage_to_rgb(img.copy(0, 0, *size))
-        else:
-            frame = qimage_to_rgb(self.grabFramebuffer(), size)
-        self.recorder.add(frame)
 
     def closeEvent(self, ev) -> None:  # noqa: N802 - Qt's name
         self.stop()
         if self.recorder is not None:
             self.toggle_recording()
+        if self.isValid() and self.stage.renderer is not None:
+            self.makeCurrent()
+            self.stage.renderer.release()
+            self.stage.renderer = None
+            self.doneCurrent()
         super().closeEvent(ev)
 
     # --- mouse -------------------------------------------------------------------
@@ -330,10 +304,7 @@ class ViewerWindow(OrthoView):
         radius = PICK_RADIUS_PX * self.world_per_pixel()
         button = ev.button()
         if button == Qt.MouseButton.LeftButton:
-            if self.controller.grab_at(x, y, radius):
-                self._drag = "grab"
-            else:
-                self._drag = "pan"
+            self._drag = "grab" if self.controller.grab_at(x, y, radius) else "pan"
         elif button == Qt.MouseButton.RightButton:
             self.controller.toggle_pin_at(x, y, radius)
         elif button == Qt.MouseButton.MiddleButton:
@@ -341,13 +312,17 @@ class ViewerWindow(OrthoView):
         ev.accept()
         self.sync_scene()
 
+    def mouseDoubleClickEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802 - Qt's name
+        self.mousePressEvent(ev)  # a QWindow ignores a quick second press otherwise
+
     def mouseMoveEvent(self, ev: QtGui.QMouseEvent) -> None:  # noqa: N802 - Qt's name
         p = ev.position()
         if self._drag == "grab":
             self.controller.drag_to(*self._world(ev))
         elif self._drag == "pan":
-            self.pan_pixels(p.x() - self._last_mouse[0], p.y() - self._last_mouse[1])
-            self.auto_fit = False
+            self.camera.pan_pixels(p.x() - self._last_mouse[0], p.y() - self._last_mouse[1])
+            self.stage.auto_fit = False
+            self.update()
         self._last_mouse = (p.x(), p.y())
         ev.accept()
 
@@ -363,22 +338,7 @@ class ViewerWindow(OrthoView):
         notches = ev.angleDelta().y() / 120.0
         if notches:
             p = ev.position()
-            self.zoom_at(p.x(), p.y(), ZOOM_PER_WHEEL_STEP ** (-notches))
-            self.auto_fit = False
+            self.camera.zoom_at(p.x(), p.y(), ZOOM_PER_WHEEL_STEP ** (-notches))
+            self.stage.auto_fit = False
+            self.update()
         ev.accept()
-
-
-def _wrap(line: str, fm: QtGui.QFontMetrics, limit: int) -> list[str]:
-    if fm.horizontalAdvance(line) <= limit:
-        return [line]
-    out: list[str] = []
-    current = ""
-    for word in line.split(" "):
-        trial = f"{current} {word}" if current else word
-        if current and fm.horizontalAdvance(trial) > limit:
-            out.append(current)
-            current = "  " + word
-        else:
-            current = trial
-    out.append(current)
-    return out

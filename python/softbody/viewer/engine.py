@@ -1,0 +1,73 @@
+"""What runs the physics, in words a readout can show: engine, device, threads."""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+from dataclasses import asdict, dataclass
+
+from .. import Simulation
+from ..machine import cpu_model
+
+ENGINE_NAMES = {"cpu": "CPU engine", "cuda": "CUDA engine", "cuda-fast": "CUDA engine (fast maths)"}
+
+
+@dataclass(frozen=True)
+class EngineInfo:
+    """The engine behind a run and the machine it ran on."""
+
+    backend: str
+    device: str  # the CPU model or the GPU's name
+    threads: int | None  # CPU worker threads; None on CUDA
+    host: str = ""
+    cores: int = 0
+
+    @property
+    def label(self) -> str:
+        """e.g. 'CPU engine, 2 threads · Intel Xeon 2.20GHz' or 'CUDA engine · NVIDIA H100'."""
+        name = ENGINE_NAMES.get(self.backend, f"{self.backend} engine")
+        if self.threads is not None:
+            name += f", {self.threads} thread{'s' if self.threads != 1 else ''}"
+        return f"{name} · {self.device}" if self.device else name
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> EngineInfo:
+        return cls(**{k: d[k] for k in ("backend", "device", "threads", "host", "cores") if k in d})
+
+
+def describe(sim: Simulation) -> EngineInfo:
+    """The engine a Simulation runs on, with its device named."""
+    backend = sim.backend
+    device = gpu_name(sim) if backend.startswith("cuda") else short_cpu_name(cpu_model())
+    return EngineInfo(
+        backend=backend,
+        device=device,
+        threads=sim.threads if backend == "cpu" else None,
+        host=platform.node(),
+        cores=os.cpu_count() or 0,
+    )
+
+
+def gpu_name(sim: Simulation) -> str:
+    """The name of the GPU holding the simulation's state (via CuPy; the public API has
+    no device name yet)."""
+    try:
+        import cupy
+
+        device_id = sim.device_positions.device.id
+        name = cupy.cuda.runtime.getDeviceProperties(device_id)["name"]
+    except Exception:  # noqa: BLE001 - a readout without the name beats no readout
+        return "GPU"
+    return name.decode(errors="replace") if isinstance(name, bytes) else str(name)
+
+
+def short_cpu_name(model: str) -> str:
+    """'Intel(R) Xeon(R) CPU @ 2.20GHz' -> 'Intel Xeon 2.20GHz'."""
+    text = re.sub(r"\((R|TM|tm|r)\)", "", model)
+    text = re.sub(r"\b(CPU|Processor|\d+-Core)\b", "", text)
+    text = text.replace("@", " ")
+    return " ".join(text.split())

@@ -1,0 +1,86 @@
+"""What the viewer's options may be, and why a run diverged (no Qt).
+
+The integrator, p' = p + v dt + a dt^2 / 2 with v' = (p' - p) / dt, applied to one
+point of stiffness K and damping c (a = -(K p + c v) / m), maps (p, v) by a matrix of
+determinant 1 - c dt / (2m) and trace 2 - K dt^2 / (2m) - c dt / (2m). Its eigenvalues
+stay inside the unit circle exactly when
+
+    K dt^2 / (2m)  +  c dt / m  <  4.
+
+A point of the cloth feels up to K = 8 spring_coeff: 4 along each axis from the
+springs in line (the checkerboard mode), and as much again across them once springs
+are stretched to many times their rest length. Below the limit with K = 4
+spring_coeff a relaxed grid is stable; above it with K = 8 spring_coeff nothing is.
+A grabbed point adds the mouse spring's stiffness to its own.
+"""
+
+from __future__ import annotations
+
+import os
+
+from .. import Config
+
+STABILITY_LIMIT = 4.0
+SPRING_STIFFNESS_PER_POINT = 8.0  # K = this * spring_coeff, the stretched-cloth bound
+# Threads beyond this many per core only add waiting (the spec's experiments stop at 4x).
+THREADS_PER_CORE_WARNING = 4
+
+
+def spring_term(cfg: Config, extra_stiffness: float = 0.0) -> float:
+    """K dt^2 / (2m) with K = 8 spring_coeff + extra_stiffness."""
+    k = SPRING_STIFFNESS_PER_POINT * cfg.spring_coeff + extra_stiffness
+    return k * cfg.dt * cfg.dt / (2.0 * cfg.mass)
+
+
+def damping_term(cfg: Config) -> float:
+    """c dt / m."""
+    return cfg.damping_coeff * cfg.dt / cfg.mass
+
+
+def max_grab_stiffness(cfg: Config) -> float:
+    """The mouse spring that alone reaches the limit: k·dt²/(2·mass) = 4."""
+    return 2.0 * STABILITY_LIMIT * cfg.mass / (cfg.dt * cfg.dt)
+
+
+def divergence_advice(cfg: Config, grab_stiffness: float = 0.0) -> str:
+    """Which term of the stability condition is too large, and what lowers it."""
+    s = spring_term(cfg)
+    d = damping_term(cfg)
+    g = grab_stiffness * cfg.dt * cfg.dt / (2.0 * cfg.mass)
+    total = s + d + g
+    if total < STABILITY_LIMIT:
+        return (
+            f"the stability sum K·dt²/(2·mass) + damping_coeff·dt/mass is {total:.3g} < "
+            f"{STABILITY_LIMIT:g}, so a force far larger than the springs' (a pull or the random "
+            "force) must have done it: lower it, or raise mass"
+        )
+    largest = max(
+        (s, f"8·spring_coeff·dt²/(2·mass) = {s:.3g}", "lower spring_coeff or dt, or raise mass"),
+        (d, f"damping_coeff·dt/mass = {d:.3g}", "lower damping_coeff or dt, or raise mass"),
+        (g, f"k_grab·dt²/(2·mass) = {g:.3g}", "lower the grab stiffness or dt, or raise mass"),
+    )
+    _, term, fix = largest
+    return (
+        f"{term} brings the stability sum to {total:.3g} >= {STABILITY_LIMIT:g}, "
+        f"the integrator's limit: {fix}"
+    )
+
+
+def stability_warning(cfg: Config) -> str | None:
+    """A sentence when the configuration is past the limit before anything is pulled."""
+    if spring_term(cfg) / 2.0 + damping_term(cfg) >= STABILITY_LIMIT:
+        return f"this configuration diverges: {divergence_advice(cfg)}"
+    return None
+
+
+def threads_warning(threads: int | None) -> str | None:
+    """A sentence when the CPU engine is given far more threads than the machine has cores."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    if threads is None or threads <= THREADS_PER_CORE_WARNING * cores:
+        return None
+    return (
+        f"threads={threads} on {cores} core{'s' if cores > 1 else ''}: every step waits for all "
+        f"{threads} threads, so this runs slower than threads={cores}, not faster (the spec's "
+        f"experiments use 1 to {THREADS_PER_CORE_WARNING} threads per core)"
+    )

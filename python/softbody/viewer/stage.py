@@ -1,0 +1,132 @@
+"""What a frame shows, whatever it is drawn into (the window, or the offscreen canvas
+of a recording): the camera and its framing rules, the strain scale, the readout."""
+
+from __future__ import annotations
+
+import time
+
+from .. import grid
+from .camera import Camera
+from .colours import StrainScale, sample_strains
+from .geometry import bounds
+from .overlay import TextPainter
+from .readout import help_lines, live_readout, video_readout
+from .renderer import ClothRenderer
+from .source import FrameSource
+
+READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
+READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner
+FALLEN_HINT = "the cloth fell out of view: R resets it, P pins it again"
+
+
+class Stage:
+    """Framing, colours and readout of one view of a FrameSource."""
+
+    def __init__(
+        self,
+        source: FrameSource,
+        *,
+        video_fps: float | None = None,
+        strain_scale: float | None = None,
+    ) -> None:
+        self.source = source
+        self.video_fps = video_fps  # set: the readout is a video's
+        self.camera = Camera()
+        self.strain = StrainScale(strain_scale)
+        self.text = TextPainter()
+        self.renderer: ClothRenderer | None = None
+        self.auto_fit = True
+        self.hold_view = False  # the user is dragging a point: the view must not slide
+        self.hint = ""
+        self.readout_interval_s = 0.0 if video_fps else READOUT_REFRESH_S
+        self._readout_at = -1e9
+        self._readout = None
+        self.positions = source.sim.positions
+        self.pinned = source.sim.pinned
+
+    def initialize_gl(self) -> None:
+        cfg = self.source.sim.config
+        self.renderer = ClothRenderer(cfg.rows, cfg.cols, cfg.rest_length)
+
+    # --- framing -------------------------------------------------------------------
+    def _readout_image(self, width: int, height: int, dpr: float, **readout_args):
+        """The readout's image for this size; the camera keeps the cloth below it."""
+        self.camera.resize(width, height)
+        img = self.text.readout(self.readout(**readout_args), width, height, dpr)
+        self.camera.inset_top_px = int(img.height() / dpr) + 2 * READOUT_GAP_PX
+        return img
+
+    def fit_to_rest(self, width: int | None = None, height: int | None = None) -> None:
+        if width is not None:
+            self._readout_image(width, height, 1.0)
+        self.camera.fit(bounds(grid.rest_positions(self.source.sim.config)))
+        self.auto_fit = True
+
+    def fit_to_cloth(self) -> None:
+        self.camera.fit(bounds(self.positions))
+        self.auto_fit = True
+
+    def _follow(self, pinned_any: bool) -> None:
+        """Keep a hanging cloth in view; a cloth falling free is let go, with a hint."""
+        b = bounds(self.positions)
+        grab = self.source.grab
+        if grab is not None:  # a scripted grab: keep its target in view too
+            x, y = grab.target
+            b = (min(b[0], x), max(b[1], x), min(b[2], y), max(b[3], y))
+        if pinned_any:
+            self.hint = ""
+            if self.auto_fit and not self.hold_view:
+                self.camera.follow(b)
+        else:
+            self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
+
+    # --- per frame -----------------------------------------------------------------
+    def sync(self, *, refresh: bool = False) -> None:
+        """Read the simulation's state for the next paint: positions, pins, framing,
+        colour scale (no GL: the upload happens in paint)."""
+        src = self.source
+        sim = src.sim
+        self.positions = sim.positions
+        self.pinned = sim.pinned
+        self._follow(bool(self.pinned.any()))
+        now = time.perf_counter()
+        if refresh or now - self._readout_at >= self.readout_interval_s:
+            if src.colour_by_strain:
+                self.strain.update(sample_strains(self.positions, sim.config.rest_length))
+            self._readout = None  # rebuilt at the next paint
+            self._readout_at = now
+
+    def readout(self, fps: float = 0.0, sim_rate: float = 0.0, extra: str = ""):
+        if self._readout is None:
+            src = self.source
+            if self.video_fps:
+                self._readout = video_readout(src, self.video_fps, self.strain)
+            else:
+                self._readout = live_readout(src, fps, sim_rate, self.strain, extra=extra)
+            if self.hint:
+                self._readout.lines.append(self.hint)
+        return self._readout
+
+    def paint(self, width: int, height: int, dpr: float = 1.0, **readout_args) -> None:
+        """Draw the frame into the bound framebuffer: width x height logical pixels."""
+        img = self._readout_image(width, height, dpr, **readout_args)
+        gap = int(READOUT_GAP_PX * dpr)
+        overlays = [(img, gap, gap)]
+        if self.source.show_help and not self.video_fps:
+            help_img = self.text.help(help_lines(self.source), width, height, dpr)
+            x = max(gap, (int(width * dpr) - help_img.width()) // 2)
+            y = max(gap, (int(height * dpr) - help_img.height()) // 2)
+            overlays.append((help_img, x, y))
+        r = self.renderer
+        r.set_positions(self.positions)
+        r.set_pins(self.pinned)
+        g = self.source.grab
+        r.set_grab(None if g is None else tuple(self.positions[g.row, g.col]), g and g.target)
+        r.draw(
+            self.camera.matrix(),
+            (int(width * dpr), int(height * dpr)),
+            strain_scale=self.strain.value,
+            by_strain=self.source.colour_by_strain,
+            overlays=overlays,
+            dpr=dpr,
+        )
