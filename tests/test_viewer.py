@@ -29,7 +29,7 @@ from softbody.viewer.colours import (
 from softbody.viewer.controller import Controller
 from softbody.viewer.environment import ViewerUnavailableError, check_environment
 from softbody.viewer.framerate import FrameMeter, SlidingWindow
-from softbody.viewer.geometry import nearest_point, spring_indices
+from softbody.viewer.geometry import line_stride, nearest_point, spring_indices
 from softbody.viewer.pacing import SUBSTEP_LADDER, Pacer, video_steps
 from softbody.viewer.readout import live_readout, video_readout
 from softbody.viewer.source import FrameSource
@@ -67,7 +67,7 @@ def test_cli_has_an_option_for_every_config_field():
     for command in ("view", "record", "trace"):
         dests = {a.dest for a in _sub(command)._actions}
         assert set(Config.field_names()) <= dests, command
-        assert {"backend", "threads", "substeps", "strain_scale"} <= dests
+        assert {"backend", "threads", "substeps"} <= dests
 
 
 def test_no_private_option_in_any_help():
@@ -182,6 +182,18 @@ def test_spring_index_lists_put_the_strain_vertex_last():
     assert list(v[:2]) == [4, 0]
     assert (h.reshape(-1, 2)[:, 0] - h.reshape(-1, 2)[:, 1] == 1).all()
     assert (v.reshape(-1, 2)[:, 0] - v.reshape(-1, 2)[:, 1] == 4).all()
+
+
+def test_strided_index_lists_and_the_stride_rule():
+    h, v = spring_indices(7, 9, row_stride=3, col_stride=4)
+    rows_drawn = sorted({int(i) // 9 for i in h})
+    cols_drawn = sorted({int(i) % 9 for i in v})
+    assert rows_drawn == [0, 3, 6] and cols_drawn == [0, 4, 8]
+    assert len(h) == 2 * 3 * 8 and len(v) == 2 * 3 * 6  # each drawn line is whole
+    assert line_stride(5.0, 3.0, 1) == 1  # lines 5 px apart: every spring
+    assert line_stride(1.4, 3.0, 1) == 3  # 1.4 px: every 3rd (4.2 px)
+    assert line_stride(1.2, 3.0, 3) == 3  # 3.6 px: no change, no flicker
+    assert line_stride(0.5, 3.0, 3) == 6
 
 
 def test_strain_colours_span_blue_grey_red():
@@ -459,7 +471,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     assert "paused" in text and "engine alone: idle" in text  # not a stale rate
     ctl.toggle_pause()
     ctl.advance(4)
-    video = "\n".join(video_readout(ctl, 25.0, StrainScale()).lines)
+    video = "\n".join(video_readout(ctl, sim.time, StrainScale()).lines)
     assert "CPU engine" in video and "plays at 1.0× real time" in video
     for absent in ("H: help", "frames/s", "FPS", "pins:"):
         assert absent not in video, absent
@@ -703,6 +715,22 @@ def test_readout_shows_the_state_and_scales_with_the_window(make_window, qtbot):
     large = win.stage.text.readout(win.stage.readout(), 1920, 1200)
     assert small.width() <= 480 - 16 and small.height() < 400 / 3  # a few lines, no wrap
     assert large.height() > 1.3 * small.height()  # the font grows with the window
+
+
+@pytest.mark.viewer
+def test_a_dense_cloth_draws_lines_no_closer_than_3_px_unless_asked(make_window, qtbot):
+    from PySide6.QtCore import Qt
+
+    win = make_window(Config(rows=160, cols=160), size=(320, 240))
+    win.sync_scene()
+    k = win.stage.strides[0]
+    cell_px = 1 / win.world_per_pixel()
+    assert k >= 2 and k * cell_px >= 3.0 > (k - 1) * cell_px
+    assert any(f"every {k}th row" in line for line in win.readout_text())
+    dense = (np.abs(frame_of(win) - rgb255(BACKGROUND)).max(axis=-1) > 30).mean()
+    qtbot.keyClick(win, Qt.Key.Key_A)
+    assert win.stage.strides == (1, 1) and win.stage.all_springs
+    assert (np.abs(frame_of(win) - rgb255(BACKGROUND)).max(axis=-1) > 30).mean() > dense
 
 
 @pytest.mark.viewer

@@ -16,7 +16,7 @@ from .framerate import FrameSpan
 from .pacing import video_steps
 from .recorder import RecordingError, check_video_path, gif_fps
 from .scenario import Scenario
-from .trace import TraceDiverged
+from .trace import TraceDiverged, sustained_speed
 
 WARMUP_FRAMES = 20
 FRAME_TIMEOUT_MS = 10_000  # the bench's frame must be swapped within this
@@ -85,6 +85,7 @@ def view(
     grab_stiffness: float | None = None,
     wind: float | None = None,
     strain_scale: float | None = None,
+    all_springs: bool = False,
     size: tuple[int, int] = (1024, 800),
     output_dir: str | Path = ".",
     benchmark_frames: int | None = None,
@@ -107,6 +108,7 @@ def view(
         gl_renderer=info.renderer,
         strain_scale=strain_scale,
         max_fps=None if benchmark_frames else MAX_FPS,
+        all_springs=all_springs,
     )
     win.resize(*size)
     bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None
@@ -169,6 +171,7 @@ def record(
     grab_stiffness: float | None = None,
     wind: float | None = None,
     strain_scale: float | None = None,
+    all_springs: bool = False,
     scenario: str = "demo",
 ) -> RecordResult:
     """Render round(seconds * fps) frames of a scripted scene offscreen to MP4 or GIF.
@@ -183,6 +186,7 @@ def record(
         raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
     ctl = _controller(cfg, backend, threads, grab_stiffness=grab_stiffness, wind=wind)
     ctl.message_seconds = math.inf  # captions stay until the next one
+    ctl.sustained_speed = sustained_speed(cfg, backend, threads)
     script = Scenario(scenario, ctl, frames)
 
     def step_frame(i: int) -> None:
@@ -191,7 +195,7 @@ def record(
         if ctl.diverged:
             raise TraceDiverged(ctl.sim.step_count, f"the recorded run {ctl.diverged}")
 
-    return _render(ctl, path, frames, fps, size, step_frame, strain_scale, note)
+    return _render(ctl, path, frames, fps, size, step_frame, strain_scale, all_springs, note)
 
 
 def record_replay(
@@ -200,6 +204,7 @@ def record_replay(
     *,
     size: tuple[int, int] = (960, 720),
     strain_scale: float | None = None,
+    all_springs: bool = False,
 ) -> RecordResult:
     """Film a trace from ``softbody trace`` (any engine, any machine), re-run here."""
     from .trace import ReplayController, Trace
@@ -214,7 +219,9 @@ def record_replay(
         )
     environment.application()
     ctl = ReplayController(trace)
-    result = _render(ctl, path, trace.frames, fps, size, lambda i: ctl.advance(), strain_scale, "")
+    result = _render(
+        ctl, path, trace.frames, fps, size, lambda i: ctl.advance(), strain_scale, all_springs, ""
+    )
     deviation = f"; matched the trace's states within {ctl.max_deviation:.3g} m"
     return dataclasses.replace(result, note=result.note + deviation)
 
@@ -225,12 +232,16 @@ def _video_fps(path: Path, fps: float) -> tuple[float, str]:
     return gif_fps(fps), f" (a GIF plays 100/n fps: {fps:g} became {gif_fps(fps):.4g})"
 
 
-def _render(ctl, path: Path, frames, fps, size, step_frame, strain_scale, note) -> RecordResult:
+def _render(
+    ctl, path: Path, frames, fps, size, step_frame, strain_scale, all_springs, note
+) -> RecordResult:
     from .offscreen import OffscreenCanvas
     from .recorder import VideoWriter
 
     environment.check_opengl()
-    canvas = OffscreenCanvas(ctl, size, video_fps=fps, strain_scale=strain_scale)
+    canvas = OffscreenCanvas(
+        ctl, size, video_fps=fps, strain_scale=strain_scale, all_springs=all_springs
+    )
     t0 = time.perf_counter()
     try:
         with VideoWriter(path, fps, size) as writer:

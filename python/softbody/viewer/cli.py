@@ -102,7 +102,7 @@ def register(subparsers) -> None:
         epilog=EXIT_CODES,
     )
     add_config_options(trace)
-    _add_run_options(trace, live=False)
+    _add_run_options(trace, live=False, drawn=False)
     trace.add_argument(
         "--out", required=True, type=Path, metavar="TRACE", help="output trace, .npz"
     )
@@ -179,7 +179,7 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return Config(**given)
 
 
-def _add_run_options(parser: argparse.ArgumentParser, *, live: bool) -> None:
+def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool = True) -> None:
     group = parser.add_argument_group("running")
     group.add_argument(
         "--backend",
@@ -218,6 +218,8 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool) -> None:
         help="random external force the W key switches on, N (default: "
         f"external_magnitude if set, else {WIND_PER_WEIGHT:g} x mass x gravity)",
     )
+    if not drawn:
+        return
     group.add_argument(
         "--strain-scale",
         type=_positive_float,
@@ -225,6 +227,12 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool) -> None:
         metavar="S",
         help="strain at which a spring is fully red (stretched) or blue (compressed), "
         "e.g. 0.05 for 5%% (default: follows the cloth)",
+    )
+    group.add_argument(
+        "--all-springs",
+        action="store_true",
+        help="draw every spring however dense (default: where springs would be under 3 "
+        "pixels apart, those of every k-th row and column, which avoids moire)",
     )
 
 
@@ -250,6 +258,7 @@ def run_view(args: argparse.Namespace) -> int:
             grab_stiffness=args.grab_stiffness,
             wind=args.wind,
             strain_scale=args.strain_scale,
+            all_springs=args.all_springs,
             size=size,
             output_dir=args.output_dir,
             benchmark_frames=args.benchmark_frames,
@@ -285,6 +294,7 @@ def run_record(args: argparse.Namespace) -> int:
                 grab_stiffness=args.grab_stiffness,
                 wind=args.wind,
                 strain_scale=args.strain_scale,
+                all_springs=args.all_springs,
                 scenario=args.scenario,
             )
     except (SoftbodyError, OSError) as exc:

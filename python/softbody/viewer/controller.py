@@ -107,6 +107,7 @@ class Controller:
         self.message_seconds = MESSAGE_SECONDS
         self.steps_last_frame = 0
         self.measured_on = ""  # a replay's: the machine the physics was timed on
+        self.sustained_speed: float | None = None  # steps/s of one long step(); videos show it
         self._message = ""
         self._message_until = 0.0
         self._backends: list[str] | None = None
@@ -121,7 +122,9 @@ class Controller:
 
     @property
     def engine_speed(self) -> float:
-        return self._speed.ratio
+        """Steps per second of the physics: measured once in one long step() call where
+        a video set it, else over the frames of the last second (calls included)."""
+        return self.sustained_speed or self._speed.ratio
 
     @property
     def substeps(self) -> int:

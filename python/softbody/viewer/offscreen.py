@@ -20,11 +20,13 @@ class OffscreenCanvas:
         *,
         video_fps: float | None = None,
         strain_scale: float | None = None,
+        all_springs: bool = False,
     ) -> None:
         from .environment import ViewerUnavailableError
 
         self.width, self.height = size
         self.stage = Stage(source, video_fps=video_fps, strain_scale=strain_scale)
+        self.stage.all_springs = all_springs
         self._context = QtGui.QOpenGLContext()
         self._context.setShareContext(QtGui.QOpenGLContext.globalShareContext())
         self._surface = QtGui.QOffscreenSurface()
@@ -46,6 +48,7 @@ class OffscreenCanvas:
         self._context.makeCurrent(self._surface)
         try:
             self._fbo.bind()
+            self.stage.video_frames += 1
             self.stage.sync(refresh=True)
             self.stage.paint(self.width, self.height)
             self.stage.renderer.read_rgb(self.width, self.height, self._frame)

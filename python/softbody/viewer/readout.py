@@ -75,17 +75,16 @@ def live_readout(
         f"t = {sim.time:.2f} s · gravity {'on' if sim.gravity_enabled else 'off'}"
         f" · wind {f'{wind:g} N' if wind > 0 else 'off'} · pins: {src.pin_label}"
     )
-    lines = [engine_line(src), pace, speed_line(src), state]
-    status = [s for s in (extra, _grab_text(src)) if s]
-    status.append("H: help")
-    lines.append(" · ".join(status))
+    status = " · ".join(s for s in (state, extra, _grab_text(src), "H: help") if s)
+    lines = [engine_line(src), pace, speed_line(src), status]
     return _with_message(src, lines, strain)
 
 
-def video_readout(src: FrameSource, video_fps: float, strain: StrainScale) -> Readout:
-    """A video frame's readout: what ran, how fast, the colours and the caption."""
+def video_readout(src: FrameSource, video_seconds: float, strain: StrainScale) -> Readout:
+    """A video frame's readout: what ran, how fast, the colours and the caption.
+    ``video_seconds``: how far into the video this frame is (its end)."""
     sim = src.sim
-    pace = src.steps_last_frame * sim.config.dt * video_fps if src.steps_last_frame else 0
+    pace = sim.time / video_seconds if video_seconds > 0 else 0.0
     where = f", measured on {src.measured_on}" if src.measured_on else ""
     lines = [
         engine_line(src),
@@ -123,6 +122,7 @@ def help_lines(src: FrameSource) -> list[str]:
         "  + / -      fix the physics steps per frame (more / fewer)",
         "  B          next engine: CPU -> CUDA (-> CUDA fast) -> CPU, state kept",
         "  C          colour springs by strain / plain",
+        "  A          draw every spring, however dense (default: lines 3 px apart at least)",
         "  S          screenshot (PNG)      V   start / stop recording (MP4)",
         "  F          fit the view to the cloth",
         "  H          this help             Esc / Q   quit",

@@ -138,12 +138,10 @@ class ClothRenderer:
         self._tex = GL.glGenTextures(1)
         GL.glBindTexture(GL.GL_TEXTURE_BUFFER, self._tex)
         GL.glTexBuffer(GL.GL_TEXTURE_BUFFER, GL.GL_RG32F, self._vbo)
-        horizontal, vertical = spring_indices(rows, cols)
-        self._lists = ((1, 0, len(horizontal)), (cols, len(horizontal), len(vertical)))
         self._ibo = GL.glGenBuffers(1)
         GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, self._ibo)
-        both = np.concatenate([horizontal, vertical])
-        GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, both.nbytes, both, GL.GL_STATIC_DRAW)
+        self.strides = (0, 0)
+        self.set_strides(1, 1)
 
         # pins: their own index list over the same vertices, rebuilt when the mask changes
         self._pin_vao = GL.glGenVertexArrays(1)
@@ -182,6 +180,20 @@ class ClothRenderer:
         GL.glBindVertexArray(0)
 
     # --- per frame ------------------------------------------------------------------
+    def set_strides(self, row_stride: int, col_stride: int) -> None:
+        """Draw the horizontal springs of every row_stride-th row and the vertical ones
+        of every col_stride-th column (1, 1: every spring)."""
+        if (row_stride, col_stride) == self.strides:
+            return
+        self.strides = (row_stride, col_stride)
+        horizontal, vertical = spring_indices(self.rows, self.cols, row_stride, col_stride)
+        self._lists = ((1, 0, len(horizontal)), (self.cols, len(horizontal), len(vertical)))
+        both = np.concatenate([horizontal, vertical])
+        GL.glBindVertexArray(self._vao)
+        data = both if len(both) else None
+        GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, max(both.nbytes, 4), data, GL.GL_STATIC_DRAW)
+        GL.glBindVertexArray(0)
+
     def set_positions(self, positions: np.ndarray) -> None:
         """Upload (rows, cols, 2) float32 positions."""
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self._vbo)

@@ -8,7 +8,7 @@ import time
 from .. import grid
 from .camera import Camera
 from .colours import StrainScale, sample_strains
-from .geometry import bounds
+from .geometry import bounds, line_stride
 from .overlay import TextPainter
 from .readout import help_lines, live_readout, video_readout
 from .renderer import ClothRenderer
@@ -17,6 +17,9 @@ from .source import FrameSource
 READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
 READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner
 FALLEN_HINT = "the cloth fell out of view: R resets it, P pins it again"
+# Lines closer than this on screen blur into moiré (and cost the rasteriser as much as
+# any): a denser cloth is drawn with every k-th row and column of springs.
+MIN_LINE_GAP_PX = 3.0
 
 
 class Stage:
@@ -36,9 +39,12 @@ class Stage:
         self.text = TextPainter()
         self.renderer: ClothRenderer | None = None
         self.auto_fit = True
+        self.all_springs = False  # True: every spring, however dense on screen
+        self.strides = (1, 1)
         self.hold_view = False  # the user is dragging a point: the view must not slide
         self.hint = ""
         self.readout_interval_s = 0.0 if video_fps else READOUT_REFRESH_S
+        self.video_frames = 0  # frames of the video so far, this one included
         self._readout_at = -1e9
         self._readout = None
         self.positions = source.sim.positions
@@ -79,6 +85,20 @@ class Stage:
                 self.camera.follow(b)
         else:
             self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
+        return b
+
+    def _choose_strides(self, b) -> None:
+        rows, cols = self.source.sim.shape
+        if self.all_springs:
+            self.strides = (1, 1)
+            return
+        px = 1.0 / self.camera.world_per_pixel()
+        row_px = (b[3] - b[2]) * px / max(rows - 1, 1)
+        col_px = (b[1] - b[0]) * px / max(cols - 1, 1)
+        self.strides = (
+            line_stride(row_px, MIN_LINE_GAP_PX, self.strides[0]),
+            line_stride(col_px, MIN_LINE_GAP_PX, self.strides[1]),
+        )
 
     # --- per frame -----------------------------------------------------------------
     def sync(self, *, refresh: bool = False) -> None:
@@ -88,7 +108,8 @@ class Stage:
         sim = src.sim
         self.positions = sim.positions
         self.pinned = sim.pinned
-        self._follow(bool(self.pinned.any()))
+        b = self._follow(bool(self.pinned.any()))
+        self._choose_strides(b)
         now = time.perf_counter()
         if refresh or now - self._readout_at >= self.readout_interval_s:
             if src.colour_by_strain:
@@ -100,9 +121,16 @@ class Stage:
         if self._readout is None:
             src = self.source
             if self.video_fps:
-                self._readout = video_readout(src, self.video_fps, self.strain)
+                seconds = self.video_frames / self.video_fps
+                self._readout = video_readout(src, seconds, self.strain)
             else:
                 self._readout = live_readout(src, fps, sim_rate, self.strain, extra=extra)
+            if self.strides != (1, 1):
+                kr, kc = self.strides
+                self._readout.lines.append(
+                    f"springs of {_nth(kr)} row and {_nth(kc)} column drawn"
+                    + ("" if self.video_fps else " (A: all)")
+                )
             if self.hint:
                 self._readout.lines.append(self.hint)
         return self._readout
@@ -118,6 +146,7 @@ class Stage:
             y = max(gap, (int(height * dpr) - help_img.height()) // 2)
             overlays.append((help_img, x, y))
         r = self.renderer
+        r.set_strides(*self.strides)
         r.set_positions(self.positions)
         r.set_pins(self.pinned)
         g = self.source.grab
@@ -130,3 +159,7 @@ class Stage:
             overlays=overlays,
             dpr=dpr,
         )
+
+
+def _nth(k: int) -> str:
+    return "every" if k == 1 else f"every {({2: '2nd', 3: '3rd'}).get(k, f'{k}th')}"

@@ -245,14 +245,11 @@ class ReplayController(Controller):
         self.trace = trace
         self._engine = trace.engine
         self.measured_on = trace.engine.host or "the tracing machine"
+        self.sustained_speed = float(meta["speed_steps_per_s"])
         self.index = -1
         self.max_deviation = 0.0
         self._rows = np.asarray(meta["fingerprint_rows"])
         self._cols = np.asarray(meta["fingerprint_cols"])
-
-    @property
-    def engine_speed(self) -> float:
-        return float(self.trace.meta["speed_steps_per_s"])
 
     @property
     def message(self) -> str:

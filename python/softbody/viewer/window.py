@@ -43,10 +43,12 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         record_fps: float = INTERACTIVE_RECORD_FPS,
         strain_scale: float | None = None,
         max_fps: float | None = MAX_FPS,
+        all_springs: bool = False,
     ) -> None:
         super().__init__(QtOpenGL.QOpenGLWindow.UpdateBehavior.NoPartialUpdate)
         self.controller = controller
         self.stage = Stage(controller, strain_scale=strain_scale)
+        self.stage.all_springs = all_springs
         self.output_dir = Path(output_dir)
         self.gl_renderer = gl_renderer
         self.record_fps = record_fps
@@ -224,6 +226,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             Qt.Key.Key_T: ctl.real_time,
             Qt.Key.Key_B: ctl.switch_backend,
             Qt.Key.Key_C: ctl.toggle_colour,
+            Qt.Key.Key_A: self.toggle_all_springs,
             Qt.Key.Key_S: self.screenshot,
             Qt.Key.Key_V: self.toggle_recording,
             Qt.Key.Key_F: self.fit_to_cloth,
@@ -242,6 +245,11 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             return
         action()
         self.sync_scene()
+
+    def toggle_all_springs(self) -> None:
+        self.stage.all_springs = not self.stage.all_springs
+        which = "every spring" if self.stage.all_springs else "springs as dense as the screen shows"
+        self.controller.notify(f"drawing {which}")
 
     def reset_simulation(self) -> None:
         self._drag = None
