@@ -255,9 +255,60 @@ def test_replay_films_every_traced_frame_with_the_tracing_machines_readout(gl_en
     out = tmp_path / "replay.mp4"
     result = record_replay(traced.path, out, size=(240, 180))
     assert result.frames == 12 and result.steps == traced.steps
-    assert "matched the trace's states within 0 m" in result.summary()
+    assert "matched the traces' states within 0 m" in result.summary()
     video = iio.imread(out, index=None)
     assert video.shape == (12, 180, 240, 3)
+
+
+def _with_speed(src, dst, speed: float):
+    """A copy of a trace whose engine claims another sustained speed."""
+    import json
+
+    with np.load(src) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["speed_steps_per_s"] = speed
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(dst, **arrays)
+    return dst
+
+
+@needs_cpu
+def test_a_race_shows_each_engine_where_its_speed_got_it(tmp_path):
+    from softbody.viewer.race import Race
+    from softbody.viewer.trace import Trace, capture
+
+    traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=2.0, fps=10)
+    fast = Trace(_with_speed(traced.path, tmp_path / "fast.npz", 2000.0))
+    slow = Trace(_with_speed(traced.path, tmp_path / "slow.npz", 500.0))
+    race = Race([slow, fast])
+    assert race.slowdown == pytest.approx(2.0 / (200 / 2000.0))  # 2 s of video, 0.1 s of run
+    for i in range(race.frames):
+        race.before_frame(i)
+        s, f = race.controllers
+        assert s.index <= f.index
+    assert f.index == race.frames - 1  # the fast engine finished as the video ends
+    assert 3 <= s.index <= 5  # a quarter of the way
+    assert "1 s of video = 50 ms of the engines'" in race.title
+    other = capture(Config(rows=8, cols=9), tmp_path / "o.npz", seconds=2.0, fps=10)
+    with pytest.raises(RecordingError, match="not traces of one scene"):
+        Race([fast, Trace(other.path)])
+
+
+@pytest.mark.viewer
+def test_a_race_video_has_one_panel_per_engine(gl_env, tmp_path):
+    from softbody.viewer.cli import main
+    from softbody.viewer.trace import capture
+
+    traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.0, fps=10)
+    slow = _with_speed(traced.path, tmp_path / "slow.npz", 300.0)
+    out = tmp_path / "race.mp4"
+    code = main(f"record --replay {slow} --replay {traced.path} --size 320x120 --out {out}".split())
+    assert code == 0
+    video = iio.imread(out, index=None)
+    assert video.shape == (10, 120, 320, 3)
+    left, right = video[-1, :, :160].astype(int), video[-1, :, 160:].astype(int)
+    assert np.abs(left - right).max() > 50  # the slow engine's cloth is behind
 
 
 @needs_cpu

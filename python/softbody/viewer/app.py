@@ -199,31 +199,43 @@ def record(
 
 
 def record_replay(
-    trace_path: str | Path,
+    trace_paths: str | Path | list,
     out: str | Path,
     *,
     size: tuple[int, int] = (960, 720),
     strain_scale: float | None = None,
     all_springs: bool = False,
 ) -> RecordResult:
-    """Film a trace from ``softbody trace`` (any engine, any machine), re-run here."""
+    """Film traces from ``softbody trace`` (any engine, any machine), re-run here: one
+    trace full frame; several traces of one scene side by side, started together on
+    one clock (see race.py)."""
+    from .race import Race
     from .trace import ReplayController, Trace
 
     path = check_video_path(out)
-    trace = Trace(trace_path)
-    fps, note = _video_fps(path, trace.fps)
-    if fps != trace.fps:
+    paths = trace_paths if isinstance(trace_paths, list) else [trace_paths]
+    traces = [Trace(p) for p in paths]
+    fps, note = _video_fps(path, traces[0].fps)
+    if fps != traces[0].fps:
         raise RecordingError(
-            f"the trace has {trace.fps:g} frames/s, which a GIF cannot play{note}: "
+            f"the trace has {traces[0].fps:g} frames/s, which a GIF cannot play{note}: "
             "film it as .mp4, or trace it again with --fps 25"
         )
     environment.application()
-    ctl = ReplayController(trace)
+    if len(traces) == 1:
+        ctls = [ReplayController(traces[0])]
+        step_frame = lambda i: ctls[0].advance()  # noqa: E731
+        title = ""
+    else:
+        race = Race(traces)
+        ctls, step_frame, title = race.controllers, race.before_frame, race.title
     result = _render(
-        ctl, path, trace.frames, fps, size, lambda i: ctl.advance(), strain_scale, all_springs, ""
+        ctls, path, traces[0].frames, fps, size, step_frame, strain_scale, all_springs, "", title
     )
-    deviation = f"; matched the trace's states within {ctl.max_deviation:.3g} m"
-    return dataclasses.replace(result, note=result.note + deviation)
+    worst = max(c.max_deviation for c in ctls)
+    return dataclasses.replace(
+        result, note=result.note + f"; matched the traces' states within {worst:.3g} m"
+    )
 
 
 def _video_fps(path: Path, fps: float) -> tuple[float, str]:
@@ -233,15 +245,18 @@ def _video_fps(path: Path, fps: float) -> tuple[float, str]:
 
 
 def _render(
-    ctl, path: Path, frames, fps, size, step_frame, strain_scale, all_springs, note
+    sources, path: Path, frames, fps, size, step_frame, strain_scale, all_springs, note, title=""
 ) -> RecordResult:
     from .offscreen import OffscreenCanvas
     from .recorder import VideoWriter
 
     environment.check_opengl()
+    sources = sources if isinstance(sources, list) else [sources]
     canvas = OffscreenCanvas(
-        ctl, size, video_fps=fps, strain_scale=strain_scale, all_springs=all_springs
+        sources, size, video_fps=fps, strain_scale=strain_scale, all_springs=all_springs
     )
+    for stage in canvas.stages:
+        stage.title = title
     t0 = time.perf_counter()
     try:
         with VideoWriter(path, fps, size) as writer:
@@ -253,7 +268,7 @@ def _render(
         raise
     finally:
         canvas.close()
-    sim = ctl.sim
+    sim = sources[0].sim
     return RecordResult(
         path=path,
         frames=writer.frames,
@@ -262,7 +277,7 @@ def _render(
         steps=sim.step_count,
         sim_seconds=sim.time,
         wall_seconds=time.perf_counter() - t0,
-        engine=ctl.engine.label,
+        engine=" vs ".join(s.engine.label for s in sources),
         note=note,
     )
 

@@ -83,12 +83,15 @@ def register(subparsers) -> None:
     record.add_argument(
         "--replay",
         type=Path,
+        action="append",
         default=None,
         metavar="TRACE",
         help="film a trace from `softbody trace` (e.g. captured on a GPU machine without "
         "a display): its steps are re-run here on the CPU engine, checked against the "
         "trace, and shown with the tracing machine's engine and speed; the simulation "
-        "and scene options are then the trace's",
+        "and scene options are then the trace's. Given twice or more (traces of one "
+        "scene on different engines): side by side, started together, each engine at "
+        "its measured speed",
     )
     record.set_defaults(func=run_record)
 
@@ -277,7 +280,13 @@ def run_record(args: argparse.Namespace) -> int:
         check_video_path(args.out)
         size = parse_size(args.size)
         if args.replay is not None:
-            result = record_replay(args.replay, args.out, size=size, strain_scale=args.strain_scale)
+            result = record_replay(
+                args.replay,
+                args.out,
+                size=size,
+                strain_scale=args.strain_scale,
+                all_springs=args.all_springs,
+            )
         else:
             cfg = config_from_args(args)
             _warn("record", args, cfg)

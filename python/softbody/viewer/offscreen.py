@@ -1,7 +1,10 @@
 """Frames drawn without a window: a GL context on an offscreen surface, a framebuffer
-of the video's size, and the same Stage as the window (for ``softbody record``)."""
+of the video's size, and the same Stage as the window (``softbody record``). Several
+sources are drawn side by side, one panel each (a comparison of engines)."""
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from PySide6 import QtGui, QtOpenGL
@@ -11,11 +14,11 @@ from .stage import Stage
 
 
 class OffscreenCanvas:
-    """Renders a FrameSource's frames to uint8 (h, w, 3) arrays of a fixed size."""
+    """Renders FrameSources' frames, side by side, to uint8 (h, w, 3) arrays."""
 
     def __init__(
         self,
-        source: FrameSource,
+        sources: FrameSource | Sequence[FrameSource],
         size: tuple[int, int],
         *,
         video_fps: float | None = None,
@@ -24,9 +27,13 @@ class OffscreenCanvas:
     ) -> None:
         from .environment import ViewerUnavailableError
 
+        if not isinstance(sources, Sequence):
+            sources = [sources]
         self.width, self.height = size
-        self.stage = Stage(source, video_fps=video_fps, strain_scale=strain_scale)
-        self.stage.all_springs = all_springs
+        n = len(sources)
+        edges = [self.width * i // n for i in range(n + 1)]
+        self.panels = [(edges[i], edges[i + 1] - edges[i]) for i in range(n)]  # x, width
+        self.stages = [Stage(s, video_fps=video_fps, strain_scale=strain_scale) for s in sources]
         self._context = QtGui.QOpenGLContext()
         self._context.setShareContext(QtGui.QOpenGLContext.globalShareContext())
         self._surface = QtGui.QOffscreenSurface()
@@ -37,20 +44,27 @@ class OffscreenCanvas:
         if not self._context.makeCurrent(self._surface):
             raise ViewerUnavailableError("the offscreen OpenGL context cannot be made current")
         self._fbo = QtOpenGL.QOpenGLFramebufferObject(self.width, self.height)
-        self.stage.initialize_gl()
-        self.stage.sync(refresh=True)
-        self.stage.fit_to_rest(self.width, self.height)
+        for stage, (_, w) in zip(self.stages, self.panels, strict=True):
+            stage.all_springs = all_springs
+            stage.initialize_gl()
+            stage.sync(refresh=True)
+            stage.fit_to_rest(w, self.height)
         self._frame = np.empty((self.height, self.width, 3), np.uint8)
         self._context.doneCurrent()
 
+    @property
+    def stage(self) -> Stage:
+        return self.stages[0]
+
     def render(self) -> np.ndarray:
-        """Draw the source's current state; returns the frame (reused between calls)."""
+        """Draw the sources' current states; returns the frame (reused between calls)."""
         self._context.makeCurrent(self._surface)
         try:
             self._fbo.bind()
-            self.stage.video_frames += 1
-            self.stage.sync(refresh=True)
-            self.stage.paint(self.width, self.height)
+            for stage, (x, w) in zip(self.stages, self.panels, strict=True):
+                stage.video_frames += 1
+                stage.sync(refresh=True)
+                stage.paint(w, self.height, origin=(x, 0))
             self.stage.renderer.read_rgb(self.width, self.height, self._frame)
             self._fbo.release()
         finally:
@@ -61,9 +75,10 @@ class OffscreenCanvas:
         if self._context is None:
             return
         self._context.makeCurrent(self._surface)
-        if self.stage.renderer is not None:
-            self.stage.renderer.release()
-            self.stage.renderer = None
+        for stage in self.stages:
+            if stage.renderer is not None:
+                stage.renderer.release()
+                stage.renderer = None
         self._fbo = None
         self._context.doneCurrent()
         self._surface.destroy()

@@ -11,8 +11,8 @@ from ..errors import SoftbodyError
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 # H.264 at constant quality: flat-coloured line art needs far fewer bits than the
-# fixed-quantiser default (about 0.5-1 Mbit/s at 960x720 instead of 5)
-MP4_OPTIONS = ["-crf", "26", "-preset", "slow", "-tune", "animation"]
+# fixed-quantiser default (1-2 Mbit/s for the 960x720 demo instead of 5)
+MP4_OPTIONS = ["-crf", "28", "-preset", "slow", "-tune", "animation"]
 
 
 class RecordingError(SoftbodyError, ValueError):

@@ -231,11 +231,15 @@ class ClothRenderer:
         by_strain: bool,
         overlays=(),
         dpr: float = 1.0,
+        origin: tuple[int, int] = (0, 0),
     ) -> None:
-        """Clear and draw the frame into the bound framebuffer (viewport in device
-        pixels; overlays: (QImage, x, y) with x, y in device pixels)."""
+        """Clear and draw the frame into the bound framebuffer: a w x h viewport (device
+        pixels) whose bottom-left corner is at ``origin``; overlays: (QImage, x, y),
+        x and y in device pixels from the viewport's top-left."""
         w, h = viewport
-        GL.glViewport(0, 0, w, h)
+        GL.glViewport(*origin, w, h)
+        GL.glEnable(GL.GL_SCISSOR_TEST)  # the clear stays inside the viewport
+        GL.glScissor(*origin, w, h)
         GL.glDisable(GL.GL_DEPTH_TEST)
         GL.glDisable(GL.GL_BLEND)
         GL.glClearColor(*colours.BACKGROUND)
@@ -243,6 +247,7 @@ class ClothRenderer:
         self._draw_springs(mvp, strain_scale, by_strain)
         self._draw_markers(mvp, dpr)
         self._draw_overlays(overlays, w, h)
+        GL.glDisable(GL.GL_SCISSOR_TEST)
         GL.glBindVertexArray(0)
         GL.glUseProgram(0)
 

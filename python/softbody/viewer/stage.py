@@ -43,6 +43,7 @@ class Stage:
         self.strides = (1, 1)
         self.hold_view = False  # the user is dragging a point: the view must not slide
         self.hint = ""
+        self.title = ""  # a first readout line (a comparison video's)
         self.readout_interval_s = 0.0 if video_fps else READOUT_REFRESH_S
         self.video_frames = 0  # frames of the video so far, this one included
         self._readout_at = -1e9
@@ -125,6 +126,8 @@ class Stage:
                 self._readout = video_readout(src, seconds, self.strain)
             else:
                 self._readout = live_readout(src, fps, sim_rate, self.strain, extra=extra)
+            if self.title:
+                self._readout.lines.insert(0, self.title)
             if self.strides != (1, 1):
                 kr, kc = self.strides
                 self._readout.lines.append(
@@ -135,8 +138,11 @@ class Stage:
                 self._readout.lines.append(self.hint)
         return self._readout
 
-    def paint(self, width: int, height: int, dpr: float = 1.0, **readout_args) -> None:
-        """Draw the frame into the bound framebuffer: width x height logical pixels."""
+    def paint(
+        self, width: int, height: int, dpr: float = 1.0, origin=(0, 0), **readout_args
+    ) -> None:
+        """Draw the frame into the bound framebuffer: width x height logical pixels,
+        the viewport's bottom-left corner at ``origin`` (device pixels)."""
         img = self._readout_image(width, height, dpr, **readout_args)
         gap = int(READOUT_GAP_PX * dpr)
         overlays = [(img, gap, gap)]
@@ -158,6 +164,7 @@ class Stage:
             by_strain=self.source.colour_by_strain,
             overlays=overlays,
             dpr=dpr,
+            origin=origin,
         )
 
 
