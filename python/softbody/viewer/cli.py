@@ -210,8 +210,8 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
         default=None,
         metavar="K",
         help="k_grab of the mouse spring F = k_grab (cursor - point), N/m (default "
-        f"{GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, at most 2 mass/dt^2; it must stay "
-        "below 8 mass/dt^2, the integrator's limit)",
+        f"{GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, lowered to stay stable beside "
+        "stretched springs; it must stay below 8 mass/dt^2, the integrator's limit)",
     )
     group.add_argument(
         "--wind",

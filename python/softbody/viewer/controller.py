@@ -27,7 +27,8 @@ from .pacing import Pacer, scale_text
 from .source import Grab
 
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
-GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum
+GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum, and no
+GRAB_SHARE_OF_SLACK = 0.9  # more than this share of what stretched springs (8k) leave of it
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
 MESSAGE_SECONDS = 4.0
 
@@ -35,9 +36,13 @@ __all__ = ["Controller", "Grab", "default_grab_stiffness", "default_wind"]
 
 
 def default_grab_stiffness(sim: Simulation) -> float:
+    """5 spring_coeff, within the stability limit even where the pull stretches the
+    springs around the grabbed point (their stiffness then approaches 8 spring_coeff)."""
     cfg = sim.config
-    stable = GRAB_STABLE_FRACTION * limits.max_grab_stiffness(cfg)
-    return min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), stable)
+    top = limits.max_grab_stiffness(cfg)
+    slack = GRAB_SHARE_OF_SLACK * top - limits.SPRING_STIFFNESS_PER_POINT * cfg.spring_coeff
+    k = min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), GRAB_STABLE_FRACTION * top)
+    return max(min(k, slack), 0.02 * top)
 
 
 def default_wind(sim: Simulation) -> float:

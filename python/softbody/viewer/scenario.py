@@ -3,7 +3,7 @@
 demo: the cloth falls from rest; once it hangs (its mean speed has dropped to half
 its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
 corner out and up, lets go, and later the random wind blows for a while.
-hang: no interaction.
+hang: the fall and the hanging cloth, no interaction.
 
 Events are placed in simulated time after the cloth hangs, so they read the same
 at any frame rate or speed-up; the captions say what happens.
@@ -21,10 +21,13 @@ HUNG_SPEED_FRACTION = 0.5  # hanging: the RMS speed is below this share of its p
 LATEST_HANG_FRACTION = 0.45  # ...or this share of the video has passed
 CHECK_EVERY_FRAMES = 5  # the speed is sampled this often while the cloth falls
 SAMPLE_SIDE = 64  # ...at about this many points per side
-# seconds of simulated time after the cloth hangs
-GRAB_AT, PULL_FOR, RELEASE_AT = 0.5, 1.5, 2.5
-WIND_ON_AT, WIND_OFF_AT = 4.0, 6.5
+# seconds of simulated time after the cloth hangs (the pull may take longer, below)
+GRAB_AT, PULL_FOR, HOLD_FOR = 0.5, 1.5, 0.5
+WIND_AFTER_RELEASE, WIND_FOR = 1.5, 2.5
 PULL_X, PULL_Y = -0.5, 0.3  # where the corner is pulled, in cloth widths and heights
+# The pull moves at most this fraction of the springs' wave speed, spacing sqrt(k/m):
+# a large cloth pulled faster than its springs can pass the pull on only tears locally.
+PULL_WAVE_FRACTION = 0.4
 
 
 class Scenario:
@@ -38,6 +41,11 @@ class Scenario:
         self.width = (cfg.cols - 1) * cfg.spacing
         self.height = (cfg.rows - 1) * cfg.spacing
         self.hung_at: float | None = None  # simulated seconds
+        distance = float(np.hypot(PULL_X * self.width, PULL_Y * self.height))
+        wave_speed = cfg.spacing * float(np.sqrt(cfg.spring_coeff / cfg.mass))
+        self.pull_for = max(PULL_FOR, distance / max(PULL_WAVE_FRACTION * wave_speed, 1e-9))
+        self.release_at = GRAB_AT + self.pull_for + HOLD_FOR
+        self.wind_on_at = self.release_at + WIND_AFTER_RELEASE
         self._peak = 0.0
         self._start_xy: tuple[float, float] | None = None
         self._done: set[str] = set()
@@ -47,10 +55,10 @@ class Scenario:
         if i == 0:
             pins = {"corners": "its top corners", "top": "its top row", "none": "nothing"}
             ctl.notify(f"falling from rest, held by {pins.get(ctl.pin_label, 'its pins')}")
-        if self.kind != "demo":
-            return
         if self.hung_at is None:
             self._watch_fall(i)
+            return
+        if self.kind != "demo":
             return
         t = ctl.sim.time - self.hung_at
         row, col = ctl.sim.config.rows - 1, 0
@@ -62,16 +70,20 @@ class Scenario:
                 f"the mouse pulls the bottom-left corner (k_grab {ctl.grab_stiffness:g} N/m)"
             )
         if self._start_xy is not None and ctl.grab is not None:
-            s = min(1.0, max(0.0, (t - GRAB_AT) / PULL_FOR))
+            s = min(1.0, max(0.0, (t - GRAB_AT) / self.pull_for))
             x0, y0 = self._start_xy
             ctl.drag_to(x0 + PULL_X * s * self.width, y0 + PULL_Y * s * self.height)
-        if t >= RELEASE_AT and self._once("release"):
+        if t >= self.release_at and self._once("release"):
             ctl.release()
             ctl.notify("released: it swings back")
-        if t >= WIND_ON_AT and self._once("wind on") and ctl.sim.external_magnitude == 0:
+        if t >= self.wind_on_at and self._once("wind on") and ctl.sim.external_magnitude == 0:
             ctl.toggle_wind()
             ctl.notify(f"random wind on: up to {ctl.wind:g} N per point")
-        if t >= WIND_OFF_AT and self._once("wind off") and ctl.sim.external_magnitude > 0:
+        if (
+            t >= self.wind_on_at + WIND_FOR
+            and self._once("wind off")
+            and ctl.sim.external_magnitude > 0
+        ):
             ctl.toggle_wind()
             ctl.notify("wind off: it settles again")
 
