@@ -7,8 +7,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from OpenGL import GL
 from PySide6 import QtGui, QtOpenGL
 
+from .colours import BACKGROUND
 from .source import FrameSource
 from .stage import Stage
 
@@ -31,9 +33,11 @@ class OffscreenCanvas:
             sources = [sources]
         self.width, self.height = size
         n = len(sources)
-        edges = [self.width * i // n for i in range(n + 1)]
-        self.panels = [(edges[i], edges[i + 1] - edges[i]) for i in range(n)]  # x, width
+        each = self.width // n
+        self.panels = [(i * each, each) for i in range(n)]  # x, width: all alike
         self.stages = [Stage(s, video_fps=video_fps, strain_scale=strain_scale) for s in sources]
+        for stage in self.stages[1:]:  # one scale for all panels, so the cloths compare
+            stage.camera = self.stages[0].camera
         self._context = QtGui.QOpenGLContext()
         self._context.setShareContext(QtGui.QOpenGLContext.globalShareContext())
         self._surface = QtGui.QOffscreenSurface()
@@ -61,6 +65,9 @@ class OffscreenCanvas:
         self._context.makeCurrent(self._surface)
         try:
             self._fbo.bind()
+            GL.glViewport(0, 0, self.width, self.height)
+            GL.glClearColor(*BACKGROUND)
+            GL.glClear(GL.GL_COLOR_BUFFER_BIT)  # panels leave no column undrawn
             for stage, (x, w) in zip(self.stages, self.panels, strict=True):
                 stage.video_frames += 1
                 stage.sync(refresh=True)
