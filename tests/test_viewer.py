@@ -465,6 +465,9 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     ):
         assert part in text, part
     assert r.legend is not None and len(r.lines) <= 6
+    capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
+    assert capacity > 0 and ctl.engine_speed == capacity
+    assert f"{capacity * 0.01:.3g}"[:2] in "\n".join(live_readout(ctl, 60, 1, StrainScale()).lines)
     ctl.toggle_pause()
     ctl.advance()
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)

@@ -16,7 +16,7 @@ from .framerate import FrameSpan
 from .pacing import video_steps
 from .recorder import RecordingError, check_video_path, gif_fps
 from .scenario import Scenario
-from .trace import TraceDiverged, sustained_speed
+from .trace import TraceDiverged
 
 WARMUP_FRAMES = 20
 FRAME_TIMEOUT_MS = 10_000  # the bench's frame must be swapped within this
@@ -102,6 +102,7 @@ def view(
     ctl = _controller(
         cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
     )
+    ctl.measure_speed()  # the readout's "engine alone", before the first frame
     win = ViewerWindow(
         ctl,
         output_dir=output_dir,
@@ -186,7 +187,7 @@ def record(
         raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
     ctl = _controller(cfg, backend, threads, grab_stiffness=grab_stiffness, wind=wind)
     ctl.message_seconds = math.inf  # captions stay until the next one
-    ctl.sustained_speed = sustained_speed(cfg, backend, threads)
+    ctl.measure_speed()
     script = Scenario(scenario, ctl, frames)
 
     def step_frame(i: int) -> None:

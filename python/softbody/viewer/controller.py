@@ -118,6 +118,7 @@ class Controller:
         self._backends: list[str] | None = None
         self._engine = engine.describe(sim)
         self._speed = SlidingWindow()  # steps per second of physics alone
+        self._frame_physics = SlidingWindow()  # seconds of physics per frame
         self.sim_rate = SlidingWindow()  # simulated seconds per wall second
 
     # --- what the readout shows --------------------------------------------------
@@ -132,6 +133,20 @@ class Controller:
         return self.sustained_speed or self._speed.ratio
 
     @property
+    def physics_ms(self) -> float:
+        """Milliseconds of physics per frame, lately (0 when nothing ran)."""
+        r = self._frame_physics.ratio
+        return 1e3 / r if r > 0 else 0.0
+
+    def measure_speed(self) -> float:
+        """Time one long step() on a copy of this grid (about 0.3 s): the engine's
+        capacity, which per-frame calls of a step or two hide behind call overhead."""
+        sim = self.sim
+        threads = sim.threads if sim.backend == "cpu" else None
+        self.sustained_speed = engine.sustained_speed(sim.config, sim.backend, threads) or None
+        return self.sustained_speed or 0.0
+
+    @property
     def substeps(self) -> int:
         """Steps per frame: the fixed count, or what the last frame ran."""
         return self.pacer.substeps or self.steps_last_frame
@@ -142,6 +157,7 @@ class Controller:
         if self.paused or self.diverged:
             self.pacer.pause()
             self._speed.clear()
+            self._frame_physics.clear()
             self.sim_rate.clear()
             self.steps_last_frame = 0
             return 0
@@ -163,6 +179,7 @@ class Controller:
         done = self.sim.step_count - before
         self.pacer.ran(done, seconds)
         self._speed.add(done, seconds)
+        self._frame_physics.add(1, seconds)
         self.sim_rate.add(done * self.sim.config.dt)
         self.steps_last_frame = done
         return done
@@ -308,6 +325,8 @@ class Controller:
         self.sim = new
         self._engine = engine.describe(new)
         self._speed.clear()
+        if self.sustained_speed is not None:
+            self.measure_speed()
         self.notify(f"switched to the {self._engine.label}")
         return True
 

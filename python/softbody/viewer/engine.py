@@ -5,11 +5,13 @@ from __future__ import annotations
 import os
 import platform
 import re
+import time
 from dataclasses import asdict, dataclass
 
-from .. import Simulation
+from .. import Config, Simulation, SimulationDiverged
 from ..machine import cpu_model
 
+SPEED_MIN_SECONDS = 0.3  # the sustained-speed measurement steps at least this long
 ENGINE_NAMES = {"cpu": "CPU engine", "cuda": "CUDA engine", "cuda-fast": "CUDA engine (fast maths)"}
 
 
@@ -71,3 +73,20 @@ def short_cpu_name(model: str) -> str:
     text = re.sub(r"\b(CPU|Processor|\d+-Core)\b", "", text)
     text = text.replace("@", " ")
     return " ".join(text.split())
+
+
+def sustained_speed(cfg: Config, backend: str, threads: int | None) -> float:
+    """Steps per second of one long step() call on a fresh simulation of this grid."""
+    sim = Simulation(cfg, backend=backend, threads=threads)
+    try:
+        sim.step(5)  # warm-up: pools, kernels, caches
+        n = 8
+        while True:
+            t0 = time.perf_counter()
+            sim.step(n)
+            seconds = time.perf_counter() - t0
+            if seconds >= SPEED_MIN_SECONDS or n >= 1 << 22:
+                return n / seconds
+            n *= 4
+    except SimulationDiverged:
+        return 0.0

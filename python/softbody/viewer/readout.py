@@ -62,8 +62,12 @@ def live_readout(
     if src.paused:
         pace = "paused"
     else:
-        steps = pacer.substeps or src.steps_last_frame
-        per = f"{steps} step{'s' if steps != 1 else ''} of {sim.config.dt * 1e3:g} ms per frame"
+        if pacer.substeps:
+            steps = f"{pacer.substeps} step{'s' if pacer.substeps != 1 else ''}"
+        else:  # real time: the mean, as frames alternate between counts
+            mean = sim_rate / (fps * sim.config.dt) if fps > 0 else src.steps_last_frame
+            steps = f"{mean:.2g} steps"
+        per = f"{steps} of {sim.config.dt * 1e3:g} ms per frame"
         if pacer.real_time:
             aim = "" if pacer.time_scale == 1 else f", aiming at {scale_text(pacer.time_scale)}"
             slow = " (the engine cannot keep up)" if pacer.limited else ""
@@ -76,7 +80,10 @@ def live_readout(
         f" · wind {f'{wind:g} N' if wind > 0 else 'off'} · pins: {src.pin_label}"
     )
     status = " · ".join(s for s in (state, extra, _grab_text(src), "H: help") if s)
-    lines = [engine_line(src), pace, speed_line(src), status]
+    speed = speed_line(src)
+    if not src.paused and src.physics_ms > 0:
+        speed += f" · physics {src.physics_ms:.2g} ms per frame"
+    lines = [engine_line(src), pace, speed, status]
     return _with_message(src, lines, strain)
 
 

@@ -48,6 +48,11 @@ class FrameSource(Protocol):
         ...
 
     @property
+    def physics_ms(self) -> float:
+        """Milliseconds of physics per frame, lately."""
+        ...
+
+    @property
     def message(self) -> str:
         """A caption for now ('' for none)."""
         ...

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
 from .controller import Controller
-from .engine import EngineInfo
+from .engine import EngineInfo, sustained_speed
 from .pacing import Pacer, video_steps
 from .scenario import Scenario
 from .source import Grab
@@ -36,7 +36,6 @@ from .source import Grab
 TRACE_FORMAT = 2
 FINGERPRINT_SIDE = 16  # sample points per side of the fingerprint
 FINGERPRINT_TOLERANCE_M = 1e-4  # a replay further than this from the trace is refused
-SPEED_MIN_SECONDS = 0.3  # the sustained-speed measurement steps at least this long
 REPLAYABLE = ("cpu", "cuda")  # bit-identical engines: the CPU replays them exactly
 
 
@@ -49,23 +48,6 @@ def fingerprint_index(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     r = np.unique(np.linspace(0, rows - 1, min(rows, FINGERPRINT_SIDE)).round().astype(int))
     c = np.unique(np.linspace(0, cols - 1, min(cols, FINGERPRINT_SIDE)).round().astype(int))
     return r, c
-
-
-def sustained_speed(cfg: Config, backend: str, threads: int | None) -> float:
-    """Steps per second of one long step() call on a fresh simulation of this grid."""
-    sim = Simulation(cfg, backend=backend, threads=threads)
-    try:
-        sim.step(5)  # warm-up: pools, kernels, caches
-        n = 8
-        while True:
-            t0 = time.perf_counter()
-            sim.step(n)
-            seconds = time.perf_counter() - t0
-            if seconds >= SPEED_MIN_SECONDS or n >= 1 << 22:
-                return n / seconds
-            n *= 4
-    except SimulationDiverged:
-        return 0.0
 
 
 @dataclass(frozen=True)
