@@ -31,7 +31,7 @@ from softbody.viewer.environment import ViewerUnavailableError, check_environmen
 from softbody.viewer.framerate import FrameMeter, SlidingWindow
 from softbody.viewer.geometry import line_stride, nearest_point, spring_indices
 from softbody.viewer.pacing import SUBSTEP_LADDER, Pacer, video_steps
-from softbody.viewer.readout import live_readout, video_readout
+from softbody.viewer.readout import amount, live_readout, video_readout
 from softbody.viewer.source import FrameSource
 
 needs_cpu = pytest.mark.skipif(
@@ -467,7 +467,8 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     assert r.legend is not None and len(r.lines) <= 6
     capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
     assert capacity > 0 and ctl.engine_speed == capacity
-    assert f"{capacity * 0.01:.3g}"[:2] in "\n".join(live_readout(ctl, 60, 1, StrainScale()).lines)
+    text = "\n".join(live_readout(ctl, 60, 1, StrainScale()).lines)
+    assert f"({amount(capacity * 48)} point updates/s)" in text
     ctl.toggle_pause()
     ctl.advance()
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
