@@ -465,14 +465,15 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     ):
         assert part in text, part
     assert r.legend is not None and len(r.lines) <= 6
-    capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
-    assert capacity > 0 and ctl.engine_speed == capacity
-    text = "\n".join(live_readout(ctl, 60, 1, StrainScale()).lines)
-    assert f"({amount(capacity * 48)} point updates/s)" in text
     ctl.toggle_pause()
     ctl.advance()
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
     assert "paused" in text and "engine alone: idle" in text  # not a stale rate
+    capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
+    assert capacity > 0 and ctl.engine_speed == capacity
+    text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
+    assert f"({amount(capacity * 48)} point updates/s)" in text  # a capacity, kept
+    assert "ms per frame" not in text  # nothing runs while paused
     ctl.toggle_pause()
     ctl.advance(4)
     video = "\n".join(video_readout(ctl, sim.time, StrainScale()).lines)
