@@ -269,7 +269,7 @@ class Controller:
     def toggle_wind(self) -> None:
         on = self.sim.external_magnitude > 0
         self.sim.external_magnitude = 0.0 if on else self.wind
-        self.notify(f"random force {'off' if on else f'on ({self.wind:g} N per point)'}")
+        self.notify(f"random force {'off' if on else f'on (up to {self.wind:.3g} N per point)'}")
 
     def more_substeps(self) -> None:
         self.pacer.more_substeps(self.steps_last_frame or 1)

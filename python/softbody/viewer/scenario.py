@@ -78,7 +78,7 @@ class Scenario:
             ctl.notify("released: it swings back")
         if t >= self.wind_on_at and self._once("wind on") and ctl.sim.external_magnitude == 0:
             ctl.toggle_wind()
-            ctl.notify(f"random wind on: up to {ctl.wind:g} N per point")
+            ctl.notify(f"random wind on: up to {ctl.wind:.3g} N per point")
         if (
             t >= self.wind_on_at + WIND_FOR
             and self._once("wind off")
