@@ -828,17 +828,20 @@ def test_divergence_pauses_the_window_with_a_message(make_window):
 def test_interactive_recording_writes_the_frames_drawn(make_window, qtbot, tmp_path):
     import imageio.v3 as iio
 
-    win = make_window(Config(rows=8, cols=8), size=(320, 240))
+    win = make_window(Config(rows=8, cols=8), size=(320, 240), substeps=None)
     out = tmp_path / "live.mp4"
+    t0 = time.perf_counter()
     win.toggle_recording(out)
     win.start()
-    qtbot.waitUntil(lambda: win.recorder.frames >= 12, timeout=20_000)
+    qtbot.waitUntil(lambda: win.recorder.frames >= 30, timeout=20_000)
     win.stop()
     frames = win.recorder.frames
+    wall = time.perf_counter() - t0
     win.toggle_recording()
     video = iio.imread(out, index=None)
     assert video.shape[0] == frames
     assert video.shape[1:] == (240, 320, 3)
+    assert abs(frames / 30.0 - wall) < 0.25 * wall  # it plays in the time it took
 
 
 @pytest.mark.viewer

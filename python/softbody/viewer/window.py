@@ -63,6 +63,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self._physics_s = self._scene_s = self._paint_s = 0.0
         self._capture: np.ndarray | None = None  # the last frame read back (recording)
         self._want_capture = False
+        self._record_start = 0.0
         self._drag: str | None = None  # "grab", "pan" or None
         self._last_mouse = (0.0, 0.0)
         self._framed = False
@@ -136,11 +137,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self.meter.frame(physics=self._physics_s, scene=self._scene_s, paint=self._paint_s)
         self._physics_s = self._scene_s = self._paint_s = 0.0
         if self.recorder is not None and self._capture is not None:
-            try:
-                self.recorder.add(self._capture)
-            except RecordingError as exc:  # the window was resized: the video keeps its size
-                self.toggle_recording()
-                self.controller.notify(f"recording stopped: {exc}")
+            self._record_frame()
         self.frame_drawn.emit()
         if not (self._running and self._loop_frame):
             return  # a repaint for a key or the mouse: the loop's own frame is still coming
@@ -173,6 +170,19 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
                 self._capture = np.empty((h, w, 3), np.uint8)
             self.stage.renderer.read_rgb(w, h, self._capture, y0=int(self.height() * dpr) - h)
         self._paint_s += time.perf_counter() - t0
+
+    def _record_frame(self) -> None:
+        """Append the frame as often as the video's clock has ticked since the recording
+        began (none at 120 FPS for most frames, two at 20 FPS for some), so the video
+        plays in the wall clock's time, as the window showed it."""
+        rec = self.recorder
+        due = int((time.perf_counter() - self._record_start) * rec.fps) + 1 - rec.frames
+        try:
+            for _ in range(max(0, due)):
+                rec.add(self._capture)
+        except RecordingError as exc:  # the window was resized: the video keeps its size
+            self.toggle_recording()
+            self.controller.notify(f"recording stopped: {exc}")
 
     def _readout_args(self) -> dict:
         extra = ""
@@ -285,6 +295,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         if path is None:
             path = self.output_dir / f"softbody-{time.strftime('%Y%m%d-%H%M%S')}.mp4"
         self.recorder = VideoWriter(path, self.record_fps)
+        self._record_start = time.perf_counter()
         self._want_capture = True
         self._capture = None
         self.controller.notify(f"recording to {path}")
