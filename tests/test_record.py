@@ -311,6 +311,50 @@ def test_a_race_video_has_one_panel_per_engine(gl_env, tmp_path):
     assert np.abs(left - right).max() > 50  # the slow engine's cloth is behind
 
 
+class _FakeCupy:
+    """Just what the viewer asks CuPy for: a device's properties."""
+
+    class cuda:  # noqa: N801 - CuPy's name
+        class runtime:  # noqa: N801
+            @staticmethod
+            def getDeviceProperties(device_id):  # noqa: N802
+                assert device_id == 0
+                return {"name": b"NVIDIA H100 80GB HBM3"}
+
+
+@needs_cpu
+def test_a_cuda_trace_names_the_gpu_and_replays_here(tmp_path, monkeypatch):
+    """The CUDA path of `trace`, with the CPU engine standing in for the GPU: the device
+    is named through the public API (sim.device_positions' device) and CuPy."""
+    from types import SimpleNamespace
+
+    from softbody.viewer import engine, trace
+    from softbody.viewer.colours import StrainScale
+    from softbody.viewer.readout import video_readout
+
+    class CudaStandIn(softbody.Simulation):
+        def __init__(self, cfg, backend="cpu", threads=None, steps_per_pass=None):
+            assert backend == "cuda" and threads is None
+            super().__init__(cfg, backend="cpu", threads=1)
+
+        backend = property(lambda self: "cuda")
+        threads = property(lambda self: None)
+        device_positions = property(lambda self: SimpleNamespace(device=SimpleNamespace(id=0)))
+
+    monkeypatch.setitem(sys.modules, "cupy", _FakeCupy)
+    monkeypatch.setattr(trace, "Simulation", CudaStandIn)
+    monkeypatch.setattr(engine, "Simulation", CudaStandIn)
+    result = trace.capture(Config(rows=8, cols=8), tmp_path / "c.npz", backend="cuda", seconds=1)
+    assert result.engine.label == "CUDA engine · NVIDIA H100 80GB HBM3" and result.speed > 0
+    monkeypatch.undo()
+    ctl = trace.ReplayController(trace.Trace(result.path))  # re-run on the real CPU engine
+    while ctl.advance():
+        pass
+    assert ctl.max_deviation == 0.0
+    text = "\n".join(video_readout(ctl, 1.0, StrainScale()).lines)
+    assert "CUDA engine · NVIDIA H100 80GB HBM3 · grid 8×8" in text and "measured on" in text
+
+
 @needs_cpu
 def test_trace_command_runs_without_qt(tmp_path):
     """The GPU machine has no Qt: `softbody trace` must not import it."""
