@@ -6,11 +6,11 @@ from __future__ import annotations
 import time
 
 from .. import grid
-from .camera import Camera
+from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
 from .geometry import bounds, line_stride
 from .overlay import TextPainter
-from .readout import help_lines, live_readout, video_readout
+from .readout import Readout, help_lines, live_readout, video_readout
 from .renderer import ClothRenderer
 from .source import FrameSource
 
@@ -47,7 +47,7 @@ class Stage:
         self.readout_interval_s = 0.0 if video_fps else READOUT_REFRESH_S
         self.video_frames = 0  # frames of the video so far, this one included
         self._readout_at = -1e9
-        self._readout = None
+        self._readout: Readout | None = None
         self.positions = source.sim.positions
         self.pinned = source.sim.pinned
 
@@ -73,7 +73,7 @@ class Stage:
         self.camera.fit(bounds(self.positions))
         self.auto_fit = True
 
-    def _follow(self, pinned_any: bool) -> None:
+    def _follow(self, pinned_any: bool) -> Bounds:
         """Keep a hanging cloth in view; a cloth falling free is let go, with a hint."""
         b = bounds(self.positions)
         grab = self.source.grab
@@ -88,7 +88,7 @@ class Stage:
             self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
         return b
 
-    def _choose_strides(self, b) -> None:
+    def _choose_strides(self, b: Bounds) -> None:
         rows, cols = self.source.sim.shape
         if self.all_springs:
             self.strides = (1, 1)
@@ -118,7 +118,7 @@ class Stage:
             self._readout = None  # rebuilt at the next paint
             self._readout_at = now
 
-    def readout(self, fps: float = 0.0, sim_rate: float = 0.0, extra: str = ""):
+    def readout(self, fps: float = 0.0, sim_rate: float = 0.0, extra: str = "") -> Readout:
         if self._readout is None:
             src = self.source
             if self.video_fps:
