@@ -26,9 +26,11 @@ def font_px(width: int, height: int) -> int:
     return int(max(MIN_FONT_PX, min(MAX_FONT_PX, round(size))))
 
 
-def _font(px: int) -> QtGui.QFont:
-    font = QtGui.QFont()
-    font.setStyleHint(QtGui.QFont.StyleHint.SansSerif)
+def _font(px: int, monospace: bool = False) -> QtGui.QFont:
+    font = QtGui.QFont("monospace") if monospace else QtGui.QFont()
+    font.setStyleHint(
+        QtGui.QFont.StyleHint.TypeWriter if monospace else QtGui.QFont.StyleHint.SansSerif
+    )
     font.setPixelSize(px)
     return font
 
@@ -46,11 +48,14 @@ class TextPainter:
     def readout(self, r: Readout, width: int, height: int, dpr: float = 1.0) -> QtGui.QImage:
         legend = (r.legend.label(), r.legend.auto) if r.legend is not None else None
         key = ("readout", tuple(r.lines), r.alert, legend, width, height, dpr)
-        return self._cached(key, lambda: self._box(r.lines, r.alert, legend, width, height, dpr))
+        return self._cached(
+            key, lambda: self._box(r.lines, r.alert, legend, width, height, dpr, False)
+        )
 
     def help(self, lines: list[str], width: int, height: int, dpr: float = 1.0) -> QtGui.QImage:
         key = ("help", tuple(lines), width, height, dpr)
-        return self._cached(key, lambda: self._box(lines, "", None, width, height, dpr))
+        # monospace: the help's columns line up
+        return self._cached(key, lambda: self._box(lines, "", None, width, height, dpr, True))
 
     def _cached(self, key, make) -> QtGui.QImage:
         img = self._cache.get(key)
@@ -60,8 +65,8 @@ class TextPainter:
             img = self._cache[key] = make()
         return img
 
-    def _box(self, lines, alert, legend, width, height, dpr) -> QtGui.QImage:
-        font = _font(font_px(width, height))
+    def _box(self, lines, alert, legend, width, height, dpr, mono) -> QtGui.QImage:
+        font = _font(font_px(width, height), mono)
         fm = QtGui.QFontMetrics(font)
         limit = max(width - 4 * fm.height(), 80)
         rows = [(part, False) for line in lines for part in _wrap(line, fm, limit)]

@@ -123,7 +123,7 @@ def help_lines(src: FrameSource) -> list[str]:
         "  Space      pause / resume",
         "  R          reset to the start",
         "  P          next pin mode: corners, top (row held straight), none (falls free)",
-        f"  W          random external force on/off ({src.wind:g} N per point)",
+        f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
         "  ] / [      run faster / slower than real time (x2, /2)",
         "  T          back to real time",
         "  + / -      fix the physics steps per frame (more / fewer)",
