@@ -452,7 +452,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     r = live_readout(ctl, fps=59.6, sim_rate=1.0, strain=StrainScale())
     text = "\n".join(r.lines)
     for part in (
-        "CPU engine, 2 threads · ",
+        "CPU engine, 2 threads on ",
         "grid 8×6",
         "1.0× real time",
         "60 frames/s",

@@ -27,10 +27,12 @@ class EngineInfo:
 
     @property
     def label(self) -> str:
-        """e.g. 'CPU engine, 2 threads · Intel Xeon 2.20GHz' or 'CUDA engine · NVIDIA H100'."""
+        """e.g. 'CPU engine, 2 threads on 2 cores · Intel Xeon' or 'CUDA engine · NVIDIA H100'."""
         name = ENGINE_NAMES.get(self.backend, f"{self.backend} engine")
         if self.threads is not None:
             name += f", {self.threads} thread{'s' if self.threads != 1 else ''}"
+            if self.cores:
+                name += f" on {self.cores} core{'s' if self.cores != 1 else ''}"
         return f"{name} · {self.device}" if self.device else name
 
     def to_dict(self) -> dict:
@@ -50,7 +52,9 @@ def describe(sim: Simulation) -> EngineInfo:
         device=device,
         threads=sim.threads if backend == "cpu" else None,
         host=platform.node(),
-        cores=os.cpu_count() or 0,
+        cores=len(os.sched_getaffinity(0))
+        if hasattr(os, "sched_getaffinity")
+        else os.cpu_count() or 0,
     )
 
 
