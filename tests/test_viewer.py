@@ -119,10 +119,11 @@ def test_an_unstable_grab_stiffness_is_refused_with_its_range(capsys):
     with pytest.raises(ConfigError, match=r"grab_stiffness=1000000000000.0 .*\[0, 800\) N/m"):
         Controller(sim, grab_stiffness=1e12)
     assert Controller(sim, grab_stiffness=799.0).grab_stiffness == 799.0
-    code = viewer_cli.main(["trace", "--out", "t.npz", "--grab-stiffness", "1e12"])
-    assert code == 2
-    err = capsys.readouterr().err
-    assert "grab_stiffness" in err and "stability limit" in err and "Traceback" not in err
+    for command in (["trace", "--out", "t.npz"], ["view"], ["record", "--out", "x.mp4"]):
+        code = viewer_cli.main([*command, "--grab-stiffness", "1e12"])  # before any window
+        assert code == 2, command
+        err = capsys.readouterr().err
+        assert "grab_stiffness" in err and "stability limit" in err and "Traceback" not in err
 
 
 @needs_cpu

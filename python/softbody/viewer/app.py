@@ -71,9 +71,14 @@ class RecordResult:
 
 
 def _controller(cfg: Config, backend: str, threads: int | None, **options) -> Controller:
-    environment.application()
+    """The controller of a new simulation (bad options fail here, before Qt starts),
+    then the display checked, then the engine's speed measured."""
     sim = Simulation(cfg, backend=backend, threads=threads)
-    return Controller(sim, cpu_threads=threads, **options)
+    ctl = Controller(sim, cpu_threads=threads, **options)
+    environment.application()
+    environment.check_opengl()
+    ctl.measure_speed()  # the readout's "engine alone", before the first frame
+    return ctl
 
 
 def view(
@@ -95,14 +100,13 @@ def view(
     many frames (of ``substeps``, default 10, steps each) as fast as they draw."""
     from .window import MAX_FPS, ViewerWindow
 
-    app = environment.application()
-    info = environment.check_opengl()
     if benchmark_frames and substeps is None:
         substeps = BENCHMARK_SUBSTEPS
     ctl = _controller(
         cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
     )
-    ctl.measure_speed()  # the readout's "engine alone", before the first frame
+    app = environment.application()
+    info = environment.check_opengl()
     win = ViewerWindow(
         ctl,
         output_dir=output_dir,
@@ -187,7 +191,6 @@ def record(
         raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
     ctl = _controller(cfg, backend, threads, grab_stiffness=grab_stiffness, wind=wind)
     ctl.message_seconds = math.inf  # captions stay until the next one
-    ctl.measure_speed()
     script = Scenario(scenario, ctl, frames)
 
     def step_frame(i: int) -> None:
