@@ -1,6 +1,6 @@
 """Scripted runs for recordings and traces (no Qt): what a user would do, in order.
 
-demo: the cloth falls from rest; once it hangs (its mean speed has dropped to half
+demo: the cloth falls from rest; once it hangs (its RMS speed has dropped to half
 its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
 corner out and up, lets go, and later the random wind blows for a while.
 hang: the fall and the hanging cloth, no interaction.
@@ -94,7 +94,8 @@ class Scenario:
         return True
 
     def _watch_fall(self, i: int) -> None:
-        late = i >= LATEST_HANG_FRACTION * self.frames
+        # the demo's events cannot wait for ever; the plain hang just reports it
+        late = self.kind == "demo" and i >= LATEST_HANG_FRACTION * self.frames
         if not late and i % CHECK_EVERY_FRAMES:
             return
         v = self.ctl.sim.velocities
