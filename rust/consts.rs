@@ -5,6 +5,7 @@
 //! docs/step-contract.md gives their meaning; each is computed in float64 from the
 //! parameters and rounded once to float32.
 
+use crate::extras::Extras;
 use crate::params::Params;
 
 /// What one step multiplies by. Forces (N) enter a step as displacement increments (m):
@@ -67,5 +68,75 @@ impl StepConsts {
             ("gravity_step", self.gravity_step),
             ("external_gain", self.external_gain),
         ]
+    }
+}
+
+/// The float32 constants of the extra terms (extras.rs), derived once like
+/// `StepConsts`; read by the extended step only.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtraConsts {
+    /// shear_coeff * gain, and -shear_coeff * rest_length * sqrt(2) * gain.
+    pub shear_gain: f32,
+    pub neg_shear_gain_rest: f32,
+    /// bend_coeff * gain, and -bend_coeff * 2 rest_length * gain.
+    pub bend_gain: f32,
+    pub neg_bend_gain_rest: f32,
+    /// Squared length above which a structural, shear or bend spring breaks:
+    /// (rest * (1 + tear_strain))^2, or infinity when nothing tears.
+    pub tear_d2: [f32; 3],
+    /// -(damping_coeff + wind_drag) * dt / (2 m): damper and drag on the displacement.
+    pub neg_drag_gain: f32,
+    /// wind_drag * wind * dt^2 / (2 m) in x; in y plus gravity_step (one rounding).
+    pub wind_x: f32,
+    pub drift_y: f32,
+    /// The floor's height (negative infinity: none).
+    pub floor: f32,
+    /// Circles as (x, y, radius, radius^2).
+    pub circles: Vec<[f32; 4]>,
+    /// 1 - friction: the share of a contact step's motion kept.
+    pub keep: f32,
+}
+
+impl ExtraConsts {
+    pub fn new(p: &Params, x: &Extras, gravity_enabled: bool) -> Self {
+        let gain = p.dt * p.dt / (2.0 * p.mass);
+        let rests = [
+            p.rest_length,
+            p.rest_length * std::f64::consts::SQRT_2,
+            2.0 * p.rest_length,
+        ];
+        let tear_d2 = rests.map(|rest| match x.tear_strain {
+            Some(t) => ((rest * (1.0 + t)) * (rest * (1.0 + t))) as f32,
+            None => f32::INFINITY,
+        });
+        let gravity = if gravity_enabled {
+            -p.gravity * p.dt * p.dt / 2.0
+        } else {
+            0.0
+        };
+        ExtraConsts {
+            shear_gain: (x.shear_coeff * gain) as f32,
+            neg_shear_gain_rest: (-x.shear_coeff * rests[1] * gain) as f32,
+            bend_gain: (x.bend_coeff * gain) as f32,
+            neg_bend_gain_rest: (-x.bend_coeff * rests[2] * gain) as f32,
+            tear_d2,
+            neg_drag_gain: (-(p.damping_coeff + x.wind_drag) * p.dt / (2.0 * p.mass)) as f32,
+            wind_x: (x.wind_drag * x.wind.0 * gain) as f32,
+            drift_y: (gravity + x.wind_drag * x.wind.1 * gain) as f32,
+            floor: x.floor.map_or(f32::NEG_INFINITY, |f| f as f32),
+            circles: x
+                .circles
+                .iter()
+                .map(|c| {
+                    [
+                        c.x as f32,
+                        c.y as f32,
+                        c.radius as f32,
+                        (c.radius * c.radius) as f32,
+                    ]
+                })
+                .collect(),
+            keep: (1.0 - x.friction) as f32,
+        }
     }
 }

@@ -12,8 +12,10 @@ use glam::Vec2;
 use rayon::prelude::*;
 
 use crate::alloc;
-use crate::consts::StepConsts;
+use crate::consts::{ExtraConsts, StepConsts};
 use crate::error::CoreError;
+use crate::extended::{ExtInput, Features};
+use crate::extras::Extras;
 use crate::params::Params;
 use crate::simd::Simd;
 use crate::special::{self, Special};
@@ -57,6 +59,11 @@ struct Grid {
     min_band_rows: usize,
     scratch: Vec<Scratch>,
     simd: Simd,
+    /// The terms beyond the specification (all off: the fast path).
+    extras: Extras,
+    /// Broken-spring bits now and after the step (empty unless something can tear).
+    broken: Vec<u8>,
+    broken_next: Vec<u8>,
 }
 
 /// Positions now and one step ago, plus the two buffers a pass writes.
@@ -130,6 +137,9 @@ impl Engine {
                 min_band_rows: MIN_BAND_ROWS,
                 scratch: Vec::new(),
                 simd: Simd::detect(),
+                extras: Extras::default(),
+                broken: Vec::new(),
+                broken_next: Vec::new(),
             },
         })
     }
@@ -160,9 +170,66 @@ impl Engine {
         self.threads
     }
 
-    /// Steps per pass: the one asked for, or the one chosen for this grid.
+    /// Steps per pass: the one asked for, or the one chosen for this grid (1 on the
+    /// extended path).
     pub fn steps_per_pass(&self) -> usize {
-        self.grid.depth()
+        if self.grid.extras.any() {
+            1
+        } else {
+            self.grid.depth()
+        }
+    }
+
+    /// Turns on the terms beyond the specification (extras.rs); the broken-spring state
+    /// starts intact.
+    pub fn set_extras(&mut self, extras: Extras) -> Result<(), CoreError> {
+        extras.validate()?;
+        let n = if extras.tear_strain.is_some() {
+            self.grid.params.points()
+        } else {
+            0
+        };
+        self.grid.broken = alloc::try_vec(0u8, n)?;
+        self.grid.broken_next = alloc::try_vec(0u8, n)?;
+        self.grid.extras = extras;
+        Ok(())
+    }
+
+    pub fn extras(&self) -> &Extras {
+        &self.grid.extras
+    }
+
+    /// Broken-spring bits per point (extended.rs: RIGHT, DOWN, DOWN_RIGHT, DOWN_LEFT,
+    /// RIGHT2, DOWN2); empty when nothing can tear.
+    pub fn broken_springs(&self) -> &[u8] {
+        &self.grid.broken
+    }
+
+    /// Restores the broken-spring state (a saved run); every bit must name a spring that
+    /// exists in this grid with the terms on.
+    pub fn set_broken_springs(&mut self, bits: &[u8]) -> Result<(), CoreError> {
+        check_len("broken", self.grid.broken.len(), bits.len())?;
+        let p = &self.grid.params;
+        let (rows, cols) = (p.rows, p.cols);
+        let x = &self.grid.extras;
+        for (i, &b) in bits.iter().enumerate() {
+            if b & !crate::extended::possible(
+                rows,
+                cols,
+                i,
+                x.shear_coeff != 0.0,
+                x.bend_coeff != 0.0,
+            ) != 0
+            {
+                return Err(CoreError::InvalidParam {
+                    field: "broken",
+                    value: format!("{b:#04x} at point {i}"),
+                    allowed: "bits of springs that exist in the grid",
+                });
+            }
+        }
+        self.grid.broken.copy_from_slice(bits);
+        Ok(())
     }
 
     /// Lets bands be as thin as `rows` rows (tests: many bands on a small grid).
@@ -284,6 +351,9 @@ impl Grid {
     }
 
     fn steps(&mut self, n: u64, controls: StepControls) -> u64 {
+        if self.extras.any() {
+            return self.steps_extended(n, controls);
+        }
         let k = StepConsts::new(
             &self.params,
             controls.gravity_enabled,
@@ -317,6 +387,69 @@ impl Grid {
             }
         }
         done
+    }
+
+    /// The extended path: one step per pass with every extra term (extended.rs).
+    fn steps_extended(&mut self, n: u64, controls: StepControls) -> u64 {
+        let k = StepConsts::new(
+            &self.params,
+            controls.gravity_enabled,
+            controls.external_magnitude,
+        );
+        let x = ExtraConsts::new(&self.params, &self.extras, controls.gravity_enabled);
+        let f = Features {
+            shear: self.extras.shear_coeff != 0.0,
+            bend: self.extras.bend_coeff != 0.0,
+            tear: self.extras.tear_strain.is_some(),
+            obstacles: self.extras.has_obstacles(),
+        };
+        let ext = controls.external_magnitude != 0.0;
+        let cols = self.params.cols;
+        let bands = self.bands();
+        let simd = self.simd;
+        for done in 0..n {
+            let st = &mut self.state;
+            let velocity = st.vel.is_some();
+            let inp = ExtInput {
+                k: &k,
+                x: &x,
+                f,
+                step: controls.first_step + done,
+                prev: st.vel.as_deref().unwrap_or(&st.prev),
+                cur: &st.cur,
+                broken: &self.broken,
+                specials: &self.specials,
+            };
+            let mut jobs = Vec::with_capacity(bands.len());
+            let (mut out, mut out_b) = (st.next.as_mut_slice(), self.broken_next.as_mut_slice());
+            for &(r0, r1) in &bands {
+                let (o, tail) = out.split_at_mut((r1 - r0) * cols);
+                out = tail;
+                let (b, tail_b) = if f.tear {
+                    out_b.split_at_mut((r1 - r0) * cols)
+                } else {
+                    (&mut [][..], &mut [][..])
+                };
+                out_b = tail_b;
+                jobs.push(((r0, r1), o, b));
+            }
+            let run = |(rows, o, b): ((usize, usize), &mut [Vec2], &mut [u8])| {
+                simd.extended_band(ext, velocity, inp, rows, o, b)
+            };
+            let ok = if jobs.len() == 1 {
+                run(jobs.pop().expect("one band"))
+            } else {
+                jobs.into_par_iter().map(run).reduce(|| true, |a, b| a & b)
+            };
+            if !ok {
+                return done;
+            }
+            self.commit(1);
+            if f.tear {
+                std::mem::swap(&mut self.broken, &mut self.broken_next);
+            }
+        }
+        n
     }
 
     /// Swaps the pass's outputs in as the new state.

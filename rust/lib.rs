@@ -7,6 +7,8 @@ pub mod alloc;
 pub mod consts;
 pub mod engine;
 pub mod error;
+mod extended;
+pub mod extras;
 pub mod params;
 pub mod rng;
 mod row;
@@ -24,6 +26,7 @@ mod tests;
 pub use consts::StepConsts;
 pub use engine::{Engine, StepControls};
 pub use error::CoreError;
+pub use extras::{Circle, Extras};
 pub use params::Params;
 
 /// The CUDA kernel source, embedded so that every wheel carries it.

@@ -5,6 +5,9 @@
 //! are identical at every width; only speed differs. A variant is chosen only when the
 //! CPU reports every feature it is compiled with.
 
+use glam::Vec2;
+
+use crate::extended::{self, ExtInput};
 use crate::wavefront::{self, BandOut, PassInput, Scratch};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,6 +84,55 @@ impl Simd {
             Simd::Avx512 => unsafe { band_avx512::<EXT, VEL>(inp, out, s) },
         }
     }
+}
+
+impl Simd {
+    /// One band of one extended step (extended.rs), compiled like `band`.
+    pub fn extended_band(
+        self,
+        ext: bool,
+        vel: bool,
+        inp: ExtInput<'_>,
+        rows: (usize, usize),
+        out: &mut [Vec2],
+        out_broken: &mut [u8],
+    ) -> bool {
+        match (ext, vel) {
+            (false, false) => self.extended_with::<false, false>(inp, rows, out, out_broken),
+            (false, true) => self.extended_with::<false, true>(inp, rows, out, out_broken),
+            (true, false) => self.extended_with::<true, false>(inp, rows, out, out_broken),
+            (true, true) => self.extended_with::<true, true>(inp, rows, out, out_broken),
+        }
+    }
+
+    fn extended_with<const EXT: bool, const VEL: bool>(
+        self,
+        inp: ExtInput<'_>,
+        (r0, r1): (usize, usize),
+        out: &mut [Vec2],
+        out_broken: &mut [u8],
+    ) -> bool {
+        match self {
+            Simd::Baseline => extended::band::<EXT, VEL>(inp, r0, r1, out, out_broken),
+            // SAFETY: detect() picks a variant only when the CPU has all its features.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 | Simd::Avx512 => unsafe {
+                extended_fma::<EXT, VEL>(inp, r0, r1, out, out_broken)
+            },
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn extended_fma<const EXT: bool, const VEL: bool>(
+    inp: ExtInput<'_>,
+    r0: usize,
+    r1: usize,
+    out: &mut [Vec2],
+    out_broken: &mut [u8],
+) -> bool {
+    extended::band::<EXT, VEL>(inp, r0, r1, out, out_broken)
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -384,3 +384,182 @@ fn bad_parameters_name_the_field() {
     let err = Engine::new(Params::default(), None, Some(9)).err().unwrap();
     assert!(err.to_string().contains("steps_per_pass"));
 }
+
+// --- the extended path (extras.rs, extended.rs) ----------------------------------------
+
+use crate::extras::{Circle, Extras};
+
+fn with_extras(p: Params, threads: usize, x: Extras) -> Engine {
+    let mut e = grid(p, threads, 1);
+    e.set_min_band_rows(1);
+    e.set_extras(x).unwrap();
+    e
+}
+
+#[test]
+fn the_extended_path_with_nothing_in_reach_is_the_specification() {
+    // A floor far below puts the engine on the extended path; nothing else changes.
+    let p = Params {
+        seed: 4,
+        ..params(17, 13)
+    };
+    let mut fast = grid(p, 2, 4);
+    let far = Extras {
+        floor: Some(-1e6),
+        ..Extras::default()
+    };
+    let mut slow = with_extras(p, 3, far);
+    assert_eq!(slow.steps_per_pass(), 1);
+    let c = controls(true, 0.05);
+    assert_eq!(fast.step(200, c), 200);
+    assert_eq!(slow.step(200, c), 200);
+    // Equal as numbers (a zero's sign may differ: the wind term is a fused add of 0).
+    assert_eq!(fast.positions(), slow.positions());
+}
+
+#[test]
+fn the_extended_path_is_identical_for_every_thread_count() {
+    let p = Params {
+        seed: 9,
+        ..params(23, 19)
+    };
+    let x = Extras {
+        shear_coeff: 4.0,
+        bend_coeff: 1.0,
+        tear_strain: Some(0.05),
+        wind: (3.0, 0.5),
+        wind_drag: 0.02,
+        floor: Some(-14.0),
+        circles: vec![Circle {
+            x: 9.0,
+            y: -9.0,
+            radius: 3.0,
+        }],
+        friction: 0.4,
+    };
+    let run = |threads: usize| {
+        let mut e = with_extras(p, threads, x.clone());
+        let mut pins = vec![false; p.points()];
+        pins[..p.cols].iter_mut().for_each(|q| *q = true);
+        e.set_pinned(&pins).unwrap();
+        e.set_forces(&[p.points() - 3], &[Vec2::new(0.0, -4.0)])
+            .unwrap();
+        assert_eq!(e.step(300, controls(true, 0.01)), 300);
+        (bits(e.positions()), e.broken_springs().to_vec())
+    };
+    let one = run(1);
+    assert!(one.1.iter().any(|&b| b != 0), "the pull tears something");
+    for threads in [2, 3, 5, 8] {
+        assert_eq!(run(threads), one, "{threads} threads");
+    }
+}
+
+#[test]
+fn a_symmetric_pull_tears_symmetric_springs() {
+    let (rows, cols) = (8, 9);
+    let p = params(rows, cols);
+    let x = Extras {
+        tear_strain: Some(0.3),
+        shear_coeff: 2.0,
+        ..Extras::default()
+    };
+    let mut e = with_extras(p, 2, x);
+    let mut pins = vec![false; p.points()];
+    pins[..cols].iter_mut().for_each(|q| *q = true);
+    e.set_pinned(&pins).unwrap();
+    // Pull the middle of the bottom row straight down: mirror-symmetric about column 4.
+    e.set_forces(&[(rows - 1) * cols + cols / 2], &[Vec2::new(0.0, -40.0)])
+        .unwrap();
+    assert_eq!(e.step(400, controls(false, 0.0)), 400);
+    let broken = e.broken_springs();
+    assert!(broken.iter().any(|&b| b != 0));
+    // Mirror c -> cols-1-c swaps RIGHT bits to the left neighbour and DOWN_LEFT/RIGHT.
+    use crate::extended::{DOWN, DOWN_LEFT, DOWN_RIGHT, RIGHT};
+    let has = |r: usize, c: usize, bit: u8| broken[r * cols + c] & bit != 0;
+    for r in 0..rows {
+        for c in 0..cols {
+            let m = cols - 1 - c;
+            assert_eq!(has(r, c, DOWN), has(r, m, DOWN), "down at ({r},{c})");
+            if c + 1 < cols {
+                assert_eq!(has(r, c, RIGHT), has(r, m - 1, RIGHT), "right at ({r},{c})");
+            }
+            if r + 1 < rows && c + 1 < cols {
+                assert_eq!(
+                    has(r, c, DOWN_RIGHT),
+                    has(r, m, DOWN_LEFT),
+                    "diag at ({r},{c})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_cloth_dropped_on_a_circle_never_enters_it() {
+    let p = params(12, 20);
+    let circle = Circle {
+        x: 9.5,
+        y: -16.0,
+        radius: 4.0,
+    };
+    let x = Extras {
+        circles: vec![circle],
+        friction: 0.3,
+        ..Extras::default()
+    };
+    let mut e = with_extras(p, 2, x);
+    e.set_pinned(&vec![false; p.points()]).unwrap();
+    let r = circle.radius as f32;
+    let mut touched = false;
+    for _ in 0..600 {
+        assert_eq!(e.step(1, controls(true, 0.0)), 1);
+        for q in e.positions() {
+            let d = ((q.x - circle.x as f32).powi(2) + (q.y - circle.y as f32).powi(2)).sqrt();
+            assert!(d >= r * (1.0 - 1e-6), "a point at {q} is inside");
+            touched |= d < r * 1.01;
+        }
+    }
+    assert!(touched, "the cloth reached the circle");
+}
+
+#[test]
+fn bad_extras_name_the_field() {
+    let mut e = grid(params(3, 3), 1, 1);
+    for (x, field) in [
+        (
+            Extras {
+                shear_coeff: -1.0,
+                ..Extras::default()
+            },
+            "shear_coeff",
+        ),
+        (
+            Extras {
+                tear_strain: Some(0.0),
+                ..Extras::default()
+            },
+            "tear_strain",
+        ),
+        (
+            Extras {
+                friction: 1.5,
+                ..Extras::default()
+            },
+            "friction",
+        ),
+        (
+            Extras {
+                circles: vec![Circle {
+                    x: 0.0,
+                    y: 0.0,
+                    radius: 0.0,
+                }],
+                ..Extras::default()
+            },
+            "circles",
+        ),
+    ] {
+        let err = e.set_extras(x).unwrap_err();
+        assert!(err.to_string().contains(field), "{err}");
+    }
+}

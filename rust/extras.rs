@@ -1,0 +1,112 @@
+//! The cloth terms beyond the specification: shear and bend springs, tearing, wind with
+//! drag, and obstacles (a floor and circles) with friction. All off by default; the
+//! specification's model then runs its own fast path, bit for bit as before.
+
+use crate::error::CoreError;
+
+/// A circle the cloth cannot enter: centre (x, y) and radius, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    pub x: f64,
+    pub y: f64,
+    pub radius: f64,
+}
+
+/// The extra terms, in SI units (float64, as given).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Extras {
+    /// Stiffness of the springs along both diagonals of every quad, N/m (rest length
+    /// rest_length·√2).
+    pub shear_coeff: f64,
+    /// Stiffness of the springs to the second neighbour along rows and columns, N/m
+    /// (rest length 2·rest_length).
+    pub bend_coeff: f64,
+    /// A spring whose strain (|d| - rest) / rest exceeds this breaks for good.
+    pub tear_strain: Option<f64>,
+    /// Air velocity, m/s.
+    pub wind: (f64, f64),
+    /// Drag on each point's velocity relative to the air, N s/m.
+    pub wind_drag: f64,
+    /// Height of a floor, m (points stay at or above it).
+    pub floor: Option<f64>,
+    pub circles: Vec<Circle>,
+    /// Share of a contact step's motion lost to friction, in [0, 1].
+    pub friction: f64,
+}
+
+/// Most circles an engine takes (they are checked for every point).
+pub const MAX_CIRCLES: usize = 16;
+
+impl Extras {
+    /// True when any term is on (the engine then takes the extended path).
+    pub fn any(&self) -> bool {
+        self.shear_coeff != 0.0
+            || self.bend_coeff != 0.0
+            || self.tear_strain.is_some()
+            || self.wind_drag != 0.0
+            || self.floor.is_some()
+            || !self.circles.is_empty()
+    }
+
+    pub fn has_obstacles(&self) -> bool {
+        self.floor.is_some() || !self.circles.is_empty()
+    }
+
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let bad = |field, value: String, allowed| {
+            Err(CoreError::InvalidParam {
+                field,
+                value,
+                allowed,
+            })
+        };
+        let finite = |v: f64| v.is_finite() && (v as f32).is_finite();
+        for (field, v) in [
+            ("shear_coeff", self.shear_coeff),
+            ("bend_coeff", self.bend_coeff),
+            ("wind_drag", self.wind_drag),
+        ] {
+            if !(finite(v) && v >= 0.0) {
+                return bad(field, v.to_string(), "a finite float32 >= 0");
+            }
+        }
+        if let Some(t) = self.tear_strain {
+            if !(finite(t) && t > 0.0) {
+                return bad("tear_strain", t.to_string(), "None or a finite float32 > 0");
+            }
+        }
+        if !(finite(self.wind.0) && finite(self.wind.1)) {
+            return bad(
+                "wind",
+                format!("{:?}", self.wind),
+                "two finite float32 numbers",
+            );
+        }
+        if let Some(f) = self.floor {
+            if !finite(f) {
+                return bad("floor", f.to_string(), "None or a finite float32");
+            }
+        }
+        if self.circles.len() > MAX_CIRCLES {
+            return bad(
+                "circles",
+                self.circles.len().to_string(),
+                "at most 16 circles",
+            );
+        }
+        for c in &self.circles {
+            if !(finite(c.x) && finite(c.y) && finite(c.radius) && c.radius > 0.0) {
+                return bad(
+                    "circles",
+                    format!("({}, {}, {})", c.x, c.y, c.radius),
+                    "(x, y, radius) finite float32 numbers with radius > 0",
+                );
+            }
+        }
+        if !(self.friction.is_finite() && (0.0..=1.0).contains(&self.friction)) {
+            return bad("friction", self.friction.to_string(), "a number in [0, 1]");
+        }
+        Ok(())
+    }
+}
