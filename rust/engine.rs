@@ -35,6 +35,10 @@ pub const MAX_DEPTH: usize = 8;
 const BAND_CACHE_BYTES: usize = 1 << 20;
 /// Fewest rows a band owns, so that its halo stays a small share of its work.
 const MIN_BAND_ROWS: usize = 16;
+/// Fewest points a band owns: below this a second band costs more (its halo, waking a
+/// worker every pass) than it saves (64x64 runs 0.49 G point-steps/s on one thread of the
+/// 2-core machine, 0.34 G on two).
+const MIN_BAND_POINTS: usize = 1 << 13;
 
 pub struct Engine {
     pool: rayon::ThreadPool,
@@ -278,8 +282,15 @@ impl Grid {
 
     /// The bands of a pass: up to one per thread, none thinner than `MIN_BAND_ROWS`.
     fn bands(&self) -> Vec<(usize, usize)> {
-        let rows = self.params.rows;
-        let n = (rows / self.min_band_rows).clamp(1, self.threads);
+        let (rows, cols) = (self.params.rows, self.params.cols);
+        let by_points = if self.min_band_rows == 1 {
+            rows // tests: as many bands as rows
+        } else {
+            rows * cols / MIN_BAND_POINTS
+        };
+        let n = (rows / self.min_band_rows)
+            .min(by_points)
+            .clamp(1, self.threads);
         (0..n).map(|b| (b * rows / n, (b + 1) * rows / n)).collect()
     }
 
