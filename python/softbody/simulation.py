@@ -523,10 +523,11 @@ class Simulation:
         else:
             fit = m * CHUNK_SECONDS / elapsed if elapsed > 0 else math.inf
             chunk = int(min(m * CHUNK_GROWTH, max(m, fit)))
+        # Whole passes, at least one: a chunk shorter than a pass would cut the engine's
+        # temporal blocking short (at 2048^2 on one thread a step takes 20 ms, so 1-step
+        # chunks ran 2.5x slower). Ctrl-C then waits at most one pass.
         k = self._engine.steps_per_pass
-        if chunk > k:
-            chunk -= chunk % k  # whole passes: no partial pass between chunks
-        self._chunk = chunk
+        self._chunk = max(k, chunk - chunk % k)
 
     def _divergence_message(self) -> str:
         return (
