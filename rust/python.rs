@@ -14,7 +14,7 @@ use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use glam::Vec2;
 use numpy::{
-    Element, PyArray, PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray, PyUntypedArrayMethods,
+    Element, PyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray, PyUntypedArrayMethods,
 };
 use numpy::{Ix1, Ix2, Ix3};
 use pyo3::conversion::FromPyObjectOwned;
@@ -24,6 +24,7 @@ use crate::alloc::try_with_capacity;
 use crate::consts::StepConsts;
 use crate::engine::{Engine, StepControls};
 use crate::error::CoreError;
+use crate::extras::{Circle, Extras};
 use crate::params::Params;
 
 pyo3::import_exception!(softbody.errors, ConfigError);
@@ -87,7 +88,6 @@ struct PyEngine {
     rows: usize,
     cols: usize,
     threads: usize,
-    steps_per_pass: usize,
 }
 
 /// The points of a checked grid array, without a copy (`Vec2` is two `f32`s).
@@ -199,7 +199,6 @@ impl PyEngine {
             rows: params.rows,
             cols: params.cols,
             threads: engine.threads(),
-            steps_per_pass: engine.steps_per_pass(),
             engine: Mutex::new(engine),
         })
     }
@@ -209,10 +208,10 @@ impl PyEngine {
         self.threads
     }
 
-    /// Steps per pass over memory (the temporal-blocking depth).
+    /// Steps per pass over memory (the temporal-blocking depth; 1 on the extended path).
     #[getter]
-    fn steps_per_pass(&self) -> usize {
-        self.steps_per_pass
+    fn steps_per_pass(&self) -> PyResult<usize> {
+        Ok(self.engine()?.steps_per_pass())
     }
 
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
@@ -223,6 +222,57 @@ impl PyEngine {
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let engine = self.engine()?;
         self.to_array(py, &engine.velocities()?)
+    }
+
+    /// Turns on the terms beyond the specification (rust/extras.rs); validated there.
+    #[pyo3(signature = (shear_coeff, bend_coeff, tear_strain, wind, wind_drag, floor, circles, friction))]
+    #[allow(clippy::too_many_arguments)]
+    fn set_extras(
+        &self,
+        shear_coeff: f64,
+        bend_coeff: f64,
+        tear_strain: Option<f64>,
+        wind: (f64, f64),
+        wind_drag: f64,
+        floor: Option<f64>,
+        circles: Vec<(f64, f64, f64)>,
+        friction: f64,
+    ) -> PyResult<()> {
+        let extras = Extras {
+            shear_coeff,
+            bend_coeff,
+            tear_strain,
+            wind,
+            wind_drag,
+            floor,
+            circles: circles
+                .into_iter()
+                .map(|(x, y, radius)| Circle { x, y, radius })
+                .collect(),
+            friction,
+        };
+        Ok(self.engine()?.set_extras(extras)?)
+    }
+
+    /// Broken-spring bits per point, uint8 (rows, cols), or None when nothing can tear.
+    fn broken_springs<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<u8>>>> {
+        let engine = self.engine()?;
+        let bits = engine.broken_springs();
+        if engine.extras().tear_strain.is_none() {
+            return Ok(None);
+        }
+        let mut out = try_with_capacity(bits.len())?;
+        out.extend_from_slice(bits);
+        Ok(Some(PyArray1::from_vec(py, out).reshape([self.rows, self.cols])?))
+    }
+
+    fn set_broken_springs(&self, bits: &Bound<'_, PyAny>) -> PyResult<()> {
+        let a = array::<u8, Ix2>("broken_springs", bits, "uint8 (rows, cols)")?;
+        check_shape("broken_springs", a.shape(), &[self.rows, self.cols])?;
+        let flat = a
+            .as_slice()
+            .map_err(|_| StateError::new_err("broken_springs must be C-contiguous"))?;
+        Ok(self.engine()?.set_broken_springs(flat)?)
     }
 
     /// Positions one step ago, or None right after a state was set with velocities.

@@ -43,6 +43,15 @@ class Config:
     dt: float = 0.01  # s, fixed time step
     pin: str = "corners"  # which points are fixed at the start
     seed: int = 0  # random external force stream
+    # Beyond the specification, all off by default (docs/step-contract.md, "Extended step").
+    shear_coeff: float = 0.0  # N/m, springs along both diagonals of every quad
+    bend_coeff: float = 0.0  # N/m, springs to the second neighbour along rows and columns
+    tear_strain: float | None = None  # a spring stretched beyond this strain breaks for good
+    wind: tuple[float, float] = (0.0, 0.0)  # m/s, the air's velocity
+    wind_drag: float = 0.0  # N s/m, drag on each point's velocity relative to the air
+    floor: float | None = None  # m, height of a floor the cloth stays on or above
+    circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius), m
+    friction: float = 0.5  # share of a contact step's motion lost, in [0, 1]
     # True when rest_length was left to follow spacing (kept through replace()).
     _rest_follows_spacing: bool = field(default=False, init=False, repr=False, compare=False)
 
@@ -65,6 +74,27 @@ class Config:
             raise ConfigError("pin", self.pin, f"one of {', '.join(PIN_MODES)}")
         put(self, "pin", str(self.pin))
         put(self, "seed", check_int("seed", self.seed, 0, U64_MAX))
+        for name in ("shear_coeff", "bend_coeff", "wind_drag"):
+            put(self, name, check_real(name, getattr(self, name), 0.0, 1e9))
+        if self.tear_strain is not None:
+            put(
+                self,
+                "tear_strain",
+                check_real(
+                    "tear_strain",
+                    self.tear_strain,
+                    1e-6,
+                    1e6,
+                    "None or a finite number in [1e-06, 1e+06]",
+                ),
+            )
+        put(self, "wind", _pair("wind", self.wind, 1e6))
+        if self.floor is not None:
+            put(
+                self, "floor", check_real("floor", self.floor, -1e9, 1e9, "None or a finite number")
+            )
+        put(self, "circles", _circles(self.circles))
+        put(self, "friction", check_real("friction", self.friction, 0.0, 1.0))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -73,6 +103,19 @@ class Config:
     @property
     def points(self) -> int:
         return self.rows * self.cols
+
+    @property
+    def has_extras(self) -> bool:
+        """True when any term beyond the specification is on (shear, bend, tearing,
+        wind drag, floor, circles): the engines then take their extended path."""
+        return bool(
+            self.shear_coeff
+            or self.bend_coeff
+            or self.tear_strain is not None
+            or self.wind_drag
+            or self.floor is not None
+            or self.circles
+        )
 
     def replace(self, **changes: object) -> Config:
         """A copy with some fields changed (validated again).
@@ -93,6 +136,47 @@ class Config:
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
+
+
+#: The fields beyond the specification (a save file may lack them: their defaults apply).
+EXTRA_FIELDS = (
+    "shear_coeff",
+    "bend_coeff",
+    "tear_strain",
+    "wind",
+    "wind_drag",
+    "floor",
+    "circles",
+    "friction",
+)
+#: Most circles a Config holds (each is checked for every point and step).
+MAX_CIRCLES = 16
+
+
+def _pair(name: str, value: object, bound: float) -> tuple[float, float]:
+    allowed = f"two finite numbers within ±{bound:g}"
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise ConfigError(name, value, allowed)
+    return tuple(check_real(name, v, -bound, bound, allowed) for v in value)  # type: ignore[return-value]
+
+
+def _circles(value: object) -> tuple[tuple[float, float, float], ...]:
+    allowed = f"up to {MAX_CIRCLES} (x, y, radius) triples, radius > 0"
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise ConfigError("circles", value, allowed)
+    out = []
+    for c in value:  # type: ignore[attr-defined]
+        if isinstance(c, (str, bytes)) or not hasattr(c, "__len__") or len(c) != 3:
+            raise ConfigError("circles", value, allowed)
+        try:
+            x, y = (check_real("circles", v, -1e9, 1e9, allowed) for v in c[:2])
+            r = check_real("circles", c[2], F32_TINY, 1e9, allowed)
+        except ConfigError:
+            raise ConfigError("circles", value, allowed) from None
+        out.append((x, y, r))
+    if len(out) > MAX_CIRCLES:
+        raise ConfigError("circles", value, allowed)
+    return tuple(out)
 
 
 #: The real-valued fields checked after spacing: (name, lowest, highest).

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import MAX_FORCE, Config, check_real
+from .config import EXTRA_FIELDS, MAX_FORCE, Config, check_real
 from .errors import ConfigError, StateError
 
 #: The format save() writes.
@@ -320,7 +320,11 @@ class _Reader:
             fields = json.loads(text)
         except (ValueError, RecursionError) as exc:
             raise self.fail(f"config is not JSON: {exc}") from None
-        if not isinstance(fields, dict) or set(fields) != set(Config.field_names()):
+        required = set(Config.field_names()) - set(EXTRA_FIELDS)
+        if (
+            not isinstance(fields, dict)
+            or not required <= set(fields) <= set(Config.field_names())
+        ):
             raise self.fail("its config does not have the fields of Config")
         try:
             return Config(**fields)

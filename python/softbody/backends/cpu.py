@@ -38,6 +38,17 @@ class CpuEngine:
             threads,
             steps_per_pass,
         )
+        if cfg.has_extras:
+            self._core.set_extras(
+                cfg.shear_coeff,
+                cfg.bend_coeff,
+                cfg.tear_strain,
+                cfg.wind,
+                cfg.wind_drag,
+                cfg.floor,
+                list(cfg.circles),
+                cfg.friction,
+            )
         self._core.set_state(positions, velocities)
         self._core.set_pinned(pinned)
 
@@ -62,6 +73,12 @@ class CpuEngine:
 
     def velocities(self) -> np.ndarray:
         return self._core.velocities()
+
+    def broken_springs(self) -> np.ndarray | None:
+        return self._core.broken_springs()
+
+    def set_broken_springs(self, bits: np.ndarray) -> None:
+        self._core.set_broken_springs(bits)
 
     def previous_positions(self) -> np.ndarray | None:
         return self._core.previous_positions()
