@@ -30,9 +30,12 @@ pub struct StepControls {
 }
 
 /// Deepest temporal blocking (steps per pass) the engine runs.
-pub const MAX_DEPTH: usize = 8;
-/// Working memory a band may use per pass: half of a 2 MiB L2 cache.
-const BAND_CACHE_BYTES: usize = 1 << 20;
+pub const MAX_DEPTH: usize = 32;
+/// Working memory a band may use per pass: three quarters of a 2 MiB L2 cache.
+const BAND_CACHE_BYTES: usize = 3 << 19;
+/// Point-steps one pass may take per thread (about 50 ms at 0.6 G point-steps/s), so
+/// that Ctrl-C, answered between passes, waits little.
+const PASS_POINT_STEPS_PER_THREAD: usize = 1 << 25;
 /// Fewest rows a band owns, so that its halo stays a small share of its work.
 const MIN_BAND_ROWS: usize = 16;
 /// Fewest points a band owns: below this a second band costs more (its halo, waking a
@@ -88,7 +91,7 @@ impl Engine {
                 return Err(CoreError::InvalidParam {
                     field: "steps_per_pass",
                     value: d.to_string(),
-                    allowed: "an integer in [1, 8]",
+                    allowed: "an integer in [1, 32]",
                 });
             }
         }
@@ -277,7 +280,9 @@ impl Engine {
 
 impl Grid {
     fn depth(&self) -> usize {
-        self.depth.unwrap_or_else(|| auto_depth(self.params.cols))
+        let p = &self.params;
+        self.depth
+            .unwrap_or_else(|| auto_depth(p.cols, p.points(), self.threads))
     }
 
     /// The bands of a pass: up to one per thread, none thinner than `MIN_BAND_ROWS`.
@@ -419,12 +424,14 @@ pub fn simd_level() -> &'static str {
 }
 
 /// The deepest blocking whose working set (about three rows of positions and one of
-/// spring scales per level) fits `BAND_CACHE_BYTES`.
-fn auto_depth(cols: usize) -> usize {
+/// spring scales per level) fits `BAND_CACHE_BYTES`, and whose pass stays short. Deeper
+/// is faster while it fits (2-core Xeon, 1024^2, 2 threads: K=8 0.95, K=16 1.10, K=32
+/// 1.18 G point-steps/s): the grid's memory is then read and written once per K steps.
+fn auto_depth(cols: usize, points: usize, threads: usize) -> usize {
     let per_level = cols * (3 * 8 + 4);
-    (BAND_CACHE_BYTES / per_level.max(1))
-        .saturating_sub(1)
-        .clamp(1, MAX_DEPTH)
+    let by_cache = (BAND_CACHE_BYTES / per_level.max(1)).saturating_sub(1);
+    let by_time = PASS_POINT_STEPS_PER_THREAD * threads / points.max(1);
+    by_cache.min(by_time).clamp(1, MAX_DEPTH)
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), CoreError> {

@@ -228,7 +228,7 @@ fn the_engine_matches_the_contract_for_every_shape_thread_count_and_depth() {
             assert!(reference.step(s, c));
         }
         for threads in [1, 2, 3, 5, 8, 64] {
-            for depth in 1..=MAX_DEPTH {
+            for depth in (1..=8).chain([13, MAX_DEPTH]) {
                 let mut e = grid(p, threads, depth);
                 e.set_min_band_rows(1);
                 let mut unused = Reference::rest(p);
@@ -272,7 +272,7 @@ fn results_are_identical_for_threads_1_to_64_and_depths_1_to_8() {
     };
     let one = run(1, 1);
     for threads in 1..=64 {
-        for depth in 1..=MAX_DEPTH {
+        for depth in (1..=8).chain([16, 23, MAX_DEPTH]) {
             if threads % 7 == 1 || depth == 1 || threads == 2 {
                 assert_eq!(run(threads, depth), one, "{threads} threads, depth {depth}");
             }
@@ -301,7 +301,7 @@ fn divergence_inside_a_fused_pass_stops_at_the_same_step_as_one_step_per_pass() 
             bits(e.previous_positions().unwrap()),
         )
     };
-    for depth in 2..=MAX_DEPTH {
+    for depth in (2..=8).chain([17, MAX_DEPTH]) {
         for threads in [1, 2, 3] {
             let mut e = grid(unstable(), threads, depth);
             e.set_min_band_rows(1);
@@ -381,6 +381,8 @@ fn bad_parameters_name_the_field() {
     let err = Engine::new(p, None, None).err().unwrap();
     assert!(err.to_string().contains("mass"));
     assert!(Engine::new(Params::default(), Some(0), None).is_err());
-    let err = Engine::new(Params::default(), None, Some(9)).err().unwrap();
+    let err = Engine::new(Params::default(), None, Some(MAX_DEPTH + 1))
+        .err()
+        .unwrap();
     assert!(err.to_string().contains("steps_per_pass"));
 }

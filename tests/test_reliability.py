@@ -439,22 +439,29 @@ def test_save_while_another_thread_steps(tmp_path):
     cfg = softbody.Config(rows=24, cols=24, external_magnitude=0.01, seed=3)
     sim = softbody.Simulation(cfg)
     errors: list[BaseException] = []
+    stop = threading.Event()
+    calls = [0]
 
     def stepper():
+        # Steps until the saver has what it needs (the engine is fast enough to finish a
+        # fixed number of steps before the first save).
         try:
-            for _ in range(150):
+            while not stop.is_set() and calls[0] < 100_000:
                 sim.step(500)
+                calls[0] += 1
         except BaseException as exc:  # pragma: no cover - reported below
             errors.append(exc)
 
     worker = threading.Thread(target=stepper)
     worker.start()
     snapshots: dict[int, softbody.Simulation] = {}
-    while worker.is_alive():
+    deadline = time.monotonic() + 30
+    while worker.is_alive() and len(snapshots) < 4 and time.monotonic() < deadline:
         sim.save(tmp_path / "run.npz")
         loaded = softbody.Simulation.load(tmp_path / "run.npz")
         assert loaded.step_count % 500 == 0  # a save sees the state between two calls
         snapshots.setdefault(loaded.step_count, loaded)
+    stop.set()
     worker.join()
     assert not errors, errors
     assert len(snapshots) > 1
@@ -464,7 +471,7 @@ def test_save_while_another_thread_steps(tmp_path):
     ref.step(k)
     assert same_state(snapshots[k], ref)
     sim.save(tmp_path / "run.npz")
-    assert softbody.Simulation.load(tmp_path / "run.npz").step_count == 150 * 500
+    assert softbody.Simulation.load(tmp_path / "run.npz").step_count == calls[0] * 500
 
 
 # --- 6. threads: wait, never corrupt; a failed call changes nothing ---------------------

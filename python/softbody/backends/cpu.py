@@ -7,7 +7,7 @@ import numpy as np
 from ..config import Config
 
 #: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
-STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 9))
+STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 33))
 
 
 class CpuEngine:
