@@ -47,12 +47,31 @@ class Reference:
         self.external_magnitude = cfg.external_magnitude
         self.step_count = 0
 
-    def _spring(self, p, q):
+    def _spring(self, p, q, coeff=None, rest=None):
+        """The force of springs from p to q on p (the specification's formula)."""
+        coeff = self.cfg.spring_coeff if coeff is None else coeff
+        rest = self.cfg.rest_length if rest is None else rest
         d = q - p
         dist = np.sqrt((d**2).sum(axis=-1, keepdims=True))
         safe = np.where(dist > 0, dist, 1.0)
-        mag = self.cfg.spring_coeff * (dist - self.cfg.rest_length)
+        mag = coeff * (dist - rest)
         return np.where(dist > 0, mag * d / safe, 0.0)
+
+    def _extra_springs(self, p, f):
+        """Shear (diagonals, rest L*sqrt(2)) and bend (second neighbours, rest 2L)."""
+        cfg = self.cfg
+        k, rest = cfg.shear_coeff, cfg.rest_length * np.sqrt(2.0)
+        if k:
+            f[1:, 1:] += self._spring(p[1:, 1:], p[:-1, :-1], k, rest)  # up-left
+            f[1:, :-1] += self._spring(p[1:, :-1], p[:-1, 1:], k, rest)  # up-right
+            f[:-1, 1:] += self._spring(p[:-1, 1:], p[1:, :-1], k, rest)  # down-left
+            f[:-1, :-1] += self._spring(p[:-1, :-1], p[1:, 1:], k, rest)  # down-right
+        k, rest = cfg.bend_coeff, 2.0 * cfg.rest_length
+        if k:
+            f[:, 2:] += self._spring(p[:, 2:], p[:, :-2], k, rest)
+            f[:, :-2] += self._spring(p[:, :-2], p[:, 2:], k, rest)
+            f[2:, :] += self._spring(p[2:, :], p[:-2, :], k, rest)
+            f[:-2, :] += self._spring(p[:-2, :], p[2:, :], k, rest)
 
     def step(self, n: int = 1) -> None:
         cfg = self.cfg
@@ -68,6 +87,7 @@ class Reference:
             f[:, :-1] += self._spring(p[:, :-1], p[:, 1:])  # right neighbour
             f[1:, :] += self._spring(p[1:, :], p[:-1, :])  # up neighbour
             f[:-1, :] += self._spring(p[:-1, :], p[1:, :])  # down neighbour
+            self._extra_springs(p, f)
             f += self.forces
             a = f / cfg.mass
             new = p + v * cfg.dt + 0.5 * a * cfg.dt**2

@@ -44,7 +44,7 @@ class Member:
 
     kinds: str  # accepted NumPy dtype kinds: "f" float, "iu" integer, "b" bool, "U" text
     itemsize: int | None  # bytes per item, or None for any
-    shape: str  # "scalar", "grid" (rows, cols) or "points" (rows, cols, 2), always finite
+    shape: str  # "scalar", "grid"/"bits" (rows, cols) or "points" (rows, cols, 2), finite
     bound: float | None = None  # largest magnitude allowed, for "points" members
 
 
@@ -59,17 +59,28 @@ MEMBERS: dict[str, Member] = {
     "gravity_enabled": Member("b", 1, "scalar"),
     "external_magnitude": Member("f", None, "scalar"),
     "previous_positions": Member("f", 4, "points"),
+    "broken_springs": Member("u", 1, "bits"),
 }
 
-_FORMAT_1 = frozenset(MEMBERS) - {"previous_positions"}
-#: Format number -> the member sets a file of that format may hold, exactly.
+_OPTIONAL_2 = ("previous_positions", "broken_springs")
+_FORMAT_1 = frozenset(MEMBERS) - set(_OPTIONAL_2)
+#: Format number -> the member sets a file of that format may hold, exactly. Format 2
+#: adds the previous positions (absent right after a state was set with velocities) and
+#: the broken springs (present when the config lets springs tear).
 FORMATS: dict[int, tuple[frozenset[str], ...]] = {
     1: (_FORMAT_1,),
-    2: (_FORMAT_1 | {"previous_positions"}, _FORMAT_1),
+    2: tuple(
+        _FORMAT_1 | {m for m, on in zip(_OPTIONAL_2, flags, strict=True) if on}
+        for flags in ((1, 1), (1, 0), (0, 1), (0, 0))
+    ),
 }
 
 #: The dtype each kind of member is converted to once read.
-_NATIVE = {"points": np.dtype(np.float32), "grid": np.dtype(np.bool_)}
+_NATIVE = {
+    "points": np.dtype(np.float32),
+    "grid": np.dtype(np.bool_),
+    "bits": np.dtype(np.uint8),
+}
 #: Largest scalar member (the config JSON is a few hundred bytes).
 _MAX_SCALAR_BYTES = 1 << 16
 #: Deflate cannot expand data by more than about 1032:1; a member claiming more is forged.
@@ -102,6 +113,7 @@ class Saved:
     gravity_enabled: bool
     external_magnitude: float
     previous_positions: np.ndarray | None = None  # format 2 when the state has them
+    broken_springs: np.ndarray | None = None  # format 2 when springs can tear
 
 
 # --- writing ---------------------------------------------------------------------------
@@ -230,6 +242,7 @@ class _Reader:
             gravity_enabled=bool(arrays["gravity_enabled"][()]),
             external_magnitude=external_magnitude,
             previous_positions=arrays.get("previous_positions"),
+            broken_springs=arrays.get("broken_springs"),
         )
 
     def check_stored_size(self, key: str, info: zipfile.ZipInfo) -> None:
@@ -271,7 +284,7 @@ class _Reader:
             want: tuple[int, ...] = ()
         else:
             assert cfg is not None
-            want = cfg.shape if rule.shape == "grid" else (*cfg.shape, 2)
+            want = cfg.shape if rule.shape in ("grid", "bits") else (*cfg.shape, 2)
         if tuple(shape) != want:
             raise self.fail(f"{key} has shape {tuple(shape)}, expected {want}")
         nbytes = math.prod(want) * dtype.itemsize

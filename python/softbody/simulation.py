@@ -230,6 +230,20 @@ class Simulation:
             return self._engine.previous_positions()
 
     @property
+    def broken_springs(self) -> np.ndarray | None:
+        """uint8 (rows, cols) copy of which springs have torn, or None when the config
+        lets none tear (``tear_strain=None``). Each point has one bit per spring it owns:
+        1 right, 2 down, 4 down-right, 8 down-left, 16 two right, 32 two down."""
+        with self._lock:
+            return self._engine.broken_springs()
+
+    @property
+    def broken_spring_count(self) -> int:
+        """How many springs have torn so far (0 when nothing can tear)."""
+        bits = self.broken_springs
+        return 0 if bits is None else int(np.unpackbits(bits).sum())
+
+    @property
     def forces(self) -> np.ndarray:
         """float32 (rows, cols, 2) copy of the user-applied forces, in newtons."""
         with self._lock:
@@ -412,15 +426,18 @@ class Simulation:
         """
         _check_path(path)
         state = self._snapshot()
-        previous = (
-            {}
-            if state.previous_positions is None
-            else {"previous_positions": state.previous_positions}
-        )
+        optional = {
+            name: value
+            for name, value in (
+                ("previous_positions", state.previous_positions),
+                ("broken_springs", state.broken_springs),
+            )
+            if value is not None
+        }
         savefile.write(
             path,
             {
-                **previous,
+                **optional,
                 "format": np.int64(SAVE_FORMAT),
                 "config": np.array(json.dumps(state.config.to_dict())),
                 "positions": state.positions,
@@ -466,6 +483,7 @@ class Simulation:
                 gravity_enabled=self._gravity_enabled,
                 external_magnitude=self._external_magnitude,
                 previous_positions=self._engine.previous_positions(),
+                broken_springs=self._engine.broken_springs(),
             )
 
     def _restore(self, state: savefile.Saved) -> None:
@@ -482,6 +500,10 @@ class Simulation:
                 self._engine.set_positions_pair(prev, pos)
         self.set_pinned(state.pinned)
         with self._lock, _DeferredSigint():
+            if state.broken_springs is not None:
+                if self._config.tear_strain is None:
+                    raise StateError("the save holds broken springs, its config no tearing")
+                self._engine.set_broken_springs(np.ascontiguousarray(state.broken_springs))
             self._push_forces(*_force_lists(forces))
             self._forces = forces.copy()
             self._step_count = state.step_count

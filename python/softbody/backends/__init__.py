@@ -86,6 +86,12 @@ def create_engine(
         from .cpu import CpuEngine
 
         return CpuEngine(cfg, threads, steps_per_pass, positions, velocities, pinned)
+    if cfg.has_extras:
+        raise BackendUnavailableError(
+            f"backend {backend!r} does not run the terms beyond the specification yet "
+            "(shear_coeff, bend_coeff, tear_strain, wind_drag, floor, circles): use "
+            "backend='cpu' for them"
+        )
     from . import cuda
 
     reason = cuda.unavailable_reason()

@@ -32,6 +32,10 @@ class Engine(Protocol):
 
     def velocities(self) -> np.ndarray: ...
 
+    def broken_springs(self) -> np.ndarray | None:
+        """Broken-spring bits (uint8 (rows, cols)), or None when nothing can tear."""
+        ...
+
     def previous_positions(self) -> np.ndarray | None:
         """Positions one step ago, or None before the first step after set_state."""
         ...

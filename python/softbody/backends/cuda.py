@@ -323,6 +323,10 @@ class CudaEngine:
         with self._device:
             return self.device_velocities.get(stream=self._stream)
 
+    def broken_springs(self) -> None:
+        """None: the CUDA engine runs the specification's model only (nothing tears)."""
+        return None
+
     def previous_positions(self) -> np.ndarray | None:
         if self._velocity_mode:
             return None
