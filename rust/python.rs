@@ -14,7 +14,8 @@ use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use glam::Vec2;
 use numpy::{
-    Element, PyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray, PyUntypedArrayMethods,
+    Element, PyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray,
+    PyUntypedArrayMethods,
 };
 use numpy::{Ix1, Ix2, Ix3};
 use pyo3::conversion::FromPyObjectOwned;
@@ -263,7 +264,9 @@ impl PyEngine {
         }
         let mut out = try_with_capacity(bits.len())?;
         out.extend_from_slice(bits);
-        Ok(Some(PyArray1::from_vec(py, out).reshape([self.rows, self.cols])?))
+        Ok(Some(
+            PyArray1::from_vec(py, out).reshape([self.rows, self.cols])?,
+        ))
     }
 
     fn set_broken_springs(&self, bits: &Bound<'_, PyAny>) -> PyResult<()> {

@@ -334,10 +334,7 @@ class _Reader:
         except (ValueError, RecursionError) as exc:
             raise self.fail(f"config is not JSON: {exc}") from None
         required = set(Config.field_names()) - set(EXTRA_FIELDS)
-        if (
-            not isinstance(fields, dict)
-            or not required <= set(fields) <= set(Config.field_names())
-        ):
+        if not isinstance(fields, dict) or not required <= set(fields) <= set(Config.field_names()):
             raise self.fail("its config does not have the fields of Config")
         try:
             return Config(**fields)
