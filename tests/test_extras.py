@@ -92,7 +92,9 @@ def test_a_floor_stops_the_cloth():
 
 def test_wind_drag_pushes_the_cloth_downwind():
     still = softbody.Simulation(softbody.Config(rows=8, cols=8))
-    windy = softbody.Simulation(softbody.Config(rows=8, cols=8, wind=(5.0, 0.0), wind_drag=0.01))
+    windy = softbody.Simulation(
+        softbody.Config(rows=8, cols=8, wind_velocity=(5.0, 0.0), wind_drag=0.01)
+    )
     for sim in (still, windy):
         sim.step(300)
     assert windy.positions[..., 0].mean() > still.positions[..., 0].mean() + 0.1
@@ -157,8 +159,8 @@ def test_defaults_take_the_specifications_path():
         ("tear_strain", -0.1),
         ("tear_strain", math.inf),
         ("wind_drag", -1.0),
-        ("wind", (1.0,)),
-        ("wind", (math.nan, 0.0)),
+        ("wind_velocity", (1.0,)),
+        ("wind_velocity", (math.nan, 0.0)),
         ("floor", math.inf),
         ("friction", -0.1),
         ("friction", 1.5),

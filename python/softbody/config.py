@@ -47,7 +47,7 @@ class Config:
     shear_coeff: float = 0.0  # N/m, springs along both diagonals of every quad
     bend_coeff: float = 0.0  # N/m, springs to the second neighbour along rows and columns
     tear_strain: float | None = None  # a spring stretched beyond this strain breaks for good
-    wind: tuple[float, float] = (0.0, 0.0)  # m/s, the air's velocity
+    wind_velocity: tuple[float, float] = (0.0, 0.0)  # m/s, the air's velocity
     wind_drag: float = 0.0  # N s/m, drag on each point's velocity relative to the air
     floor: float | None = None  # m, height of a floor the cloth stays on or above
     circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius), m
@@ -88,7 +88,7 @@ class Config:
                     "None or a finite number in [1e-06, 1e+06]",
                 ),
             )
-        put(self, "wind", _pair("wind", self.wind, 1e6))
+        put(self, "wind_velocity", _pair("wind_velocity", self.wind_velocity, 1e6))
         if self.floor is not None:
             put(
                 self, "floor", check_real("floor", self.floor, -1e9, 1e9, "None or a finite number")
@@ -143,7 +143,7 @@ EXTRA_FIELDS = (
     "shear_coeff",
     "bend_coeff",
     "tear_strain",
-    "wind",
+    "wind_velocity",
     "wind_drag",
     "floor",
     "circles",

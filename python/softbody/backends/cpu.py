@@ -43,7 +43,7 @@ class CpuEngine:
                 cfg.shear_coeff,
                 cfg.bend_coeff,
                 cfg.tear_strain,
-                cfg.wind,
+                cfg.wind_velocity,
                 cfg.wind_drag,
                 cfg.floor,
                 list(cfg.circles),

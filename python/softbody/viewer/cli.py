@@ -165,6 +165,18 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
             group.add_argument(
                 flag, dest=field.name, choices=PIN_MODES, default=argparse.SUPPRESS, help=text
             )
+        elif isinstance(default, tuple):  # wind_velocity (X Y), circles (X Y R, repeated)
+            pair = field.name == "wind_velocity"
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=float,
+                nargs=2 if pair else 3,
+                action="store" if pair else "append",
+                default=argparse.SUPPRESS,
+                metavar=("X", "Y") if pair else ("X", "Y", "R"),
+                help=text + ("" if pair else "; repeat for more circles"),
+            )
         else:
             kind = int if isinstance(default, int) else float
             group.add_argument(
