@@ -35,9 +35,9 @@ pub struct StepControls {
 pub const MAX_DEPTH: usize = 32;
 /// Working memory a band may use per pass: three quarters of a 2 MiB L2 cache.
 const BAND_CACHE_BYTES: usize = 3 << 19;
-/// Point-steps one pass may take per thread (about 50 ms at 0.6 G point-steps/s), so
+/// Point-steps one pass may take per thread (about 0.1 s at 0.6 G point-steps/s), so
 /// that Ctrl-C, answered between passes, waits little.
-const PASS_POINT_STEPS_PER_THREAD: usize = 1 << 25;
+const PASS_POINT_STEPS_PER_THREAD: usize = 1 << 26;
 /// Fewest rows a band owns, so that its halo stays a small share of its work.
 const MIN_BAND_ROWS: usize = 16;
 /// Fewest points a band owns: below this a second band costs more (its halo, waking a
