@@ -172,7 +172,7 @@ impl PyEngine {
             .map(|t| scalar("threads", t, "None or an integer >= 1"))
             .transpose()?;
         let depth = steps_per_pass
-            .map(|d| scalar("steps_per_pass", d, "None or an integer in [1, 8]"))
+            .map(|d| scalar("steps_per_pass", d, "None or an integer in [1, 32]"))
             .transpose()?;
         let engine = Engine::new(params, count, depth).map_err(|e| match e {
             // Name the value as the caller passed it, not as its float32 rounding.
