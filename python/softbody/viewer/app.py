@@ -95,9 +95,11 @@ def view(
     output_dir: str | Path = ".",
     benchmark_frames: int | None = None,
     warmup_frames: int = WARMUP_FRAMES,
+    scenario: str | None = None,
 ) -> BenchmarkResult | None:
     """Open the viewer and run until it is closed; or, with benchmark_frames, time that
-    many frames (of ``substeps``, default 10, steps each) as fast as they draw."""
+    many frames (of ``substeps``, default 10, steps each) as fast as they draw.
+    ``scenario``: a scene's script to play live (its events that need no mouse)."""
     from .window import MAX_FPS, ViewerWindow
 
     if benchmark_frames and substeps is None:
@@ -114,6 +116,7 @@ def view(
         strain_scale=strain_scale,
         max_fps=None if benchmark_frames else MAX_FPS,
         all_springs=all_springs,
+        script=Scenario(scenario, ctl, 0, live=True) if scenario else None,
     )
     win.resize(*size)
     bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None

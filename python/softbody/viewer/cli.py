@@ -18,6 +18,7 @@ from . import limits
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenario import SCENARIOS
+from .scenes import SCENES, default_scenario, scene_config
 
 DEFAULT_WINDOW_SIZE = "1024x800"
 DEFAULT_VIDEO_SIZE = "960x720"
@@ -37,6 +38,7 @@ def register(subparsers) -> None:
         epilog=EXIT_CODES,
     )
     add_config_options(view)
+    _add_scene_choice(view, live=True)
     _add_run_options(view, live=True)
     view.add_argument(
         "--size",
@@ -69,6 +71,7 @@ def register(subparsers) -> None:
         epilog=EXIT_CODES,
     )
     add_config_options(record)
+    _add_scene_choice(record, live=False)
     _add_run_options(record, live=False)
     record.add_argument(
         "--out", required=True, type=Path, metavar="FILE", help="output video, .mp4 or .gif"
@@ -105,6 +108,7 @@ def register(subparsers) -> None:
         epilog=EXIT_CODES,
     )
     add_config_options(trace)
+    _add_scene_choice(trace, live=False)
     _add_run_options(trace, live=False, drawn=False)
     trace.add_argument(
         "--out", required=True, type=Path, metavar="TRACE", help="output trace, .npz"
@@ -136,9 +140,23 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario",
         choices=SCENARIOS,
-        default="demo",
+        default=None,
         help="demo: fall, hang, the mouse pulls a corner, release, wind; hang: no "
-        "interaction (default demo)",
+        "interaction; curtain: the mouse tears a point out, the rod lets go, the cloth "
+        "falls on what is below it (default: the --scene's own, else demo)",
+    )
+
+
+def _add_scene_choice(parser: argparse.ArgumentParser, *, live: bool) -> None:
+    parser.add_argument(
+        "--scene",
+        choices=SCENES,
+        default=None,
+        help="a demo scene: curtain, a curtain pinned along the top over a ball and a "
+        "floor, with shear and bend springs and tearing on; its rod lets go and the ball "
+        "tears it. The scene sets the simulation parameters, sized to --rows/--cols "
+        "(default 32x64); options given win"
+        + (" (R plays it again)" if live else "; it also picks the scenario"),
     )
 
 
@@ -191,7 +209,8 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> Config:
     given = {name: getattr(args, name) for name in Config.field_names() if hasattr(args, name)}
-    return Config(**given)
+    scene = getattr(args, "scene", None)
+    return scene_config(scene, given) if scene else Config(**given)
 
 
 def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool = True) -> None:
@@ -277,6 +296,7 @@ def run_view(args: argparse.Namespace) -> int:
             size=size,
             output_dir=args.output_dir,
             benchmark_frames=args.benchmark_frames,
+            scenario=args.scene,
         )
     except (SoftbodyError, OSError) as exc:
         return _fail("view", exc)
@@ -316,7 +336,7 @@ def run_record(args: argparse.Namespace) -> int:
                 wind=args.wind,
                 strain_scale=args.strain_scale,
                 all_springs=args.all_springs,
-                scenario=args.scenario,
+                scenario=default_scenario(args.scene, args.scenario),
             )
     except (SoftbodyError, OSError) as exc:
         return _fail("record", exc)
@@ -341,7 +361,7 @@ def run_trace(args: argparse.Namespace) -> int:
             time_scale=args.time_scale,
             grab_stiffness=args.grab_stiffness,
             wind=args.wind,
-            scenario=args.scenario,
+            scenario=default_scenario(args.scene, args.scenario),
         )
     except (SoftbodyError, OSError) as exc:
         return _fail("trace", exc)

@@ -22,6 +22,8 @@ STRETCH_COLOUR = (1.00, 0.22, 0.10)  # strain >= +scale
 COMPRESS_COLOUR = (0.20, 0.50, 1.00)  # strain <= -scale
 PIN_COLOUR = (1.0, 0.80, 0.15, 1.0)
 GRAB_COLOUR = (0.30, 1.0, 0.45, 1.0)
+OBSTACLE_COLOUR = (0.80, 0.45, 0.95, 1.0)  # the floor's and circles' outlines
+OBSTACLE_FILL = (0.15, 0.12, 0.20, 1.0)  # inside them
 
 DEFAULT_STRAIN_SCALE = 0.5  # before the first sample, and what tests of fixed colour use
 SCALE_PERCENTILE = 98.0  # the auto scale covers this share of the springs unsaturated
@@ -42,8 +44,13 @@ def strain_colours(strain, scale: float = DEFAULT_STRAIN_SCALE) -> np.ndarray:
     return np.concatenate([rgb, np.ones_like(t)], axis=-1)
 
 
-def sample_strains(positions: np.ndarray, rest_length: float) -> np.ndarray:
-    """Strains of the springs leaving a strided subset of about SAMPLE_SIDE^2 points."""
+def sample_strains(
+    positions: np.ndarray, rest_length: float, broken: np.ndarray | None = None
+) -> np.ndarray:
+    """Strains of the structural springs leaving a strided subset of about SAMPLE_SIDE^2
+    points; with ``broken`` (Simulation.broken_springs), torn springs are left out (a
+    torn spring's ends drift metres apart, which would set the scale past any
+    intact spring's strain)."""
     rows, cols = positions.shape[:2]
     sr = max(1, math.ceil(rows / SAMPLE_SIDE))
     sc = max(1, math.ceil(cols / SAMPLE_SIDE))
@@ -51,10 +58,16 @@ def sample_strains(positions: np.ndarray, rest_length: float) -> np.ndarray:
     parts = []
     if cols > 1:
         d = p[::sr, 1::sc] - p[::sr, : cols - 1 : sc]
-        parts.append(np.hypot(d[..., 0], d[..., 1]).ravel())
+        length = np.hypot(d[..., 0], d[..., 1])
+        if broken is not None:
+            length = length[(broken[::sr, : cols - 1 : sc] & 1) == 0]
+        parts.append(length.ravel())
     if rows > 1:
         d = p[1::sr, ::sc] - p[: rows - 1 : sr, ::sc]
-        parts.append(np.hypot(d[..., 0], d[..., 1]).ravel())
+        length = np.hypot(d[..., 0], d[..., 1])
+        if broken is not None:
+            length = length[(broken[: rows - 1 : sr, ::sc] & 2) == 0]
+        parts.append(length.ravel())
     if not parts:
         return np.zeros(0)
     length = np.concatenate(parts)

@@ -1,7 +1,8 @@
 """What the viewer's keys and mouse do to a Simulation, without any Qt.
 
 The window translates events into these calls; tests and the recorder's scripted
-scenes call them directly. Only the public Simulation API is used.
+scenes call them directly. Only the public Simulation API is used, except where a key
+changes a Config field live (``reconfigure.with_config``, which says why).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from .. import (
     available_backends,
     grid,
 )
-from . import engine, limits
+from . import engine, limits, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .pacing import Pacer, scale_text
+from .reconfigure import with_config
 from .source import Grab
 
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
@@ -37,10 +39,11 @@ __all__ = ["Controller", "Grab", "default_grab_stiffness", "default_wind"]
 
 def default_grab_stiffness(sim: Simulation) -> float:
     """5 spring_coeff, within the stability limit even where the pull stretches the
-    springs around the grabbed point (their stiffness then approaches 8 spring_coeff)."""
+    springs around the grabbed point (their stiffness then approaches 8 spring_coeff,
+    plus 8 shear_coeff and 8 bend_coeff where those springs are on)."""
     cfg = sim.config
     top = limits.max_grab_stiffness(cfg)
-    slack = GRAB_SHARE_OF_SLACK * top - limits.SPRING_STIFFNESS_PER_POINT * cfg.spring_coeff
+    slack = GRAB_SHARE_OF_SLACK * top - limits.point_stiffness(cfg)
     k = min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), GRAB_STABLE_FRACTION * top)
     return max(min(k, slack), 0.02 * top)
 
@@ -93,6 +96,9 @@ class Controller:
         ):
             raise ConfigError("substeps", substeps, "None (real time) or an integer >= 1")
         self.sim = sim
+        self.start_config = sim.config  # what K, X, D and O bring back (see terms)
+        self._grab_given = grab_stiffness is not None
+        self._obstacles_off: tuple | None = None  # what O took away, to put back
         self.pacer = pacer or Pacer(sim.config.dt, substeps=substeps)
         self.grab_stiffness = (
             default_grab_stiffness(sim)
@@ -232,8 +238,15 @@ class Controller:
         self.paused = not self.paused
 
     def reset(self) -> None:
+        """Back to the start (the terms the keys changed stay as they are now), with
+        every spring whole again."""
         self.release()
-        self.sim.reset()
+        if self.sim.broken_spring_count:  # Simulation.reset() keeps torn springs torn
+            sim = self.sim
+            threads = sim.threads if sim.backend == "cpu" else None
+            self.sim = Simulation(sim.config, backend=sim.backend, threads=threads)
+        else:
+            self.sim.reset()
         self.diverged = None
         self.paused = False
         self.pin_label = self.sim.config.pin
@@ -328,6 +341,77 @@ class Controller:
         if self.sustained_speed is not None:
             self.measure_speed()
         self.notify(f"switched to the {self._engine.label}")
+        return True
+
+    # --- the terms beyond the specification (K, X, D, O) ---------------------------
+    def cycle_springs(self) -> bool:
+        """K: none -> shear -> shear and bend -> bend -> none (shear_coeff, bend_coeff)."""
+        shear, bend = terms.next_springs(self.sim.config, self.start_config)
+        on = [f"{n} {v:g} N/m" for n, v in (("shear", shear), ("bend", bend)) if v]
+        what = " and ".join(on) + " springs" if on else "structural springs only"
+        return self._reconfigure(what, shear_coeff=shear, bend_coeff=bend)
+
+    def cycle_tearing(self) -> bool:
+        """X: tearing off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off."""
+        torn = self.sim.broken_spring_count
+        strain = terms.next_tear_strain(self.sim.config, torn)
+        if strain is None:
+            what = "tearing off"
+        elif strain >= terms.NO_NEW_TEARS:
+            what = f"tearing off (the {torn:,} torn springs stay torn; R mends them)"
+        else:
+            what = f"springs tear past {100 * strain:.3g}% strain (pull hard with the mouse)"
+        return self._reconfigure(what, tear_strain=strain)
+
+    def cycle_wind(self) -> bool:
+        """D: steady wind off -> blowing -> blowing the other way -> off."""
+        velocity, drag = terms.next_wind(self.sim.config, self.start_config)
+        if drag:
+            speed = math.hypot(*velocity)
+            what = f"wind {speed:.3g} m/s {terms.arrow(*velocity)} with drag {drag:g} N·s/m"
+        else:
+            what = "steady wind off"
+        return self._reconfigure(what, wind_velocity=velocity, wind_drag=drag)
+
+    def toggle_obstacles(self) -> bool:
+        """O: the floor and circles off, or back on (where there were none: a ball under
+        the cloth where it hangs now, and a floor below it)."""
+        cfg = self.sim.config
+        if cfg.circles or cfg.floor is not None:
+            if self._reconfigure("obstacles off", circles=(), floor=None):
+                self._obstacles_off = (cfg.circles, cfg.floor)
+                return True
+            return False
+        if self._obstacles_off is not None:
+            circles, floor = self._obstacles_off
+        elif self.start_config.circles or self.start_config.floor is not None:
+            circles, floor = self.start_config.circles, self.start_config.floor
+        else:
+            circles, floor = terms.default_obstacles(cfg, self.sim.positions)
+        what = "a ball and a floor" if circles and floor is not None else "obstacles"
+        hint = "" if not self.sim.pinned.any() else " (P until pins: none drops the cloth on them)"
+        return self._reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
+
+    def _reconfigure(self, what: str, **changes) -> bool:
+        """Carry on with these Config fields changed, the state kept exactly; False, with
+        a message saying why, where the change would be unstable or the engine refuses it."""
+        try:
+            cfg = self.sim.config.replace(**changes)
+            warning = limits.stability_warning(cfg)
+            if warning:
+                self.notify(f"not changed: {warning}", seconds=8.0)
+                return False
+            new = with_config(self.sim, cfg)
+        except SoftbodyError as exc:
+            self.notify(f"not changed: {exc}", seconds=8.0)
+            return False
+        grab = self.grab
+        self.sim = new
+        if not self._grab_given:
+            self.grab_stiffness = default_grab_stiffness(new)
+        if grab is not None:  # the grab's force is set again before the next step
+            self.grab = grab
+        self.notify(what)
         return True
 
     # --- mouse ------------------------------------------------------------------

@@ -11,6 +11,9 @@ A point of the cloth feels up to K = 8 spring_coeff: 4 along each axis from the
 springs in line (the checkerboard mode), and as much again across them once springs
 are stretched to many times their rest length. Below the limit with K = 4
 spring_coeff a relaxed grid is stable; above it with K = 8 spring_coeff nothing is.
+Shear and bend springs add to K the same way (each of a point's four springs of a
+family at most 2 coeff): K = 8 (spring_coeff + shear_coeff + bend_coeff). Wind drag
+acts on each point's velocity as damping does: c = damping_coeff + wind_drag.
 A grabbed point adds the mouse spring's stiffness to its own.
 """
 
@@ -26,15 +29,20 @@ SPRING_STIFFNESS_PER_POINT = 8.0  # K = this * spring_coeff, the stretched-cloth
 THREADS_PER_CORE_WARNING = 4
 
 
+def point_stiffness(cfg: Config) -> float:
+    """K of the stretched-cloth bound: 8 (spring_coeff + shear_coeff + bend_coeff)."""
+    return SPRING_STIFFNESS_PER_POINT * (cfg.spring_coeff + cfg.shear_coeff + cfg.bend_coeff)
+
+
 def spring_term(cfg: Config, extra_stiffness: float = 0.0) -> float:
-    """K dt^2 / (2m) with K = 8 spring_coeff + extra_stiffness."""
-    k = SPRING_STIFFNESS_PER_POINT * cfg.spring_coeff + extra_stiffness
+    """K dt^2 / (2m) with K = point_stiffness + extra_stiffness."""
+    k = point_stiffness(cfg) + extra_stiffness
     return k * cfg.dt * cfg.dt / (2.0 * cfg.mass)
 
 
 def damping_term(cfg: Config) -> float:
-    """c dt / m."""
-    return cfg.damping_coeff * cfg.dt / cfg.mass
+    """c dt / m, c = damping_coeff + wind_drag."""
+    return (cfg.damping_coeff + cfg.wind_drag) * cfg.dt / cfg.mass
 
 
 def max_grab_stiffness(cfg: Config) -> float:
@@ -54,9 +62,14 @@ def divergence_advice(cfg: Config, grab_stiffness: float = 0.0) -> str:
             f"{STABILITY_LIMIT:g}, so a force far larger than the springs' (a pull or the random "
             "force) must have done it: lower it, or raise mass"
         )
+    extras = cfg.shear_coeff or cfg.bend_coeff
+    springs = "(spring_coeff + shear_coeff + bend_coeff)" if extras else "spring_coeff"
+    fix_springs = "spring_coeff, shear_coeff, bend_coeff" if extras else "spring_coeff"
+    damping = "(damping_coeff + wind_drag)" if cfg.wind_drag else "damping_coeff"
+    fix_damping = "damping_coeff, wind_drag" if cfg.wind_drag else "damping_coeff"
     largest = max(
-        (s, f"8·spring_coeff·dt²/(2·mass) = {s:.3g}", "lower spring_coeff or dt, or raise mass"),
-        (d, f"damping_coeff·dt/mass = {d:.3g}", "lower damping_coeff or dt, or raise mass"),
+        (s, f"8·{springs}·dt²/(2·mass) = {s:.3g}", f"lower {fix_springs} or dt, or raise mass"),
+        (d, f"{damping}·dt/mass = {d:.3g}", f"lower {fix_damping} or dt, or raise mass"),
         (g, f"k_grab·dt²/(2·mass) = {g:.3g}", "lower the grab stiffness or dt, or raise mass"),
     )
     _, term, fix = largest

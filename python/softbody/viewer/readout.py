@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from . import terms
 from .colours import StrainScale
 from .pacing import scale_text
 from .source import FrameSource
@@ -55,9 +56,15 @@ def speed_line(src: FrameSource, where: str = "") -> str:
 
 
 def live_readout(
-    src: FrameSource, fps: float, sim_rate: float, strain: StrainScale, *, extra: str = ""
+    src: FrameSource,
+    fps: float,
+    sim_rate: float,
+    strain: StrainScale,
+    *,
+    extra: str = "",
+    torn: int = 0,
 ) -> Readout:
-    """The interactive window's readout."""
+    """The interactive window's readout (``torn``: how many springs have torn)."""
     sim, pacer = src.sim, src.pacer
     if src.paused:
         pace = "paused"
@@ -77,19 +84,22 @@ def live_readout(
     wind = sim.external_magnitude
     state = (
         f"t = {sim.time:.2f} s · gravity {'on' if sim.gravity_enabled else 'off'}"
-        f" · wind {f'{wind:g} N' if wind > 0 else 'off'} · pins: {src.pin_label}"
+        f" · random force {f'{wind:g} N' if wind > 0 else 'off'} · pins: {src.pin_label}"
     )
     status = " · ".join(s for s in (state, extra, _grab_text(src), "H: help") if s)
     speed = speed_line(src)
     if not src.paused and src.physics_ms > 0:
         speed += f" · physics {src.physics_ms:.2g} ms per frame"
     lines = [engine_line(src), pace, speed, status]
-    return _with_message(src, lines, strain)
+    return _with_message(src, _with_terms(src, lines, torn), strain)
 
 
-def video_readout(src: FrameSource, video_seconds: float, strain: StrainScale) -> Readout:
-    """A video frame's readout: what ran, how fast, the colours and the caption.
-    ``video_seconds``: how far into the video this frame is (its end)."""
+def video_readout(
+    src: FrameSource, video_seconds: float, strain: StrainScale, *, torn: int = 0
+) -> Readout:
+    """A video frame's readout: what ran, how fast, the terms beyond the specification,
+    the colours and the caption. ``video_seconds``: how far into the video this frame
+    is (its end)."""
     sim = src.sim
     pace = sim.time / video_seconds if video_seconds > 0 else 0.0
     where = f", measured on {src.measured_on}" if src.measured_on else ""
@@ -100,7 +110,12 @@ def video_readout(src: FrameSource, video_seconds: float, strain: StrainScale) -
         else f"t = {sim.time:.2f} s",
         speed_line(src, where),
     ]
-    return _with_message(src, lines, strain)
+    return _with_message(src, _with_terms(src, lines, torn), strain)
+
+
+def _with_terms(src: FrameSource, lines: list[str], torn: int) -> list[str]:
+    text = terms.describe(src.sim.config, torn)
+    return [*lines, text] if text else lines
 
 
 def _grab_text(src: FrameSource) -> str:
@@ -124,6 +139,11 @@ def help_lines(src: FrameSource) -> list[str]:
         "  R          reset to the start",
         "  P          next pin mode: corners, top (row held straight), none (falls free)",
         f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
+        "  K          shear and bend springs: none -> shear -> both -> bend -> none",
+        "  L          draw the shear and bend springs / hide them",
+        "  X          tearing: off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off",
+        "  D          steady wind with drag: off -> blowing -> the other way -> off",
+        "  O          obstacles off / on (none given: a ball under the cloth, a floor)",
         "  ] / [      run faster / slower than real time (x2, /2)",
         "  T          back to real time",
         "  + / -      fix the physics steps per frame (more / fewer)",
@@ -135,7 +155,8 @@ def help_lines(src: FrameSource) -> list[str]:
         "  H          this help             Esc / Q   quit",
         "Mouse",
         "  left-drag on a point   pull it toward the cursor:",
-        f"                         F = k_grab (cursor - point), k_grab = {src.grab_stiffness:g} N/m",
+        f"                         F = k_grab (cursor - point), k_grab = {src.grab_stiffness:g} N/m;",
+        "                         with tearing on (X), pull hard to tear the cloth",
         "  left-drag elsewhere    pan       wheel   zoom",
         "  right-click a point    pin / unpin it",
     ]

@@ -4,6 +4,12 @@ demo: the cloth falls from rest; once it hangs (its RMS speed has dropped to hal
 its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
 corner out and up, lets go, and later the random wind blows for a while.
 hang: the fall and the hanging cloth, no interaction.
+curtain (the curtain scene's, see scenes.py): the curtain hangs from its rod; the
+mouse pulls a point of its bottom edge down hard, the cloth around it stretches, and
+the point tears out (a one-point grab plucks its point out; the hole stays, and the
+mouse keeps the point); then the rod lets go (pins: none), the curtain falls onto the ball, which tears it in two.
+Live (``softbody view --scene curtain``) only the rod lets go: the mouse is the
+user's, and R plays it again.
 
 Events are placed in simulated time after the cloth hangs, so they read the same
 at any frame rate or speed-up; the captions say what happens.
@@ -15,8 +21,9 @@ import numpy as np
 
 from .. import ConfigError
 from .controller import Controller
+from .scenes import RELEASE_AT
 
-SCENARIOS = ("demo", "hang")
+SCENARIOS = ("demo", "hang", "curtain")
 HUNG_SPEED_FRACTION = 0.5  # hanging: the RMS speed is below this share of its peak
 LATEST_HANG_FRACTION = 0.45  # ...or this share of the video has passed
 CHECK_EVERY_FRAMES = 5  # the speed is sampled this often while the cloth falls
@@ -28,15 +35,20 @@ PULL_X, PULL_Y = -0.5, 0.3  # where the corner is pulled, in cloth widths and he
 # The pull moves at most this fraction of the springs' wave speed, spacing sqrt(k/m):
 # a large cloth pulled faster than its springs can pass the pull on only tears locally.
 PULL_WAVE_FRACTION = 0.4
+# curtain: when the mouse grabs a point of the bottom edge (simulated seconds), and
+# how long it pulls it (by PLUCK_PULL cloth heights)
+PLUCK_AT, PLUCK_FOR = 0.4, 1.0
+PLUCK_PULL = (-0.15, -0.5)
 
 
 class Scenario:
     """Calls ``before_frame(i)`` before each of ``frames`` frames."""
 
-    def __init__(self, kind: str, ctl: Controller, frames: int) -> None:
+    def __init__(self, kind: str, ctl: Controller, frames: int, *, live: bool = False) -> None:
         if kind not in SCENARIOS:
             raise ConfigError("scenario", kind, f"one of {', '.join(SCENARIOS)}")
         self.kind, self.ctl, self.frames = kind, ctl, frames
+        self.live = live  # in the window: the user has the mouse; R starts it over
         cfg = ctl.sim.config
         self.width = (cfg.cols - 1) * cfg.spacing
         self.height = (cfg.rows - 1) * cfg.spacing
@@ -48,10 +60,14 @@ class Scenario:
         self.wind_on_at = self.release_at + WIND_AFTER_RELEASE
         self._peak = 0.0
         self._start_xy: tuple[float, float] | None = None
+        self._torn_before = 0  # springs the mouse tore before the curtain fell (curtain)
         self._done: set[str] = set()
 
     def before_frame(self, i: int) -> None:
         ctl = self.ctl
+        if self.kind == "curtain":
+            self._curtain(i)
+            return
         if i == 0:
             pins = {"corners": "its top corners", "top": "its top row", "none": "nothing"}
             ctl.notify(f"falling from rest, held by {pins.get(ctl.pin_label, 'its pins')}")
@@ -86,6 +102,41 @@ class Scenario:
         ):
             ctl.toggle_wind()
             ctl.notify("wind off: it settles again")
+
+    def _curtain(self, i: int) -> None:
+        ctl = self.ctl
+        sim = ctl.sim
+        if self.live and sim.step_count == 0:  # R: the scene starts over
+            self._done.clear()
+        if (i == 0 or self.live) and self._once("start"):
+            where = "its rod (pinned along the top)" if sim.pinned.any() else "nothing"
+            ctl.notify(f"a curtain hangs from {where} over a ball")
+        if not self.live:
+            self._curtain_pull(sim.time)
+        if sim.time >= RELEASE_AT and sim.pinned.any() and self._once("release"):
+            self._torn_before = sim.broken_spring_count
+            ctl.set_pin_mode("none")
+            ctl.notify("the rod lets go: the curtain falls onto the ball")
+        if "release" in self._done and sim.broken_spring_count > self._torn_before:
+            if self._once("torn"):
+                ctl.notify("the ball tears it")
+
+    def _curtain_pull(self, t: float) -> None:
+        """The mouse pulls a point of the bottom edge down hard, until it tears out, and
+        keeps it (let go, the point alone on the mouse's spring would fly off)."""
+        ctl, cfg = self.ctl, self.ctl.sim.config
+        row, col = cfg.rows - 1, cfg.cols // 4
+        if t >= PLUCK_AT and self._once("grab"):
+            p = ctl.sim.positions[row, col]
+            self._start_xy = (float(p[0]), float(p[1]))
+            ctl.grab_point(row, col, target=self._start_xy)
+            ctl.notify(f"the mouse pulls a point hard (k_grab {ctl.grab_stiffness:g} N/m)")
+        if self._start_xy is not None and ctl.grab is not None:
+            s = min(1.0, max(0.0, (t - PLUCK_AT) / PLUCK_FOR))
+            x0, y0 = self._start_xy
+            ctl.drag_to(x0 + PLUCK_PULL[0] * s * self.height, y0 + PLUCK_PULL[1] * s * self.height)
+        if "grab" in self._done and ctl.sim.broken_spring_count and self._once("plucked"):
+            ctl.notify("the mouse pulls a point hard: it tears out")
 
     def _once(self, event: str) -> bool:
         if event in self._done:

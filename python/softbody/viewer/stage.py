@@ -1,11 +1,14 @@
 """What a frame shows, whatever it is drawn into (the window, or the offscreen canvas
-of a recording): the camera and its framing rules, the strain scale, the readout."""
+of a recording): the camera and its framing rules, the strain scale, the readout,
+which springs are drawn (torn ones are not), and the obstacles."""
 
 from __future__ import annotations
 
 import time
 
-from .. import grid
+import numpy as np
+
+from .. import Config, grid
 from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
 from .geometry import bounds, line_stride
@@ -20,6 +23,9 @@ FALLEN_HINT = "the cloth fell out of view: R resets it, P pins it again"
 # Lines closer than this on screen blur into moiré (and cost the rasteriser as much as
 # any): a denser cloth is drawn with every k-th row and column of springs.
 MIN_LINE_GAP_PX = 3.0
+# The view at rest takes in a floor only this close below the cloth and its circles
+# (in cloth heights): a floor far below would shrink the cloth to a few pixels.
+FLOOR_FRAMED_WITHIN = 1.0
 
 
 class Stage:
@@ -40,6 +46,7 @@ class Stage:
         self.renderer: ClothRenderer | None = None
         self.auto_fit = True
         self.all_springs = False  # True: every spring, however dense on screen
+        self.extra_springs = True  # False: shear and bend springs are not drawn (L)
         self.strides = (1, 1)
         self.hold_view = False  # the user is dragging a point: the view must not slide
         self.hint = ""
@@ -50,6 +57,8 @@ class Stage:
         self._readout: Readout | None = None
         self.positions = source.sim.positions
         self.pinned = source.sim.pinned
+        self.broken: np.ndarray | None = None  # torn springs' bits, when tearing is on
+        self.torn = 0  # how many springs have torn
 
     def initialize_gl(self) -> None:
         cfg = self.source.sim.config
@@ -66,7 +75,7 @@ class Stage:
     def fit_to_rest(self, width: int | None = None, height: int | None = None) -> None:
         if width is not None:
             self._readout_image(width, height, 1.0)
-        self.camera.fit(bounds(grid.rest_positions(self.source.sim.config)))
+        self.camera.fit(scene_bounds(self.source.sim.config))
         self.auto_fit = True
 
     def fit_to_cloth(self) -> None:
@@ -87,6 +96,15 @@ class Stage:
         else:
             self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
         return b
+
+    def spring_kinds(self) -> frozenset[str]:
+        """The spring families drawn: structural always; shear and bend where they are
+        on, L has not hidden them, and every spring is drawn (no strides)."""
+        cfg = self.source.sim.config
+        kinds = {"structural"}
+        if self.extra_springs and self.strides == (1, 1):
+            kinds |= {k for k, on in (("shear", cfg.shear_coeff), ("bend", cfg.bend_coeff)) if on}
+        return frozenset(kinds)
 
     def _choose_strides(self, b: Bounds) -> None:
         rows, cols = self.source.sim.shape
@@ -109,29 +127,46 @@ class Stage:
         sim = src.sim
         self.positions = sim.positions
         self.pinned = sim.pinned
+        self._read_broken(sim)
         b = self._follow(bool(self.pinned.any()))
         self._choose_strides(b)
         now = time.perf_counter()
         if refresh or now - self._readout_at >= self.readout_interval_s:
             if src.colour_by_strain:
-                self.strain.update(sample_strains(self.positions, sim.config.rest_length))
+                strains = sample_strains(self.positions, sim.config.rest_length, self.broken)
+                self.strain.update(strains)
             self._readout = None  # rebuilt at the next paint
             self._readout_at = now
+
+    def _read_broken(self, sim) -> None:
+        """The torn springs, only where the config lets springs tear (a copy of one
+        byte per point); counted again only when they changed."""
+        if sim.config.tear_strain is None:
+            self.broken, self.torn = None, 0
+            return
+        bits = sim.broken_springs
+        if self.broken is None or not np.array_equal(bits, self.broken):
+            self.torn = int(np.unpackbits(bits).sum())
+        self.broken = bits
 
     def readout(self, fps: float = 0.0, sim_rate: float = 0.0, extra: str = "") -> Readout:
         if self._readout is None:
             src = self.source
             if self.video_fps:
                 seconds = self.video_frames / self.video_fps
-                self._readout = video_readout(src, seconds, self.strain)
+                self._readout = video_readout(src, seconds, self.strain, torn=self.torn)
             else:
-                self._readout = live_readout(src, fps, sim_rate, self.strain, extra=extra)
+                self._readout = live_readout(
+                    src, fps, sim_rate, self.strain, extra=extra, torn=self.torn
+                )
             if self.title:
                 self._readout.lines.insert(0, self.title)
             if self.strides != (1, 1):
                 kr, kc = self.strides
+                cfg = src.sim.config
+                hidden = " (no shear or bend springs)" if cfg.shear_coeff or cfg.bend_coeff else ""
                 self._readout.lines.append(
-                    f"springs of {_nth(kr)} row and {_nth(kc)} column drawn"
+                    f"springs of {_nth(kr)} row and {_nth(kc)} column drawn{hidden}"
                     + ("" if self.video_fps else " (A: all)")
                 )
             if self.hint:
@@ -152,7 +187,9 @@ class Stage:
             y = max(gap, (int(height * dpr) - help_img.height()) // 2)
             overlays.append((help_img, x, y))
         r = self.renderer
-        r.set_strides(*self.strides)
+        cfg = self.source.sim.config
+        r.set_springs(self.spring_kinds(), *self.strides, self.broken)
+        r.set_obstacles(cfg.circles, cfg.floor)
         r.set_positions(self.positions)
         r.set_pins(self.pinned)
         g = self.source.grab
@@ -165,7 +202,21 @@ class Stage:
             overlays=overlays,
             dpr=dpr,
             origin=origin,
+            view_rect=self.camera.world_rect(),
         )
+
+
+def scene_bounds(cfg: Config) -> Bounds:
+    """What the view at rest frames: the cloth at rest, its circles whole, and a floor
+    that lies within FLOOR_FRAMED_WITHIN cloth heights below them."""
+    xmin, xmax, ymin, ymax = bounds(grid.rest_positions(cfg))
+    for x, y, r in cfg.circles:
+        xmin, xmax = min(xmin, x - r), max(xmax, x + r)
+        ymin, ymax = min(ymin, y - r), max(ymax, y + r)
+    reach = FLOOR_FRAMED_WITHIN * max(ymax - ymin, cfg.spacing)
+    if cfg.floor is not None and ymin - reach <= cfg.floor <= ymax:
+        ymin = min(ymin, cfg.floor)
+    return xmin, xmax, ymin, ymax
 
 
 def _nth(k: int) -> str:

@@ -44,11 +44,13 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         strain_scale: float | None = None,
         max_fps: float | None = MAX_FPS,
         all_springs: bool = False,
+        script=None,
     ) -> None:
         super().__init__(QtOpenGL.QOpenGLWindow.UpdateBehavior.NoPartialUpdate)
         self.controller = controller
         self.stage = Stage(controller, strain_scale=strain_scale)
         self.stage.all_springs = all_springs
+        self.script = script  # a scene's live script (scenario.Scenario), or None
         self.output_dir = Path(output_dir)
         self.gl_renderer = gl_renderer
         self.record_fps = record_fps
@@ -120,6 +122,8 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
     def advance_frame(self) -> int:
         """One frame's physics, then the new state into the stage."""
         t0 = time.perf_counter()
+        if self.script is not None:
+            self.script.before_frame(self.meter.frames)
         steps = self.controller.advance()
         t1 = time.perf_counter()
         self.sync_scene(refresh=False)
@@ -227,6 +231,11 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             Qt.Key.Key_R: self.reset_simulation,
             Qt.Key.Key_P: ctl.cycle_pin_mode,
             Qt.Key.Key_W: ctl.toggle_wind,
+            Qt.Key.Key_K: ctl.cycle_springs,
+            Qt.Key.Key_L: self.toggle_extra_springs,
+            Qt.Key.Key_X: ctl.cycle_tearing,
+            Qt.Key.Key_D: ctl.cycle_wind,
+            Qt.Key.Key_O: ctl.toggle_obstacles,
             Qt.Key.Key_Plus: ctl.more_substeps,
             Qt.Key.Key_Equal: ctl.more_substeps,
             Qt.Key.Key_Minus: ctl.fewer_substeps,
@@ -260,6 +269,16 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self.stage.all_springs = not self.stage.all_springs
         which = "every spring" if self.stage.all_springs else "springs as dense as the screen shows"
         self.controller.notify(f"drawing {which}")
+
+    def toggle_extra_springs(self) -> None:
+        self.stage.extra_springs = not self.stage.extra_springs
+        cfg = self.controller.sim.config
+        if not (cfg.shear_coeff or cfg.bend_coeff):
+            self.controller.notify("no shear or bend springs to draw: K turns them on")
+        elif self.stage.extra_springs:
+            self.controller.notify("drawing the shear and bend springs")
+        else:
+            self.controller.notify("shear and bend springs hidden (they still act)")
 
     def reset_simulation(self) -> None:
         self._drag = None
