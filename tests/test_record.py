@@ -368,3 +368,91 @@ def test_trace_command_runs_without_qt(tmp_path):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "wrote" in done.stdout and out.exists()
+
+
+# --- issue 13: the curtain scene --------------------------------------------------------
+CURTAIN_SECONDS = 10.0  # the length of docs/video/curtain-tear-cpu-2c.mp4
+
+
+@needs_cpu
+def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
+    from softbody.viewer import limits
+    from softbody.viewer.controller import Controller
+    from softbody.viewer.pacing import video_steps
+    from softbody.viewer.scenario import Scenario
+    from softbody.viewer.scenes import RELEASE_AT, scene_config
+
+    cfg = scene_config("curtain", {})
+    assert cfg.shear_coeff > 0 and cfg.bend_coeff > 0 and cfg.tear_strain is not None
+    assert cfg.pin == "top" and len(cfg.circles) == 1 and cfg.floor is not None
+    assert limits.stability_warning(cfg) is None
+    ctl = Controller(softbody.Simulation(cfg, backend="cpu"))
+    assert limits.spring_term(cfg, ctl.grab_stiffness) + limits.damping_term(cfg) < 2.0
+    fps, frames = 30.0, round(CURTAIN_SECONDS * 30)
+    script = Scenario("curtain", ctl, frames)
+    captions, before_release = [], None
+    for i in range(frames):
+        script.before_frame(i)
+        if ctl.sim.time >= RELEASE_AT and before_release is None:
+            before_release = ctl.sim.broken_springs.copy()
+        ctl.advance(video_steps(i, fps, cfg.dt))
+        assert not ctl.diverged
+        if ctl.message and (not captions or captions[-1] != ctl.message):
+            captions.append(ctl.message)
+    assert [c.split(" ")[:3] for c in captions] == [
+        ["a", "curtain", "hangs"],
+        ["the", "mouse", "pulls"],  # ... a point hard (k_grab ...)
+        ["the", "mouse", "pulls"],  # ... it tears out
+        ["the", "rod", "lets"],
+        ["the", "ball", "tears"],
+    ]
+    # before the rod let go: only the springs of the point the mouse tore out
+    rows, cols = np.nonzero(before_release)
+    assert 0 < len(rows) and rows.min() >= cfg.rows - 3
+    assert abs(cols.mean() - cfg.cols // 4) <= 2
+    # then the ball: many springs, around it
+    bits = ctl.sim.broken_springs
+    assert ctl.sim.broken_spring_count > 20 * int(np.unpackbits(before_release).sum())
+    x, y, r = cfg.circles[0]
+    p = ctl.sim.positions[bits != 0]
+    near = np.hypot(p[:, 0] - x, p[:, 1] - y) < 2.5 * r
+    assert near.mean() > 0.5
+
+
+@needs_cpu
+def test_the_curtain_scene_follows_the_grid_it_is_given():
+    from softbody.viewer import limits
+    from softbody.viewer.scenes import scene_config
+
+    small, tall = scene_config("curtain", {}), scene_config("curtain", {"rows": 128})
+    assert tall.spring_coeff == 4 * small.spring_coeff and tall.dt == small.dt / 2
+    assert limits.spring_term(tall) == pytest.approx(limits.spring_term(small))
+    (x, y, r), width = tall.circles[0], (tall.cols - 1) * tall.spacing
+    assert x == pytest.approx(width / 2) and y + r < -(tall.rows - 1) * tall.spacing
+    given = scene_config("curtain", {"tear_strain": 0.6, "circles": ((1.0, -50.0, 2.0),)})
+    assert given.tear_strain == 0.6 and given.circles == ((1.0, -50.0, 2.0),)
+    with pytest.raises(ConfigError, match="scene"):
+        scene_config("sofa", {})
+
+
+@pytest.mark.viewer
+def test_record_and_trace_the_curtain_scene(gl_env, tmp_path, capsys):
+    from softbody.viewer.cli import main
+    from softbody.viewer.colours import OBSTACLE_FILL
+
+    out = tmp_path / "curtain.mp4"
+    assert (
+        main(f"record --scene curtain --seconds 1 --fps 10 --size 320x240 --out {out}".split()) == 0
+    )
+    assert "wrote" in capsys.readouterr().out
+    video = iio.imread(out, index=None)
+    assert video.shape == (10, 240, 320, 3)
+    inside = np.round(np.asarray(OBSTACLE_FILL[:3]) * 255)
+    filled = (np.abs(video[-1].astype(int) - inside).max(axis=-1) <= 6).sum()
+    assert filled > 0.02 * 320 * 240  # the ball and the floor, filled
+    # traced (as on a machine without a display) and replayed here, frame for frame
+    trace = tmp_path / "curtain.npz"
+    assert main(f"trace --scene curtain --seconds 4 --fps 10 --out {trace}".split()) == 0
+    replay = tmp_path / "replay.mp4"
+    assert main(f"record --replay {trace} --size 160x120 --out {replay}".split()) == 0
+    assert "matched the traces' states within 0 m" in capsys.readouterr().out

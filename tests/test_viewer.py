@@ -949,3 +949,305 @@ def test_every_viewer_error_is_a_softbody_error():
 
     for cls in (RecordingError, ViewerUnavailableError, TraceDiverged, ConfigError):
         assert issubclass(cls, SoftbodyError), cls
+
+
+# --- issue 13: shear and bend springs, tearing, wind, obstacles ----------------------
+def test_the_command_line_takes_circles_and_the_wind_velocity():
+    args = _parser().parse_args(
+        "view --circles 1 -2 3 --circles 4 5 0.5 --wind-velocity 2 -1 --wind-drag 0.02 "
+        "--floor -30 --tear-strain 0.4 --shear-coeff 2 --bend-coeff 1".split()
+    )
+    cfg = viewer_cli.config_from_args(args)
+    assert cfg.circles == ((1.0, -2.0, 3.0), (4.0, 5.0, 0.5))
+    assert cfg.wind_velocity == (2.0, -1.0) and cfg.wind_drag == 0.02
+    assert (cfg.floor, cfg.tear_strain, cfg.shear_coeff, cfg.bend_coeff) == (-30, 0.4, 2, 1)
+    scene = viewer_cli.config_from_args(_parser().parse_args("view --scene curtain".split()))
+    assert scene.tear_strain and scene.circles and scene.shear_coeff
+    given = _parser().parse_args("view --scene curtain --rows 20 --tear-strain 0.5".split())
+    cfg = viewer_cli.config_from_args(given)
+    assert (cfg.rows, cfg.cols, cfg.tear_strain) == (20, 64, 0.5)  # options win
+
+
+def test_the_stability_bound_counts_shear_bend_and_wind_drag():
+    plain = Config()
+    both = Config(shear_coeff=5.0, bend_coeff=5.0, wind_drag=0.03)
+    assert limits.point_stiffness(both) == 8 * 20.0
+    assert limits.spring_term(both) == pytest.approx(2 * limits.spring_term(plain))
+    assert limits.damping_term(both) == pytest.approx(2 * limits.damping_term(plain))
+    assert limits.stability_warning(Config(spring_coeff=100.0)) is None
+    warning = limits.stability_warning(Config(spring_coeff=100.0, bend_coeff=100.0))
+    assert warning and "lower spring_coeff, shear_coeff, bend_coeff or dt" in warning
+
+
+@needs_cpu
+def test_the_default_grab_stays_stable_beside_shear_and_bend_springs():
+    cfg = Config(rows=8, cols=8, spring_coeff=40.0, shear_coeff=20.0, bend_coeff=10.0)
+    ctl = Controller(Simulation(cfg, backend="cpu"))
+    assert limits.spring_term(cfg, ctl.grab_stiffness) < limits.STABILITY_LIMIT
+    plain = Controller(Simulation(cfg.replace(shear_coeff=0.0, bend_coeff=0.0)))
+    assert ctl.grab_stiffness < plain.grab_stiffness  # the slack the extras take
+
+
+@needs_cpu
+@pytest.mark.parametrize("tear", [0.3, 1.0])
+def test_a_hard_pull_with_the_mouse_tears_the_cloth(tear):
+    """The default grab spring, within the stability bound, tears springs stretched past
+    the threshold once the cursor is a few spacings away (a hard, realistic drag)."""
+    cfg = Config(rows=12, cols=12, pin="top", shear_coeff=3.0, bend_coeff=1.5, tear_strain=tear)
+    for torn_expected, pull in ((False, 0.1), (True, 4.0)):
+        ctl = Controller(Simulation(cfg, backend="cpu"), substeps=10)
+        for _ in range(10):  # let it hang first
+            ctl.advance()
+        p = ctl.sim.positions[11, 6]
+        ctl.grab_point(11, 6, target=(float(p[0]), float(p[1]) - pull * cfg.spacing))
+        for _ in range(30):
+            ctl.advance()
+        assert not ctl.diverged
+        assert (ctl.sim.broken_spring_count > 0) == torn_expected, (tear, pull)
+    assert limits.spring_term(cfg, ctl.grab_stiffness) < limits.STABILITY_LIMIT
+
+
+@needs_cpu
+def test_keys_for_the_new_terms_change_the_config_and_keep_the_state():
+    from softbody.viewer import terms
+
+    sim = Simulation(Config(rows=8, cols=10, pin="top"), backend="cpu")
+    ctl = Controller(sim, substeps=7)
+    ctl.advance()
+    ctl.advance()
+    pos, prev, steps = ctl.sim.positions, ctl.sim.previous_positions, ctl.sim.step_count
+
+    springs = []
+    for _ in range(4):  # K: none -> shear -> both -> bend -> none
+        assert ctl.cycle_springs()
+        springs.append((ctl.sim.config.shear_coeff > 0, ctl.sim.config.bend_coeff > 0))
+    assert springs == [(True, False), (True, True), (False, True), (False, False)]
+    assert ctl.sim is not sim and ctl.sim.step_count == steps  # a new engine, same state
+    for now, then in ((ctl.sim.positions, pos), (ctl.sim.previous_positions, prev)):
+        np.testing.assert_array_equal(now.view(np.uint32), then.view(np.uint32))
+    ctl.cycle_springs()
+    assert ctl.sim.config.shear_coeff == pytest.approx(terms.SHEAR_PER_SPRING * 10.0)
+    assert "shear 2 N/m springs" in ctl.message
+    ctl.sim.step(5)
+
+    thresholds = []
+    for _ in range(len(terms.TEAR_STEPS)):  # X: off -> 100% -> ... -> 10% -> off
+        assert ctl.cycle_tearing()
+        thresholds.append(ctl.sim.config.tear_strain)
+    assert thresholds == [*terms.TEAR_STEPS[1:], None]
+
+    winds = []
+    for _ in range(3):  # D: off -> blowing -> reversed -> off
+        assert ctl.cycle_wind()
+        winds.append((ctl.sim.config.wind_velocity, ctl.sim.config.wind_drag))
+    (v, drag), (back, drag2), off = winds
+    assert v[0] > 0 and drag > 0 and back == (-v[0], -v[1]) and drag2 == drag
+    assert off == ((0.0, 0.0), 0.0)
+    # the default wind's drag on a point at rest is its weight
+    assert drag * v[0] == pytest.approx(sim.config.mass * sim.config.gravity)
+
+    assert ctl.toggle_obstacles()  # none given: a ball under the cloth and a floor
+    cfg = ctl.sim.config
+    (_, y, r), lowest = cfg.circles[0], float(ctl.sim.positions[..., 1].min())
+    assert y + r < lowest and cfg.floor < y - r
+    assert ctl.toggle_obstacles() and not ctl.sim.config.circles and ctl.sim.config.floor is None
+    assert ctl.toggle_obstacles() and ctl.sim.config.circles == cfg.circles  # the same back
+    assert ctl.sim.step_count == steps + 5
+
+
+@needs_cpu
+def test_an_unstable_live_change_is_refused_and_changes_nothing():
+    sim = Simulation(Config(rows=6, cols=6, spring_coeff=170.0), backend="cpu")
+    ctl = Controller(sim)
+    assert not ctl.cycle_springs()  # shear 34 N/m: 8·204·dt²/(2m)/2 + c·dt/m > 4
+    assert ctl.sim is sim and sim.config.shear_coeff == 0
+    assert "not changed" in ctl.message and "stability" in ctl.message
+
+
+@needs_cpu
+def test_tearing_switched_off_keeps_torn_springs_and_reset_mends_them():
+    from softbody.viewer import terms
+
+    cfg = Config(rows=8, cols=9, pin="top", tear_strain=0.1)
+    ctl = Controller(Simulation(cfg, backend="cpu"), substeps=10)
+    p = ctl.sim.positions[7, 4]
+    ctl.grab_point(7, 4, target=(float(p[0]), float(p[1]) - 5.0))
+    for _ in range(20):
+        ctl.advance()
+    torn = ctl.sim.broken_spring_count
+    assert torn > 0
+    assert ctl.cycle_tearing()  # 10% is the last step: off, torn springs kept
+    assert ctl.sim.config.tear_strain == terms.NO_NEW_TEARS
+    assert ctl.sim.broken_spring_count == torn and "stay torn" in ctl.message
+    assert "tearing off" in terms.describe(ctl.sim.config, torn)
+    ctl.advance()
+    assert ctl.sim.broken_spring_count == torn  # nothing more tears
+    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == 1.0
+    ctl.reset()
+    assert ctl.sim.broken_spring_count == 0 and ctl.sim.step_count == 0
+    np.testing.assert_array_equal(ctl.sim.positions, grid.rest_positions(ctl.sim.config))
+
+
+@needs_cpu
+def test_the_readout_names_the_new_terms_and_counts_torn_springs():
+    cfg = Config(
+        rows=6,
+        cols=6,
+        shear_coeff=2.0,
+        bend_coeff=1.0,
+        tear_strain=0.3,
+        wind_velocity=(4.0, 0.0),
+        wind_drag=0.01,
+        floor=-20.0,
+        circles=((2.5, -9.0, 1.5),),
+    )
+    ctl = Controller(Simulation(cfg, backend="cpu"))
+    text = "\n".join(live_readout(ctl, 30.0, 1.0, StrainScale(), torn=1234).lines)
+    for part in (
+        "shear 2 + bend 1 N/m springs",
+        "tears past 30% strain: 1,234 springs torn",
+        "wind 4 m/s →",
+        "a ball and a floor at y = -20 m",
+        "random force off",
+    ):
+        assert part in text, part
+    video = "\n".join(video_readout(ctl, 1.0, StrainScale(), torn=7).lines)
+    assert "7 springs torn" in video
+    plain = Controller(Simulation(Config(rows=6, cols=6), backend="cpu"))
+    assert "torn" not in "\n".join(live_readout(plain, 30.0, 1.0, StrainScale()).lines)
+
+
+def test_shear_and_bend_index_lists_and_torn_springs_left_out():
+    from softbody.viewer.geometry import FAMILY, family_indices
+
+    rows, cols = 4, 5
+    pairs = {n: family_indices(rows, cols, FAMILY[n]).reshape(-1, 2) for n in FAMILY}
+    assert len(pairs["down-right"]) == len(pairs["down-left"]) == (rows - 1) * (cols - 1)
+    assert len(pairs["two right"]) == rows * (cols - 2)
+    assert len(pairs["two down"]) == (rows - 2) * cols
+    for name, (dr, dc) in (("down-right", (1, 1)), ("down-left", (1, -1)), ("two down", (2, 0))):
+        other, owner = pairs[name][:, 0].astype(int), pairs[name][:, 1].astype(int)
+        assert ((other // cols - owner // cols) == dr).all()  # (q, p): the owner last
+        assert ((other % cols - owner % cols) == dc).all()
+    broken = np.zeros((rows, cols), np.uint8)
+    broken[1, 2] = 1 | 8  # its right and down-left springs
+    right = family_indices(rows, cols, FAMILY["right"], broken=broken).reshape(-1, 2)
+    assert len(right) == rows * (cols - 1) - 1 and 7 not in set(right[:, 1])
+    down_left = family_indices(rows, cols, FAMILY["down-left"], broken=broken).reshape(-1, 2)
+    assert len(down_left) == (rows - 1) * (cols - 1) - 1
+    assert len(family_indices(rows, cols, FAMILY["down"], broken=broken)) == 2 * 3 * 5
+
+
+# --- issue 13 in the window -------------------------------------------------------------
+def _drawn(win):
+    win.sync_scene()
+    frame = frame_of(win)
+    return frame, win.stage.renderer.segments_drawn
+
+
+@pytest.mark.viewer
+def test_torn_springs_are_not_drawn(make_window):
+    cfg = Config(rows=8, cols=8, gravity_enabled=False, tear_strain=0.5)
+    win = make_window(cfg, substeps=1)
+    ctl = win.controller
+    ctl.colour_by_strain = False
+    ctl.paused = True
+    frame, before = _drawn(win)
+    assert before == 2 * 8 * 7
+    pos = grid.rest_positions(cfg)
+    pos[5, 3, 0] += 0.9  # its left spring 1.9 long (strain 0.9), the right one 0.1
+    ctl.sim.set_state(pos)
+    ctl.paused = False
+    ctl.advance(1)
+    ctl.paused = True
+    bits = ctl.sim.broken_springs
+    torn = int(np.unpackbits(bits & 3).sum())
+    assert bits[5, 2] & 1 and torn >= 1  # the stretched one tore
+    frame, after = _drawn(win)
+    assert after == before - torn
+    p = ctl.sim.positions
+    gap = 0.5 * (p[5, 2] + p[5, 3])
+    assert pixel_near(win, frame, *gap, BACKGROUND, radius=0, tol=3)  # not drawn
+    intact = 0.5 * (p[6, 2] + p[6, 3])
+    assert pixel_near(win, frame, *intact, PLAIN_COLOUR)
+    # nothing changed since: the lists stay as they are
+    win.stage.renderer._family_lists["right"] = sentinel = np.zeros(0, np.uint32)
+    _drawn(win)
+    assert win.stage.renderer._family_lists["right"] is sentinel
+
+
+@pytest.mark.viewer
+def test_floor_and_circles_are_drawn_where_they_are_in_the_world(make_window):
+    from softbody.viewer.colours import OBSTACLE_COLOUR, OBSTACLE_FILL
+
+    ball = (12.0, -3.5, 2.5)
+    cfg = Config(rows=8, cols=8, gravity_enabled=False, circles=(ball,), floor=-9.0)
+    win = make_window(cfg, substeps=1)
+    win.controller.paused = True
+    frame, _ = _drawn(win)
+    x, y, r = ball
+    for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
+        edge = (x + r * np.cos(a), y + r * np.sin(a))
+        assert pixel_near(win, frame, *edge, OBSTACLE_COLOUR, radius=1), a
+    assert pixel_near(win, frame, x, y, OBSTACLE_FILL, radius=0, tol=3)
+    assert pixel_near(win, frame, x + 1.3 * r, y, BACKGROUND, radius=0, tol=3)
+    left, right, _, _ = win.world_rect()
+    for fx in np.linspace(left + 1, right - 1, 7):
+        assert pixel_near(win, frame, fx, -9.0, OBSTACLE_COLOUR, radius=1), fx
+        assert pixel_near(win, frame, fx, -9.3, OBSTACLE_FILL, radius=0, tol=3), fx
+        assert pixel_near(win, frame, fx, -8.2, BACKGROUND, radius=0, tol=3), fx
+    # O takes them away, and they are drawn no more
+    win.keyPressEvent(_key(__import__("PySide6.QtCore").QtCore.Qt.Key.Key_O))
+    frame, _ = _drawn(win)
+    assert pixel_near(win, frame, x, y, BACKGROUND, radius=0, tol=3)
+    assert pixel_near(win, frame, left + 1, -9.3, BACKGROUND, radius=0, tol=3)
+
+
+@pytest.mark.viewer
+def test_shear_springs_are_drawn_when_on_and_l_steps_what_is_drawn(make_window):
+    from PySide6.QtCore import Qt
+    from softbody.viewer.renderer import EXTRA_SPRING_DIM
+
+    cfg = Config(rows=8, cols=8, gravity_enabled=False, shear_coeff=2.0, bend_coeff=1.0)
+    win = make_window(cfg, substeps=1)
+    ctl = win.controller
+    ctl.colour_by_strain = False
+    ctl.paused = True
+    dim = np.asarray(PLAIN_COLOUR[:3]) * EXTRA_SPRING_DIM
+    centres = [(c + 0.5, -r - 0.5) for r in range(3, 7) for c in range(7)]  # diagonals cross
+    frame, shear_only = _drawn(win)
+    assert shear_only == 2 * 8 * 7 + 2 * 7 * 7
+    assert all(pixel_near(win, frame, x, y, dim, radius=1) for x, y in centres)
+    win.keyPressEvent(_key(Qt.Key.Key_L))
+    frame, with_bend = _drawn(win)
+    assert with_bend == shear_only + 2 * 8 * 6
+    win.keyPressEvent(_key(Qt.Key.Key_L))
+    frame, structural = _drawn(win)
+    assert structural == 2 * 8 * 7
+    assert all(pixel_near(win, frame, x, y, BACKGROUND, radius=0, tol=3) for x, y in centres)
+    assert "drawing no shear or bend springs" in " ".join(win.readout_text())
+
+
+@pytest.mark.viewer
+def test_the_new_keys_in_the_window_and_the_help(make_window, qtbot):
+    from PySide6.QtCore import Qt
+
+    win = make_window(Config(rows=8, cols=8, pin="top"), substeps=4)
+    ctl = win.controller
+    qtbot.keyClick(win, Qt.Key.Key_K)
+    assert ctl.sim.config.shear_coeff > 0
+    qtbot.keyClick(win, Qt.Key.Key_X)
+    assert ctl.sim.config.tear_strain == 1.0
+    assert "tears past 100% strain: 0 springs torn" in "\n".join(win.readout_text())
+    qtbot.keyClick(win, Qt.Key.Key_D)
+    assert ctl.sim.config.wind_drag > 0
+    qtbot.keyClick(win, Qt.Key.Key_O)
+    assert ctl.sim.config.circles and ctl.sim.config.floor is not None
+    win.advance_frame()
+    assert ctl.sim.step_count == 4  # the new simulation runs on
+    frame, segments = _drawn(win)
+    assert segments == 2 * 8 * 7 + 2 * 7 * 7  # its shear springs are drawn
+    qtbot.keyClick(win, Qt.Key.Key_H)
+    help_text = "\n".join(__import__("softbody.viewer.readout").viewer.readout.help_lines(ctl))
+    for key in ("K ", "L ", "X ", "D ", "O ", "pull hard to tear"):
+        assert key in help_text, key

@@ -140,7 +140,7 @@ def help_lines(src: FrameSource) -> list[str]:
         "  P          next pin mode: corners, top (row held straight), none (falls free)",
         f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
         "  K          shear and bend springs: none -> shear -> both -> bend -> none",
-        "  L          draw the shear and bend springs / hide them",
+        "  L          springs drawn: shear -> shear and bend -> neither (they act all the same)",
         "  X          tearing: off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off",
         "  D          steady wind with drag: off -> blowing -> the other way -> off",
         "  O          obstacles off / on (none given: a ball under the cloth, a floor)",

@@ -26,6 +26,11 @@ MIN_LINE_GAP_PX = 3.0
 # The view at rest takes in a floor only this close below the cloth and its circles
 # (in cloth heights): a floor far below would shrink the cloth to a few pixels.
 FLOOR_FRAMED_WITHIN = 1.0
+# Which of the shear and bend springs (where they are on) are drawn; L steps through
+# these. Bend springs at rest lie on the structural lines, under them: drawing them
+# costs a third of the lines for the chords they show across folds, so by default only
+# the shear springs are drawn (128x128 on llvmpipe: paint 13 ms shear, 19 ms both).
+EXTRA_DRAWING = (frozenset({"shear"}), frozenset({"shear", "bend"}), frozenset())
 
 
 class Stage:
@@ -46,7 +51,7 @@ class Stage:
         self.renderer: ClothRenderer | None = None
         self.auto_fit = True
         self.all_springs = False  # True: every spring, however dense on screen
-        self.extra_springs = True  # False: shear and bend springs are not drawn (L)
+        self.extra_springs = EXTRA_DRAWING[0]  # which of shear and bend are drawn (L)
         self.strides = (1, 1)
         self.hold_view = False  # the user is dragging a point: the view must not slide
         self.hint = ""
@@ -99,12 +104,20 @@ class Stage:
 
     def spring_kinds(self) -> frozenset[str]:
         """The spring families drawn: structural always; shear and bend where they are
-        on, L has not hidden them, and every spring is drawn (no strides)."""
+        on, chosen to be drawn (``extra_springs``, L), and every spring is drawn (no
+        strides)."""
         cfg = self.source.sim.config
         kinds = {"structural"}
-        if self.extra_springs and self.strides == (1, 1):
-            kinds |= {k for k, on in (("shear", cfg.shear_coeff), ("bend", cfg.bend_coeff)) if on}
+        if self.strides == (1, 1):
+            on = {k for k, c in (("shear", cfg.shear_coeff), ("bend", cfg.bend_coeff)) if c}
+            kinds |= on & self.extra_springs
         return frozenset(kinds)
+
+    def cycle_extra_springs(self) -> frozenset[str]:
+        """L: shear drawn -> shear and bend drawn -> neither -> shear."""
+        i = EXTRA_DRAWING.index(self.extra_springs) if self.extra_springs in EXTRA_DRAWING else -1
+        self.extra_springs = EXTRA_DRAWING[(i + 1) % len(EXTRA_DRAWING)]
+        return self.extra_springs
 
     def _choose_strides(self, b: Bounds) -> None:
         rows, cols = self.source.sim.shape

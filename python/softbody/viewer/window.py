@@ -271,14 +271,12 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self.controller.notify(f"drawing {which}")
 
     def toggle_extra_springs(self) -> None:
-        self.stage.extra_springs = not self.stage.extra_springs
+        drawn = self.stage.cycle_extra_springs()
         cfg = self.controller.sim.config
-        if not (cfg.shear_coeff or cfg.bend_coeff):
-            self.controller.notify("no shear or bend springs to draw: K turns them on")
-        elif self.stage.extra_springs:
-            self.controller.notify("drawing the shear and bend springs")
-        else:
-            self.controller.notify("shear and bend springs hidden (they still act)")
+        on = {k for k, c in (("shear", cfg.shear_coeff), ("bend", cfg.bend_coeff)) if c}
+        names = " and ".join(k for k in ("shear", "bend") if k in drawn) or "no shear or bend"
+        note = "" if on else " (none is on: K turns them on)"
+        self.controller.notify(f"drawing {names} springs{note}")
 
     def reset_simulation(self) -> None:
         self._drag = None
