@@ -456,3 +456,22 @@ def test_record_and_trace_the_curtain_scene(gl_env, tmp_path, capsys):
     replay = tmp_path / "replay.mp4"
     assert main(f"record --replay {trace} --size 160x120 --out {replay}".split()) == 0
     assert "matched the traces' states within 0 m" in capsys.readouterr().out
+
+
+@needs_cpu
+def test_the_live_curtain_script_lets_go_of_the_rod_and_starts_over_on_reset():
+    from softbody.viewer.controller import Controller
+    from softbody.viewer.scenario import Scenario
+    from softbody.viewer.scenes import RELEASE_AT, scene_config
+
+    cfg = scene_config("curtain", {"rows": 10, "cols": 16})
+    ctl = Controller(softbody.Simulation(cfg, backend="cpu"), substeps=10)
+    script = Scenario("curtain", ctl, 0, live=True)
+    for run in range(2):
+        for i in range(int(RELEASE_AT / cfg.dt / 10) + 2):
+            script.before_frame(i)
+            assert ctl.grab is None  # live, the mouse is the user's
+            ctl.advance()
+        assert not ctl.sim.pinned.any() and ctl.pin_label == "none", run
+        ctl.reset()
+        assert ctl.sim.pinned[0].all()
