@@ -315,7 +315,9 @@ pub fn tears(inp: &ExtInput<'_>, r: usize, c: usize) -> u8 {
 
 /// One band of rows [r0, r1) of one step into `out` (its rows of the next positions)
 /// and `out_broken` (its rows of the next broken bits, when tearing); true when every
-/// new position is finite.
+/// new position is finite. Inlined into simd.rs's wrappers, so it is compiled with their
+/// target features (else every fused multiply-add is a libm call).
+#[inline(always)]
 pub fn band<const EXT: bool, const VEL: bool>(
     inp: ExtInput<'_>,
     r0: usize,
