@@ -179,3 +179,43 @@ def test_the_cuda_backends_refuse_the_extras_clearly():
     cfg = softbody.Config(rows=4, cols=4, bend_coeff=1.0)
     with pytest.raises(softbody.BackendUnavailableError, match="backend='cpu'"):
         softbody.Simulation(cfg, backend="cuda")
+
+
+def test_reset_mends_torn_springs():
+    cfg = softbody.Config(rows=8, cols=9, pin="top", tear_strain=0.3)
+    sim = softbody.Simulation(cfg)
+    sim.apply_force(7, 4, 0.0, -30.0)
+    sim.step(300)
+    assert sim.broken_spring_count > 0
+    sim.reset()
+    assert sim.broken_spring_count == 0 and sim.step_count == 0
+
+
+def test_with_config_carries_the_exact_state_to_another_config():
+    cfg = softbody.Config(rows=9, cols=10, pin="top", tear_strain=0.3, seed=4)
+    sim = softbody.Simulation(cfg)
+    sim.apply_force(8, 5, 0.0, -30.0)
+    sim.step(250)
+    assert sim.broken_spring_count > 0
+    stiffer = sim.with_config(cfg.replace(shear_coeff=2.0))
+    assert stiffer.step_count == sim.step_count and stiffer.config.shear_coeff == 2.0
+    assert np.array_equal(bits(stiffer.positions), bits(sim.positions))
+    assert np.array_equal(stiffer.broken_springs, sim.broken_springs)
+    # Back to the same config: it continues exactly as the original.
+    same = sim.with_config(cfg)
+    sim.step(40)
+    same.step(40)
+    assert np.array_equal(bits(same.positions), bits(sim.positions))
+    with pytest.raises(softbody.StateError, match="torn springs"):
+        sim.with_config(cfg.replace(tear_strain=None))
+    with pytest.raises(softbody.StateError, match="grid"):
+        sim.with_config(cfg.replace(rows=10))
+
+
+@pytest.mark.parametrize(
+    "field,value", [("circles", np.array(3)), ("wind_velocity", np.array(2.0))]
+)
+def test_zero_dimensional_arrays_are_rejected_by_name(field, value):
+    with pytest.raises(softbody.ConfigError) as info:
+        softbody.Config(**{field: value})
+    assert info.value.field == field

@@ -153,20 +153,34 @@ EXTRA_FIELDS = (
 MAX_CIRCLES = 16
 
 
+def _sized(value: object, n: int) -> bool:
+    """True when ``value`` is a sequence of n items (not a string; a 0-d array is none)."""
+    if isinstance(value, (str, bytes)):
+        return False
+    try:
+        return len(value) == n  # type: ignore[arg-type]
+    except TypeError:
+        return False
+
+
 def _pair(name: str, value: object, bound: float) -> tuple[float, float]:
     allowed = f"two finite numbers within ±{bound:g}"
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+    if not _sized(value, 2):
         raise ConfigError(name, value, allowed)
     return tuple(check_real(name, v, -bound, bound, allowed) for v in value)  # type: ignore[return-value]
 
 
 def _circles(value: object) -> tuple[tuple[float, float, float], ...]:
     allowed = f"up to {MAX_CIRCLES} (x, y, radius) triples, radius > 0"
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+    try:
+        items = list(value)  # type: ignore[call-overload]
+    except TypeError:  # not iterable (a number, a 0-d array)
+        raise ConfigError("circles", value, allowed) from None
+    if isinstance(value, (str, bytes)):
         raise ConfigError("circles", value, allowed)
     out = []
-    for c in value:  # type: ignore[attr-defined]
-        if isinstance(c, (str, bytes)) or not hasattr(c, "__len__") or len(c) != 3:
+    for c in items:
+        if not _sized(c, 3):
             raise ConfigError("circles", value, allowed)
         try:
             x, y = (check_real("circles", v, -1e9, 1e9, allowed) for v in c[:2])

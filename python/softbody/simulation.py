@@ -15,6 +15,7 @@ Three guarantees hold here for every backend, so the engines need not know of th
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -353,6 +354,9 @@ class Simulation:
             self._engine.set_pinned(pinned)
             self._pinned = pinned
             self._engine.set_state(positions, np.zeros_like(positions))
+            intact = self._engine.broken_springs()
+            if intact is not None:  # every torn spring mended
+                self._engine.set_broken_springs(np.zeros_like(intact))
             self._step_count = 0
             self._gravity_enabled = cfg.gravity_enabled
             self._external_magnitude = cfg.external_magnitude
@@ -412,6 +416,28 @@ class Simulation:
             self._config, backend=backend, threads=threads, steps_per_pass=steps_per_pass
         )
         other._restore(self._snapshot())
+        return other
+
+    def with_config(self, config: Config) -> Simulation:
+        """A new Simulation of ``config`` (the same grid) on this backend, threads and
+        steps per pass, in this exact state: positions, the step before them, pins,
+        forces, step count, gravity, random force and torn springs carry over bit for bit.
+        How a running cloth changes a term (the viewer's keys). Raises a SoftbodyError,
+        changing nothing, where the backend refuses ``config`` or torn springs could not
+        be kept (``tear_strain=None``)."""
+        if not isinstance(config, Config):
+            raise ConfigError("config", config, "a softbody.Config")
+        if config.shape != self.shape:
+            raise StateError(f"with_config keeps the grid {self.shape}, not {config.shape}")
+        state = self._snapshot()
+        broken = state.broken_springs
+        if config.tear_strain is None:
+            if broken is not None and np.any(broken):
+                raise StateError("torn springs cannot be kept with tear_strain=None")
+            broken = None
+        threads = self.threads if self.backend == "cpu" else None
+        other = Simulation(config, backend=self.backend, threads=threads)
+        other._restore(dataclasses.replace(state, config=config, broken_springs=broken))
         return other
 
     # --- persistence ------------------------------------------------------------
