@@ -23,6 +23,8 @@
 //                    memory, a grid-wide barrier between passes.
 //   velocity_kernel  v = (cur - prev) / dt for reading, IEEE-rounded in both modes.
 //   set_control      writes the control block before a batch (one thread).
+//   extended_kernel  the extended step (shear, bend, tearing, wind, obstacles): one
+//                    step per launch, one thread per point; exact arithmetic only.
 //
 // Divergence: a kernel that produces a non-finite coordinate for a point it owns
 // records it in `status` (see each kernel); later work of the batch then writes
@@ -365,14 +367,15 @@ __global__ void __launch_bounds__(32 * WARPS)
 // barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
 // status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
 // status[2] = 1 when the grid barrier timed out (the host then takes the other path).
-constexpr unsigned int E_ACTIVE = 1u;    // inside the grid and not on the tile's outer ring
-constexpr unsigned int E_INTERIOR = 2u;  // owned: checked and written back
-constexpr unsigned int E_PINNED = 4u;
-constexpr unsigned int E_FORCED = 8u;
-constexpr unsigned int E_LEFT = 16u;  // neighbour exists in the grid
-constexpr unsigned int E_RIGHT = 32u;
-constexpr unsigned int E_UP = 64u;
-constexpr unsigned int E_DOWN = 128u;
+// ([[maybe_unused]]: the extended step's module compiles this file without this kernel.)
+[[maybe_unused]] constexpr unsigned int E_ACTIVE = 1u;    // inside the grid and not on the tile's outer ring
+[[maybe_unused]] constexpr unsigned int E_INTERIOR = 2u;  // owned: checked and written back
+[[maybe_unused]] constexpr unsigned int E_PINNED = 4u;
+[[maybe_unused]] constexpr unsigned int E_FORCED = 8u;
+[[maybe_unused]] constexpr unsigned int E_LEFT = 16u;  // neighbour exists in the grid
+[[maybe_unused]] constexpr unsigned int E_RIGHT = 32u;
+[[maybe_unused]] constexpr unsigned int E_UP = 64u;
+[[maybe_unused]] constexpr unsigned int E_DOWN = 128u;
 
 // Every block arrives, the last one releases them; false when the wait timed out.
 __device__ bool grid_barrier(unsigned int* bar, unsigned int blocks) {
@@ -559,6 +562,204 @@ __global__ void __launch_bounds__(SOFTBODY_VELOCITY_BLOCK)
     const float2 a = cur[i];
     const float2 b = prev[i];
     out[i] = make_float2(__fdiv_rn(__fsub_rn(a.x, b.x), dt), __fdiv_rn(__fsub_rn(a.y, b.y), dt));
+}
+
+// --- the extended step (docs/step-contract.md "Extended step", rust/extended.rs) -------------
+// Shear and bend springs, tearing, wind with drag, a floor and circles with friction: one
+// step per launch, one thread per point, every spring evaluated from the point's own side
+// (the same bits as sharing). Only ever compiled with the exact options (the host loads
+// it from the parity module also for backend "cuda-fast"), so it is bit-identical to
+// rust/extended.rs: the same correctly rounded operations in the same order, and a
+// fused multiply-add (__fmaf_rn) exactly where Rust has step::fma.
+#if !defined(SOFTBODY_EXTENDED_BLOCK) || !defined(SOFTBODY_MAX_CIRCLES)
+#error "the loader passes the extended step's block size and circle count as -D options"
+#endif
+#if !defined(SOFTBODY_EXT_SHEAR) || !defined(SOFTBODY_EXT_BEND) || \
+    !defined(SOFTBODY_EXT_TEAR) || !defined(SOFTBODY_EXT_OBSTACLES)
+#error "the loader passes the extended step's feature bits as -D options"
+#endif
+
+// The float32 constants of the extended step: StepConsts' and ExtraConsts' (consts.rs,
+// through softbody._core.step_constants and extra_constants), passed by value. Field
+// order gives a layout without padding; the host's NumPy dtype (EXTENDED_DTYPE) matches.
+struct Extended {
+    unsigned long long seed;
+    int rows, cols;
+    int features;      // SOFTBODY_EXT_* bits: which terms run
+    int circle_count;  // circles[0, circle_count) are used
+    float dt;
+    float gain;
+    float spring_gain;
+    float neg_spring_gain_rest;
+    float external_gain;  // external_magnitude * gain (the random force runs when EXT)
+    float shear_gain;
+    float neg_shear_gain_rest;
+    float bend_gain;
+    float neg_bend_gain_rest;
+    float tear_d2[3];     // structural, shear, bend: squared length above which one breaks
+    float neg_drag_gain;  // -(damping_coeff + wind_drag) dt / (2 m)
+    float wind_x;         // wind_drag * wind.x * gain
+    float drift_y;        // gravity_step + wind_drag * wind.y * gain
+    float floor_y;        // the floor's height, or -infinity
+    float keep;           // 1 - friction
+    int reserved;
+    float circles[SOFTBODY_MAX_CIRCLES][4];  // x, y, radius, radius^2
+};
+static_assert(sizeof(Extended) == 352, "Extended must match the host's dtype (16 circles)");
+
+// The springs a point owns (one bit each of its byte of broken-spring state).
+constexpr unsigned char B_RIGHT = 1;
+constexpr unsigned char B_DOWN = 2;
+constexpr unsigned char B_DOWN_RIGHT = 4;
+constexpr unsigned char B_DOWN_LEFT = 8;
+constexpr unsigned char B_RIGHT2 = 16;
+constexpr unsigned char B_DOWN2 = 32;
+
+// extended.rs length2(p, q): |q - p|^2 as fma(dx, dx, dy*dy).
+__device__ __forceinline__ float length2(float2 p, float2 q) {
+    const float dx = q.x - p.x;
+    const float dy = q.y - p.y;
+    return __fmaf_rn(dx, dx, dy * dy);
+}
+
+// extended.rs scale(): a family's spring scale from its squared length.
+__device__ __forceinline__ float family_scale(float gain, float neg_gain_rest, float d2) {
+    const float s = __fmaf_rn(neg_gain_rest, inv_length(d2), gain);
+    return d2 > MIN_LENGTH2 ? s : 0.0f;
+}
+
+// extended.rs spring(): the pull of the spring to point j (a torn one adds fma(0, q-p, e)).
+__device__ __forceinline__ void ext_spring(const float2* __restrict__ cur, float2 p, float2& e,
+                                           int j, bool intact, float gain, float neg_gain_rest) {
+    const float2 o = cur[j];
+    const float s = intact ? family_scale(gain, neg_gain_rest, length2(p, o)) : 0.0f;
+    pull(s, o, p, e);
+}
+
+// extended.rs contact(): the floor, then each circle in order.
+__device__ __forceinline__ float2 contact(const Extended& X, float2 p, float2 n) {
+    if (n.y < X.floor_y) n = make_float2(__fmaf_rn(X.keep, n.x - p.x, p.x), X.floor_y);
+#pragma unroll 1
+    for (int k = 0; k < X.circle_count; ++k) {
+        const float2 cc = make_float2(X.circles[k][0], X.circles[k][1]);
+        const float radius = X.circles[k][2];
+        const float r2 = X.circles[k][3];
+        if (length2(cc, n) < r2) {
+            const float2 m =
+                make_float2(__fmaf_rn(X.keep, n.x - p.x, p.x), __fmaf_rn(X.keep, n.y - p.y, p.y));
+            const float q2 = length2(cc, m);
+            if (q2 >= r2) {
+                n = m;
+            } else if (q2 > MIN_LENGTH2) {
+                const float t = radius * inv_length(q2);
+                n = make_float2(__fmaf_rn(m.x - cc.x, t, cc.x), __fmaf_rn(m.y - cc.y, t, cc.y));
+            } else {
+                n = make_float2(cc.x, cc.y + radius);  // at the centre: straight up
+            }
+        }
+    }
+    return n;
+}
+
+// extended.rs tears(): the broken bits of point i after this step, from the step's input.
+__device__ __forceinline__ unsigned char tears(const Extended& X, const float2* __restrict__ cur,
+                                               const unsigned char* __restrict__ broken, int r,
+                                               int c, int i, float2 p, bool shear, bool bend) {
+    const int rows = X.rows;
+    const int cols = X.cols;
+    const unsigned char old = broken[i];
+    unsigned char bits = old;
+    if (c + 1 < cols && !(old & B_RIGHT) && length2(p, cur[i + 1]) > X.tear_d2[0]) bits |= B_RIGHT;
+    if (r + 1 < rows && !(old & B_DOWN) && length2(p, cur[i + cols]) > X.tear_d2[0]) bits |= B_DOWN;
+    if (shear && r + 1 < rows && c + 1 < cols && !(old & B_DOWN_RIGHT) &&
+        length2(p, cur[i + cols + 1]) > X.tear_d2[1])
+        bits |= B_DOWN_RIGHT;
+    if (shear && r + 1 < rows && c > 0 && !(old & B_DOWN_LEFT) &&
+        length2(p, cur[i + cols - 1]) > X.tear_d2[1])
+        bits |= B_DOWN_LEFT;
+    if (bend && c + 2 < cols && !(old & B_RIGHT2) && length2(p, cur[i + 2]) > X.tear_d2[2])
+        bits |= B_RIGHT2;
+    if (bend && r + 2 < rows && !(old & B_DOWN2) && length2(p, cur[i + 2 * cols]) > X.tear_d2[2])
+        bits |= B_DOWN2;
+    return bits;
+}
+
+// One step of every point: reads prev (explicit velocities when VEL), cur and the broken
+// bits, writes out and broken_out (when tearing). A pinned point keeps cur; a pushed one
+// adds its force last (rust/extended.rs band(): the same bits as computing it plainly
+// and overwriting). Launch `op` of a batch: it writes nothing once an earlier launch of
+// the batch diverged; a non-finite new position sets status[0] = op + 1 (the host then
+// does not commit this step, exactly like the CPU).
+template <bool EXT, bool VEL>
+__global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
+    extended_kernel(const Extended X, const float2* __restrict__ prev,
+                    const float2* __restrict__ cur, float2* __restrict__ out,
+                    const unsigned char* __restrict__ broken,
+                    unsigned char* __restrict__ broken_out, const Specials sp,
+                    unsigned long long step, int op, int* status) {
+    static_assert(!SOFTBODY_FAST || (VEL && !VEL), "the extended step is compiled exact only");
+    const int rows = X.rows;
+    const int cols = X.cols;
+    const int i = (int)blockIdx.x * SOFTBODY_EXTENDED_BLOCK + (int)threadIdx.x;
+    if (i >= rows * cols) return;
+    if (earlier_op_diverged(status, op)) return;
+    const int r = i / cols;
+    const int c = i - r * cols;
+    const bool shear = (X.features & SOFTBODY_EXT_SHEAR) != 0;
+    const bool bend = (X.features & SOFTBODY_EXT_BEND) != 0;
+    const bool tear = (X.features & SOFTBODY_EXT_TEAR) != 0;
+    const float2 p = cur[i];
+    const float2 q = prev[i];
+    const float2 d = VEL ? make_float2(q.x * X.dt, q.y * X.dt) : make_float2(p.x - q.x, p.y - q.y);
+    float2 e = make_float2(__fmaf_rn(X.neg_drag_gain, d.x, X.wind_x),
+                           __fmaf_rn(X.neg_drag_gain, d.y, X.drift_y));
+    if (EXT) {
+        const unsigned long long base = rng_base(X.seed, step);
+        e.x = __fmaf_rn(X.external_gain, uniform_pm1(base, i, 0), e.x);
+        e.y = __fmaf_rn(X.external_gain, uniform_pm1(base, i, 1), e.y);
+    }
+    // Intact: nothing tears, or the owner's bit is clear.
+#define SOFTBODY_INTACT(j, bit) (!tear || (broken[(j)] & (bit)) == 0)
+    const float sg = X.spring_gain;
+    const float sgr = X.neg_spring_gain_rest;
+    if (c > 0) ext_spring(cur, p, e, i - 1, SOFTBODY_INTACT(i - 1, B_RIGHT), sg, sgr);
+    if (c + 1 < cols) ext_spring(cur, p, e, i + 1, SOFTBODY_INTACT(i, B_RIGHT), sg, sgr);
+    if (r > 0) ext_spring(cur, p, e, i - cols, SOFTBODY_INTACT(i - cols, B_DOWN), sg, sgr);
+    if (r + 1 < rows) ext_spring(cur, p, e, i + cols, SOFTBODY_INTACT(i, B_DOWN), sg, sgr);
+    if (shear) {
+        const float g = X.shear_gain;
+        const float ngr = X.neg_shear_gain_rest;
+        if (r > 0 && c > 0)
+            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, B_DOWN_RIGHT), g, ngr);
+        if (r > 0 && c + 1 < cols)
+            ext_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, B_DOWN_LEFT), g, ngr);
+        if (r + 1 < rows && c > 0)
+            ext_spring(cur, p, e, i + cols - 1, SOFTBODY_INTACT(i, B_DOWN_LEFT), g, ngr);
+        if (r + 1 < rows && c + 1 < cols)
+            ext_spring(cur, p, e, i + cols + 1, SOFTBODY_INTACT(i, B_DOWN_RIGHT), g, ngr);
+    }
+    if (bend) {
+        const float g = X.bend_gain;
+        const float ngr = X.neg_bend_gain_rest;
+        if (c > 1) ext_spring(cur, p, e, i - 2, SOFTBODY_INTACT(i - 2, B_RIGHT2), g, ngr);
+        if (c + 2 < cols) ext_spring(cur, p, e, i + 2, SOFTBODY_INTACT(i, B_RIGHT2), g, ngr);
+        if (r > 1)
+            ext_spring(cur, p, e, i - 2 * cols, SOFTBODY_INTACT(i - 2 * cols, B_DOWN2), g, ngr);
+        if (r + 2 < rows) ext_spring(cur, p, e, i + 2 * cols, SOFTBODY_INTACT(i, B_DOWN2), g, ngr);
+    }
+#undef SOFTBODY_INTACT
+    const unsigned char flags = sp.mask[i];
+    if (flags & SOFTBODY_SPECIAL_FORCED) {
+        const float2 f = lookup_force(sp.index, sp.force, sp.count, i);
+        e.x = __fmaf_rn(X.gain, f.x, e.x);
+        e.y = __fmaf_rn(X.gain, f.y, e.y);
+    }
+    float2 n = advance(p, d, e);
+    if (X.features & SOFTBODY_EXT_OBSTACLES) n = contact(X, p, n);
+    if (flags & SOFTBODY_SPECIAL_PINNED) n = p;
+    if (!finite2(n)) status[0] = op + 1;
+    out[i] = n;
+    if (tear) broken_out[i] = tears(X, cur, broken, r, c, i, p, shear, bend);
 }
 
 // Writes the control block (one thread), so no host copy precedes a graph launch.

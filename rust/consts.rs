@@ -139,4 +139,24 @@ impl ExtraConsts {
             keep: (1.0 - x.friction) as f32,
         }
     }
+
+    /// The named float32 scalars, in a fixed order (for the Python side: the CUDA
+    /// engine's `Extended` struct); the circles are `circles`.
+    pub fn named(&self) -> [(&'static str, f32); 12] {
+        let [t_struct, t_shear, t_bend] = self.tear_d2;
+        [
+            ("shear_gain", self.shear_gain),
+            ("neg_shear_gain_rest", self.neg_shear_gain_rest),
+            ("bend_gain", self.bend_gain),
+            ("neg_bend_gain_rest", self.neg_bend_gain_rest),
+            ("tear_d2_structural", t_struct),
+            ("tear_d2_shear", t_shear),
+            ("tear_d2_bend", t_bend),
+            ("neg_drag_gain", self.neg_drag_gain),
+            ("wind_x", self.wind_x),
+            ("drift_y", self.drift_y),
+            ("floor", self.floor),
+            ("keep", self.keep),
+        ]
+    }
 }

@@ -22,7 +22,7 @@ use pyo3::conversion::FromPyObjectOwned;
 use pyo3::prelude::*;
 
 use crate::alloc::try_with_capacity;
-use crate::consts::StepConsts;
+use crate::consts::{ExtraConsts, StepConsts};
 use crate::engine::{Engine, StepControls};
 use crate::error::CoreError;
 use crate::extras::{Circle, Extras};
@@ -448,12 +448,73 @@ fn step_constants(
         .to_vec())
 }
 
+/// The float32 constants of the extended step (docs/step-contract.md, "Extended
+/// step"; `ExtraConsts` in rust/consts.rs), derived once from the float64 parameters:
+/// the CUDA engine takes them from here. Returns ([(name, float32 value)], [(x, y,
+/// radius, radius^2) per circle]); the parameters and extras are validated first.
+#[pyfunction]
+#[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, gravity_enabled, shear_coeff, bend_coeff, tear_strain, wind, wind_drag, floor, circles, friction))]
+#[allow(clippy::too_many_arguments)]
+fn extra_constants(
+    rows: &Bound<'_, PyAny>,
+    cols: &Bound<'_, PyAny>,
+    spring_coeff: &Bound<'_, PyAny>,
+    rest_length: &Bound<'_, PyAny>,
+    damping_coeff: &Bound<'_, PyAny>,
+    mass: &Bound<'_, PyAny>,
+    gravity: &Bound<'_, PyAny>,
+    dt: &Bound<'_, PyAny>,
+    seed: &Bound<'_, PyAny>,
+    gravity_enabled: bool,
+    shear_coeff: f64,
+    bend_coeff: f64,
+    tear_strain: Option<f64>,
+    wind: (f64, f64),
+    wind_drag: f64,
+    floor: Option<f64>,
+    circles: Vec<(f64, f64, f64)>,
+    friction: f64,
+) -> PyResult<ExtraConstants> {
+    let p = params_of([
+        rows,
+        cols,
+        spring_coeff,
+        rest_length,
+        damping_coeff,
+        mass,
+        gravity,
+        dt,
+        seed,
+    ])?;
+    p.validate()?;
+    let extras = Extras {
+        shear_coeff,
+        bend_coeff,
+        tear_strain,
+        wind,
+        wind_drag,
+        floor,
+        circles: circles
+            .into_iter()
+            .map(|(x, y, radius)| Circle { x, y, radius })
+            .collect(),
+        friction,
+    };
+    extras.validate()?;
+    let x = ExtraConsts::new(&p, &extras, gravity_enabled);
+    Ok((x.named().to_vec(), x.circles.clone()))
+}
+
+/// What `extra_constants` returns: the named scalars and the circles.
+type ExtraConstants = (Vec<(&'static str, f32)>, Vec<[f32; 4]>);
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
     m.add_function(wrap_pyfunction!(cuda_source, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(step_constants, m)?)?;
+    m.add_function(wrap_pyfunction!(extra_constants, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // What the module was built from, so a device script can refuse an engine that
     // does not match its checkout (scripts/source_hash.py).

@@ -2,7 +2,8 @@
 """Compile cuda/softbody.cu with NVRTC for sm_90 in every mode; no GPU needed.
 
 Uses PyPI's ``cuda-bindings`` and ``nvidia-cuda-nvrtc-cu12`` (the ``dev`` extra), the
-same options and kernel instantiations as the engine (softbody.backends.cuda_loader).
+same options and kernel instantiations as the engine (softbody.backends.cuda_loader):
+each mode's module, and the extended step's module (compiled in EXTENDED_MODE only).
 Exits non-zero on any compiler error or warning, printing NVRTC's log.
 
     python scripts/check_cuda_compile.py [--arch sm_90]
@@ -32,13 +33,16 @@ def _check(result):
     return err, (rest[0] if len(rest) == 1 else rest)
 
 
-def compile_mode(mode: str, arch: str = "sm_90") -> tuple[bool, str, dict[str, str]]:
-    """Compile one mode: (ok, NVRTC log, {name expression: lowered name})."""
+def compile_mode(
+    mode: str, arch: str = "sm_90", names: tuple[str, ...] | None = None
+) -> tuple[bool, str, dict[str, str]]:
+    """Compile one mode's module (default: its kernel_names()): (ok, NVRTC log, {name
+    expression: lowered name})."""
     from cuda.bindings import nvrtc
 
     loader = _loader()
     source = loader.read_source().encode()
-    names = loader.kernel_names()
+    names = loader.kernel_names() if names is None else names
     err, prog = _check(nvrtc.nvrtcCreateProgram(source, loader.SOURCE_NAME.encode(), 0, [], []))
     if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
         return False, f"nvrtcCreateProgram: {err}", {}
@@ -66,17 +70,18 @@ def compile_mode(mode: str, arch: str = "sm_90") -> tuple[bool, str, dict[str, s
         nvrtc.nvrtcDestroyProgram(prog)
 
 
-def _cubin(mode: str, arch: str) -> bytes:
+def _cubin(mode: str, arch: str, names: tuple[str, ...] | None = None) -> bytes:
     from cuda.bindings import nvrtc
 
     loader = _loader()
+    names = loader.kernel_names() if names is None else names
     err, prog = _check(
         nvrtc.nvrtcCreateProgram(
             loader.read_source().encode(), loader.SOURCE_NAME.encode(), 0, [], []
         )
     )
     try:
-        for name in loader.kernel_names():
+        for name in names:
             nvrtc.nvrtcAddNameExpression(prog, name.encode())
         options = [f"--gpu-architecture={arch}", *loader.COMPILE_OPTIONS[mode]]
         (status,) = nvrtc.nvrtcCompileProgram(prog, len(options), [o.encode() for o in options])
@@ -103,9 +108,11 @@ def _nvdisasm() -> str | None:
     return shutil.which("nvdisasm")
 
 
-def ftz_arithmetic(mode: str, arch: str = "sm_90") -> dict[str, list[str]] | None:
-    """{kernel (mangled): its FADD/FMUL/FFMA .FTZ instructions} from the SASS of ``mode``,
-    or None when no nvdisasm is installed."""
+def ftz_arithmetic(
+    mode: str, arch: str = "sm_90", names: tuple[str, ...] | None = None
+) -> dict[str, list[str]] | None:
+    """{kernel (mangled): its FADD/FMUL/FFMA .FTZ instructions} from the SASS of ``mode``
+    (its module, or the kernels ``names``), or None when no nvdisasm is installed."""
     import re
     import subprocess
     import tempfile
@@ -114,7 +121,7 @@ def ftz_arithmetic(mode: str, arch: str = "sm_90") -> dict[str, list[str]] | Non
     if tool is None:
         return None
     with tempfile.NamedTemporaryFile(suffix=".cubin") as f:
-        f.write(_cubin(mode, arch))
+        f.write(_cubin(mode, arch, names))
         f.flush()
         sass = subprocess.run([tool, "-c", f.name], capture_output=True, text=True, check=True)
     found: dict[str, list[str]] = {}
@@ -138,15 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     _, major, minor = nvrtc.nvrtcVersion()
     print(f"NVRTC {major}.{minor}, target {args.arch}")
     failed = False
-    for mode in _loader().MODES:
+    loader = _loader()
+    modules = [(mode, mode, None) for mode in loader.MODES]
+    modules.append(("extended", loader.EXTENDED_MODE, loader.extended_kernel_names()))
+    for label, mode, names in modules:
         t0 = time.perf_counter()
-        ok, log, lowered = compile_mode(mode, args.arch)
+        ok, log, lowered = compile_mode(mode, args.arch, names)
         took = time.perf_counter() - t0
         warned = bool(log) and "warning" in log.lower()
         verdict = "ok" if ok and not log else ("WARNINGS" if ok and warned else "FAILED")
         if ok and log and not warned:
             verdict = "FAILED (unexpected compiler output)"
-        print(f"{mode:>6}: {verdict}, {len(lowered)} kernels, {took:.1f} s")
+        print(f"{label:>8}: {verdict}, {len(lowered)} kernels, {took:.1f} s")
         if log:
             print(log)
         failed |= verdict != "ok"

@@ -49,10 +49,23 @@ def test_compiles_without_errors_or_warnings(checker, mode):
     assert set(lowered) == set(cuda_loader.kernel_names())
 
 
+@pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
+def test_extended_module_compiles_without_errors_or_warnings(checker):
+    # The extended step's own module (shear, bend, tearing, wind, obstacles): compiled
+    # with the exact options only, for both CUDA backends.
+    names = cuda_loader.extended_kernel_names()
+    assert cuda_loader.EXTENDED_MODE == "parity"
+    ok, log, lowered = checker.compile_mode(cuda_loader.EXTENDED_MODE, "sm_90", names)
+    assert ok, log
+    assert log == "", f"NVRTC printed (warnings count as failures):\n{log}"
+    assert set(lowered) == set(names)
+    assert sum("extended_kernel" in n for n in lowered) == 4
+
+
 def test_source_has_a_line_directive():
     text = cuda_loader.read_source()
     assert text.startswith(f'#line 1 "{cuda_loader.SOURCE_NAME}"\n')
-    assert "stream_kernel" in text and "resident_kernel" in text
+    assert "stream_kernel" in text and "resident_kernel" in text and "extended_kernel" in text
 
 
 @pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
@@ -68,6 +81,12 @@ def test_exact_kernels_have_no_flush_to_zero_arithmetic(checker):
         1 for n in cuda_loader.kernel_names() if "stream" in n or "resident" in n
     )
     assert all(not v for v in stepping.values()), {k: v[:3] for k, v in stepping.items() if v}
+    # The extended step's module, in the mode both CUDA backends load it in.
+    names = cuda_loader.extended_kernel_names()
+    found = checker.ftz_arithmetic(cuda_loader.EXTENDED_MODE, "sm_90", names)
+    extended = {k: v for k, v in found.items() if "extended_kernel" in k}
+    assert len(extended) == sum(1 for n in names if "extended_kernel" in n) == 4
+    assert all(not v for v in extended.values()), {k: v[:3] for k, v in extended.items() if v}
 
 
 def test_options_differ_only_in_arithmetic():

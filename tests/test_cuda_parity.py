@@ -328,11 +328,17 @@ def test_first_divergence_reads_the_status_word():
 
 def test_host_structs_match_the_kernel_source():
     source = cuda_loader.read_source()
-    for name, dtype in (("Phys", cuda.PHYS_DTYPE), ("Control", cuda.CONTROL_DTYPE)):
+    structs = (
+        ("Phys", cuda.PHYS_DTYPE),
+        ("Control", cuda.CONTROL_DTYPE),
+        ("Extended", cuda.EXTENDED_DTYPE),
+    )
+    for name, dtype in structs:
         size = re.search(rf"static_assert\(sizeof\({name}\) == (\d+)", source)
         assert size is not None and int(size.group(1)) == dtype.itemsize, name
         body = re.search(rf"struct {name} {{(.*?)}};", source, re.S).group(1)
-        fields = re.findall(r"(\w+)(?:\[\d+\])?(?:, (\w+))?;", body)
+        body = re.sub(r"//[^\n]*", "", body)
+        fields = re.findall(r"(\w+)(?:\[\w+\])*(?:, (\w+))?;", body)
         names = [n for pair in fields for n in pair if n]
         assert names == list(dtype.names), (name, names)
 

@@ -175,10 +175,21 @@ def test_every_new_field_is_validated(field, value):
     assert info.value.field == field
 
 
-def test_the_cuda_backends_refuse_the_extras_clearly():
+@pytest.mark.parametrize("backend", ["cuda", "cuda-fast"])
+def test_the_cuda_backends_take_the_extras(backend):
+    # They run the extended step (tests/test_cuda_extras.py); where CUDA is missing the
+    # error says why, as for any config, not that the extras are refused.
+    from softbody.backends import cuda
+
     cfg = softbody.Config(rows=4, cols=4, bend_coeff=1.0)
-    with pytest.raises(softbody.BackendUnavailableError, match="backend='cpu'"):
-        softbody.Simulation(cfg, backend="cuda")
+    reason = cuda.unavailable_reason()
+    if reason is not None:
+        with pytest.raises(softbody.BackendUnavailableError) as info:
+            softbody.Simulation(cfg, backend=backend)
+        assert "not available" in str(info.value) and "beyond" not in str(info.value)
+    else:
+        sim = softbody.Simulation(cfg, backend=backend)
+        assert sim.backend == backend and sim.engine.extended and sim.steps_per_pass == 1
 
 
 def test_reset_mends_torn_springs():

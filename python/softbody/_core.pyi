@@ -13,6 +13,7 @@ __all__ = [
     "simd_level",
     "source_hash",
     "step_constants",
+    "extra_constants",
 ]
 
 __version__: str
@@ -93,3 +94,23 @@ def step_constants(
     gravity_enabled: bool,
     external_magnitude: float,
 ) -> list[tuple[str, float]]: ...
+def extra_constants(
+    rows: int,
+    cols: int,
+    spring_coeff: float,
+    rest_length: float,
+    damping_coeff: float,
+    mass: float,
+    gravity: float,
+    dt: float,
+    seed: int,
+    gravity_enabled: bool,
+    shear_coeff: float,
+    bend_coeff: float,
+    tear_strain: float | None,
+    wind: tuple[float, float],
+    wind_drag: float,
+    floor: float | None,
+    circles: list[tuple[float, float, float]],
+    friction: float,
+) -> tuple[list[tuple[str, float]], list[list[float]]]: ...

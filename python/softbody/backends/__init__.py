@@ -8,7 +8,9 @@ from ..config import Config
 from ..errors import BackendUnavailableError, ConfigError
 
 #: "cuda-fast" is the CUDA engine in its fast mode (FMA, several steps per launch): not
-#: bit-identical to "cpu", but within a stated tolerance of a float64 reference.
+#: bit-identical to "cpu", but within a stated tolerance of a float64 reference. With
+#: terms beyond the specification (``cfg.has_extras``) both CUDA backends run the exact
+#: extended kernel, bit-identical to "cpu" (the documented slower path).
 BACKENDS = ("cpu", "cuda", "cuda-fast")
 
 
@@ -86,12 +88,6 @@ def create_engine(
         from .cpu import CpuEngine
 
         return CpuEngine(cfg, threads, steps_per_pass, positions, velocities, pinned)
-    if cfg.has_extras:
-        raise BackendUnavailableError(
-            f"backend {backend!r} does not run the terms beyond the specification yet "
-            "(shear_coeff, bend_coeff, tear_strain, wind_drag, floor, circles): use "
-            "backend='cpu' for them"
-        )
     from . import cuda
 
     reason = cuda.unavailable_reason()

@@ -87,6 +87,36 @@ SPECIALS_DTYPE = np.dtype(
     align=True,
 )
 
+#: softbody.cu Extended: the extended step's constants (StepConsts' and ExtraConsts', from
+#: softbody._core), passed by value to extended_kernel.
+EXTENDED_DTYPE = np.dtype(
+    [
+        ("seed", np.uint64),
+        ("rows", np.int32),
+        ("cols", np.int32),
+        ("features", np.int32),
+        ("circle_count", np.int32),
+        ("dt", np.float32),
+        ("gain", np.float32),
+        ("spring_gain", np.float32),
+        ("neg_spring_gain_rest", np.float32),
+        ("external_gain", np.float32),
+        ("shear_gain", np.float32),
+        ("neg_shear_gain_rest", np.float32),
+        ("bend_gain", np.float32),
+        ("neg_bend_gain_rest", np.float32),
+        ("tear_d2", np.float32, (3,)),
+        ("neg_drag_gain", np.float32),
+        ("wind_x", np.float32),
+        ("drift_y", np.float32),
+        ("floor_y", np.float32),
+        ("keep", np.float32),
+        ("reserved", np.int32),
+        ("circles", np.float32, (cuda_loader.MAX_CIRCLES, 4)),
+    ],
+    align=True,
+)
+
 
 @functools.cache
 def unavailable_reason() -> str | None:
@@ -194,6 +224,10 @@ class CudaEngine:
         self._cp = cupy
         self._cfg = cfg
         self._mode = mode
+        # Any term beyond the specification: the extended step (its own kernel, one step
+        # per launch, exact arithmetic in both modes); nothing below changes otherwise.
+        self._extended = cfg.has_extras
+        self._tear = cfg.tear_strain is not None
         self._shape = (cfg.rows, cfg.cols, 2)
         self._points = cfg.rows * cfg.cols
         self._device = cupy.cuda.Device(cupy.cuda.runtime.getDevice() if device is None else device)
@@ -202,12 +236,14 @@ class CudaEngine:
         self._device_name = name.decode() if isinstance(name, bytes) else str(name)
         shape = (
             None
-            if steps_per_pass is not None
+            if steps_per_pass is not None or self._extended
             else resident_shape(cfg.rows, cfg.cols, int(props["multiProcessorCount"]))
         )
         self._resident = shape
         self._steps_per_pass = (
-            cuda_loader.RESIDENT_DEPTH
+            1
+            if self._extended
+            else cuda_loader.RESIDENT_DEPTH
             if shape is not None
             else steps_per_pass or DEFAULT_STEPS_PER_PASS[mode]
         )
@@ -219,12 +255,16 @@ class CudaEngine:
             if key in PHYS_DTYPE.names:
                 self._phys[key] = value
         self._phys["seed"], self._phys["rows"], self._phys["cols"] = cfg.seed, cfg.rows, cfg.cols
+        self._ext_structs: dict[tuple[bool, float], np.ndarray] = {}
         with self._device:
-            self._kernels = self._load_kernels()
+            self._kernels = (
+                self._load_extended_kernels() if self._extended else self._load_kernels()
+            )
             self._stream = cupy.cuda.Stream(non_blocking=True)
             with self._stream:
-                # Six buffers let a resident run keep its input while it ping-pongs.
-                count = 6 if shape is not None else 4
+                # Six buffers let a resident run keep its input while it ping-pongs; the
+                # extended step rotates three (prev, cur, out).
+                count = 6 if shape is not None else 3 if self._extended else 4
                 self._bufs = [cupy.empty(self._shape, dtype=cupy.float32) for _ in range(count)]
                 self._buf_table = cupy.asarray(
                     np.array([b.data.ptr for b in self._bufs], dtype=np.uint64)
@@ -236,6 +276,12 @@ class CudaEngine:
                 self._status = cupy.zeros(STATUS_WORDS, dtype=cupy.int32)
                 self._barrier = cupy.zeros(2, dtype=cupy.uint32)
                 self._status_host = cupy.cuda.alloc_pinned_memory(STATUS_WORDS * 4)
+                # Broken-spring bits, double-buffered (a step reads one, writes the other).
+                self._broken = [
+                    cupy.zeros((cfg.rows, cfg.cols) if self._tear else 1, dtype=cupy.uint8)
+                    for _ in range(2)
+                ]
+        self._broken_slot = 0
         self._prev, self._cur = 0, 1
         self._velocity_mode = True
         self._pinned = np.zeros(self._points, dtype=bool)
@@ -323,9 +369,38 @@ class CudaEngine:
         with self._device:
             return self.device_velocities.get(stream=self._stream)
 
-    def broken_springs(self) -> None:
-        """None: the CUDA engine runs the specification's model only (nothing tears)."""
-        return None
+    @property
+    def extended(self) -> bool:
+        """True when the config has terms beyond the specification: every step then runs
+        the exact extended kernel (also on "cuda-fast"), one step per launch."""
+        return self._extended
+
+    def broken_springs(self) -> np.ndarray | None:
+        """Broken-spring bits, uint8 (rows, cols), or None when nothing can tear."""
+        if not self._tear:
+            return None
+        with self._device:
+            return self._broken[self._broken_slot].get(stream=self._stream)
+
+    def set_broken_springs(self, bits: np.ndarray) -> None:
+        """Restores the broken-spring state; every bit must name a spring of this grid."""
+        if not self._tear:
+            raise StateError("broken_springs: this config lets no spring tear (tear_strain=None)")
+        arr = _host_array("broken_springs", bits, self._shape[:2], np.uint8)
+        c = self._cfg
+        extra = arr & ~possible_broken_bits(
+            c.rows, c.cols, c.shear_coeff != 0.0, c.bend_coeff != 0.0
+        )
+        if np.any(extra):
+            i = int(np.flatnonzero(extra)[0])
+            raise ConfigError(
+                "broken",
+                f"{int(arr.reshape(-1)[i]):#04x} at point {i}",
+                "bits of springs that exist in the grid",
+            )
+        with self._device:
+            self._broken[self._broken_slot].set(arr, stream=self._stream)
+            self._stream.synchronize()
 
     def previous_positions(self) -> np.ndarray | None:
         if self._velocity_mode:
@@ -423,6 +498,8 @@ class CudaEngine:
         The state is left as it was after the completed steps (the diverging step is not
         committed), exactly as on the CPU.
         """
+        if self._extended:
+            return self._step_extended(n, first_step, gravity_enabled, external_magnitude)
         consts = self._constants(bool(gravity_enabled), float(external_magnitude))
         ext = float(external_magnitude) != 0.0
         done = 0
@@ -599,6 +676,89 @@ class CudaEngine:
         self._prev, self._cur = a if last_pass % 2 == 0 else b
         return m
 
+    # --- the extended step ----------------------------------------------------------------
+    def _step_extended(
+        self, n: int, first_step: int, gravity_enabled: bool, external_magnitude: float
+    ) -> int:
+        """n steps of extended_kernel, one launch each, the status read once a chunk."""
+        key = (bool(gravity_enabled), float(external_magnitude))
+        x = self._extended_struct(*key)
+        ext = key[1] != 0.0
+        done = 0
+        with self._device, self._stream:
+            while done < n:
+                m = min(n - done, CHUNK_STEPS)
+                completed = self._advance_extended(m, first_step + done, x, ext)
+                done += completed
+                if completed < m:
+                    break
+        return done
+
+    def _advance_extended(self, m: int, step0: int, x: np.ndarray, ext: bool) -> int:
+        """m launches; on divergence keep the state before the failed step (its launch
+        wrote only buffers outside that state, later launches wrote nothing)."""
+        bufs, broken = self._bufs, self._broken
+        block = cuda_loader.EXTENDED_BLOCK
+        grid = (-(-self._points // block), 1, 1)
+        before = []  # (prev, cur, velocity mode, broken slot) before each launch
+        prev, cur, vel, slot = self._prev, self._cur, self._velocity_mode, self._broken_slot
+        self._status.fill(0)
+        for j in range(m):
+            before.append((prev, cur, vel, slot))
+            out = 3 - prev - cur  # the third of the three buffers
+            self._kernels[("extended", ext, vel)](
+                grid,
+                (block, 1, 1),
+                (
+                    x,
+                    self._vel if vel else bufs[prev],
+                    bufs[cur],
+                    bufs[out],
+                    broken[slot],
+                    broken[slot ^ 1],
+                    self._specials,
+                    np.uint64(step0 + j),
+                    np.int32(j),
+                    self._status,
+                ),
+            )
+            prev, cur, vel = cur, out, False
+            if self._tear:
+                slot ^= 1
+        status = self._read_status()
+        bad = int(status[0])
+        if bad:
+            if not 1 <= bad <= m:
+                raise RuntimeError(f"CUDA status word names launch {bad - 1} of {m}")
+            prev, cur, vel, slot = before[bad - 1]
+        self._prev, self._cur, self._velocity_mode, self._broken_slot = prev, cur, vel, slot
+        return bad - 1 if bad else m
+
+    def _extended_struct(self, gravity: bool, external: float) -> np.ndarray:
+        """The Extended struct of these controls (cached per gravity switch and scale)."""
+        key = (gravity, external)
+        found = self._ext_structs.get(key)
+        if found is None:
+            found = extended_struct(self._cfg, self._constants(gravity, external), gravity)
+            if len(self._ext_structs) > 64:
+                self._ext_structs.clear()
+            self._ext_structs[key] = found
+        return found
+
+    def _load_extended_kernels(self) -> dict:
+        """The extended step's module: always compiled exact (EXTENDED_MODE)."""
+        module = cuda_loader.load_module(
+            cuda_loader.EXTENDED_MODE, self._device.id, cuda_loader.extended_kernel_names()
+        )
+        get = module.get_function
+        kernels: dict[object, object] = {"velocity": get(cuda_loader.VELOCITY_KERNEL)}
+        for ext in (False, True):
+            for vel in (False, True):
+                kernels[("extended", ext, vel)] = get(cuda_loader.extended_name(ext, vel))
+        for kernel in kernels.values():
+            _ = kernel.kernel
+        return kernels
+
     def _load_kernels(self) -> dict:
         module = cuda_loader.load_module(self._mode, self._device.id)
         get = module.get_function
@@ -620,11 +780,95 @@ class CudaEngine:
         return kernels
 
     def __repr__(self) -> str:
-        path = "resident" if self.resident else f"graphs of {self._steps_per_pass}-step launches"
+        path = (
+            "extended step, one launch per step, exact"
+            if self._extended
+            else "resident"
+            if self.resident
+            else f"graphs of {self._steps_per_pass}-step launches"
+        )
         return (
             f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, {path}, "
             f"device={self._device.id} {self._device_name})"
         )
+
+
+def extended_struct(cfg: Config, step: dict[str, float], gravity: bool) -> np.ndarray:
+    """softbody.cu's Extended struct (EXTENDED_DTYPE, one element) for ``cfg``: the step
+    constants ``step`` (from _core.step_constants, with this gravity switch and random
+    force scale) and the extra terms' constants from _core.extra_constants; both are
+    computed in Rust only (rust/consts.rs)."""
+    from .. import _core
+
+    c = cfg
+    named, circles = _core.extra_constants(
+        c.rows,
+        c.cols,
+        c.spring_coeff,
+        c.rest_length,
+        c.damping_coeff,
+        c.mass,
+        c.gravity,
+        c.dt,
+        c.seed,
+        gravity,
+        c.shear_coeff,
+        c.bend_coeff,
+        c.tear_strain,
+        tuple(c.wind_velocity),
+        c.wind_drag,
+        c.floor,
+        [tuple(t) for t in c.circles],
+        c.friction,
+    )
+    extra = dict(named)
+    x = np.zeros(1, dtype=EXTENDED_DTYPE)
+    x["seed"], x["rows"], x["cols"] = c.seed, c.rows, c.cols
+    for name in ("dt", "gain", "spring_gain", "neg_spring_gain_rest", "external_gain"):
+        x[name] = step[name]
+    for name in (
+        "shear_gain",
+        "neg_shear_gain_rest",
+        "bend_gain",
+        "neg_bend_gain_rest",
+        "neg_drag_gain",
+        "wind_x",
+        "drift_y",
+        "keep",
+    ):
+        x[name] = extra[name]
+    x["floor_y"] = extra["floor"]
+    x["tear_d2"] = [extra["tear_d2_structural"], extra["tear_d2_shear"], extra["tear_d2_bend"]]
+    if len(circles) > cuda_loader.MAX_CIRCLES:
+        raise ConfigError("circles", len(circles), f"at most {cuda_loader.MAX_CIRCLES} circles")
+    x["circle_count"] = len(circles)
+    if circles:
+        x["circles"][0, : len(circles)] = np.asarray(circles, dtype=np.float32)
+    features = 0
+    if c.shear_coeff != 0.0:
+        features |= cuda_loader.EXT_SHEAR
+    if c.bend_coeff != 0.0:
+        features |= cuda_loader.EXT_BEND
+    if c.tear_strain is not None:
+        features |= cuda_loader.EXT_TEAR
+    if c.floor is not None or c.circles:
+        features |= cuda_loader.EXT_OBSTACLES
+    x["features"] = features
+    return x
+
+
+def possible_broken_bits(rows: int, cols: int, shear: bool, bend: bool) -> np.ndarray:
+    """uint8 (rows, cols): the bits of the springs each point owns (rust/extended.rs
+    ``possible``: 1 right, 2 down, 4 down-right, 8 down-left, 16 two right, 32 two down)."""
+    r = np.arange(rows)[:, None]
+    c = np.arange(cols)[None, :]
+    bits = np.where(c + 1 < cols, 1, 0) | np.where(r + 1 < rows, 2, 0)
+    if shear:
+        bits = bits | np.where((r + 1 < rows) & (c + 1 < cols), 4, 0)
+        bits = bits | np.where((r + 1 < rows) & (c > 0), 8, 0)
+    if bend:
+        bits = bits | np.where(c + 2 < cols, 16, 0) | np.where(r + 2 < rows, 32, 0)
+    return np.broadcast_to(bits, (rows, cols)).astype(np.uint8)
 
 
 def _host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:

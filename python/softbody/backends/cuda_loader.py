@@ -29,6 +29,15 @@ SPECIAL_PINNED = 1
 SPECIAL_FORCED = 2
 #: Threads per block of the velocity read-out.
 VELOCITY_BLOCK = 256
+#: Threads per block of the extended step (one thread per point).
+EXTENDED_BLOCK = 256
+#: Most circles the extended step takes (rust/extras.rs MAX_CIRCLES, config.MAX_CIRCLES).
+MAX_CIRCLES = 16
+#: Bits of the extended step's ``features`` word: which extra terms run.
+EXT_SHEAR = 1
+EXT_BEND = 2
+EXT_TEAR = 4
+EXT_OBSTACLES = 8
 #: Spins (about 0.1 us each) a block of the resident kernel waits at the grid barrier
 #: before giving up (then the engine takes the multi-launch path).
 BARRIER_SPINS = 1 << 21
@@ -80,6 +89,12 @@ _DEFINES = (
     f"-DSOFTBODY_SPECIAL_FORCED={SPECIAL_FORCED}",
     f"-DSOFTBODY_VELOCITY_BLOCK={VELOCITY_BLOCK}",
     f"-DSOFTBODY_BARRIER_SPINS={BARRIER_SPINS}u",
+    f"-DSOFTBODY_EXTENDED_BLOCK={EXTENDED_BLOCK}",
+    f"-DSOFTBODY_MAX_CIRCLES={MAX_CIRCLES}",
+    f"-DSOFTBODY_EXT_SHEAR={EXT_SHEAR}",
+    f"-DSOFTBODY_EXT_BEND={EXT_BEND}",
+    f"-DSOFTBODY_EXT_TEAR={EXT_TEAR}",
+    f"-DSOFTBODY_EXT_OBSTACLES={EXT_OBSTACLES}",
 )
 COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
     "parity": (
@@ -124,6 +139,24 @@ def kernel_names() -> tuple[str, ...]:
             names.append(stream_name(k, ext, True))
     for shape, ext in itertools.product(RESIDENT_SHAPES, (False, True)):
         names.append(resident_name(shape, ext))
+    return tuple(names)
+
+
+#: The mode the extended step is compiled in, whichever backend runs it ("cuda" or
+#: "cuda-fast"): exact, so both are bit-identical to the CPU engine with extras.
+EXTENDED_MODE = "parity"
+
+
+def extended_name(ext: bool, vel: bool) -> str:
+    return f"softbody::extended_kernel<{_BOOL[ext]}, {_BOOL[vel]}>"
+
+
+def extended_kernel_names() -> tuple[str, ...]:
+    """The kernels of the extended step's module (compiled in EXTENDED_MODE only): its
+    four instantiations and the velocity read-out."""
+    names = [VELOCITY_KERNEL]
+    for ext, vel in itertools.product((False, True), (False, True)):
+        names.append(extended_name(ext, vel))
     return tuple(names)
 
 
