@@ -565,3 +565,47 @@ fn bad_extras_name_the_field() {
         assert!(err.to_string().contains(field), "{err}");
     }
 }
+
+#[test]
+fn extra_constants_are_named_in_their_fields_order() {
+    use crate::consts::ExtraConsts;
+    use crate::extras::{Circle, Extras};
+    let x = Extras {
+        shear_coeff: 4.0,
+        bend_coeff: 2.0,
+        tear_strain: Some(0.3),
+        wind: (2.0, -1.0),
+        wind_drag: 0.01,
+        floor: Some(-30.0),
+        circles: vec![Circle {
+            x: 1.0,
+            y: -2.0,
+            radius: 3.0,
+        }],
+        friction: 0.25,
+    };
+    let c = ExtraConsts::new(&params(4, 5), &x, true);
+    let named = c.named();
+    let values: Vec<f32> = named.iter().map(|&(_, v)| v).collect();
+    let [t0, t1, t2] = c.tear_d2;
+    assert_eq!(
+        values,
+        vec![
+            c.shear_gain,
+            c.neg_shear_gain_rest,
+            c.bend_gain,
+            c.neg_bend_gain_rest,
+            t0,
+            t1,
+            t2,
+            c.neg_drag_gain,
+            c.wind_x,
+            c.drift_y,
+            c.floor,
+            c.keep,
+        ]
+    );
+    assert_eq!(named[0].0, "shear_gain");
+    assert_eq!(named[11], ("keep", 0.75));
+    assert_eq!(c.circles, vec![[1.0, -2.0, 3.0, 9.0]]);
+}

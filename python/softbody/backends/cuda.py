@@ -6,7 +6,7 @@ explicit velocity buffer for the first step after ``set_state`` ("velocity mode"
 one-byte-per-point mask of special points (pinned or pushed), a per-row flag of the
 rows that hold any, and a short sorted list of them with their forces.
 
-``step(n)`` takes one of two paths:
+``step(n)`` takes one of three paths:
 
 * small grids with ``steps_per_pass=None``: the resident kernel runs all n steps in one
   launch (one block per tile, a grid-wide barrier every ``RESIDENT_DEPTH`` steps);
@@ -14,10 +14,16 @@ rows that hold any, and a short sorted list of them with their forces.
   ``steps_per_pass`` steps (at most ``CHUNK_STEPS`` steps a graph), captured once per
   plan and replayed. The kernels find their buffers through a control block in device
   memory (step number, gravity, force scale, buffer rotation), so one captured graph
-  serves every call pattern.
+  serves every call pattern;
+* a config with terms beyond the specification (``cfg.has_extras``): the extended
+  step, ``extended_kernel`` (one thread per point, one launch per step, three rotating
+  position buffers and double-buffered broken-spring bits), chosen at construction; it
+  is always compiled exact, so "cuda-fast" then equals "cuda" and "cpu" bit for bit
+  (the documented slower path). The paths above are not used then.
 
-The host synchronises once per launch or graph to read a small status word
-(divergence). Positions and velocities are copied to the host only when read.
+The host synchronises once per launch, graph or batch of extended launches to read a
+small status word (divergence). Positions and velocities are copied to the host only
+when read.
 
 Two arithmetic modes (``mode``): ``"parity"`` (backend "cuda"), the exact float32
 operations of docs/step-contract.md, bit-identical to the CPU engine; ``"fast"``
