@@ -3,7 +3,7 @@
 #   install the CPU engine wheel (.devcarry/*.whl), refuse it unless it was built from
 #   this checkout's engine sources (scripts/source_hash.py), put this checkout's Python
 #   sources over it, then run the stages named in $STAGES (default "tests,bench"):
-#     tests   the GPU tests (CUDA vs CPU parity, fast mode, divergence)
+#     tests   the GPU tests (CUDA vs CPU parity, fast mode, divergence, the extended step)
 #     quick   scripts/gpu_quick.py (a few sizes, the small-grid call pattern)
 #     tune    scripts/gpu_tune.py (stream_kernel shapes; TUNE_ARGS)
 #     bench   softbody bench gpu (BENCH_ARGS)
@@ -41,11 +41,12 @@ python3 scripts/source_hash.py --check 2>&1 | tee -a "$OUT/env.txt"
 python3 - <<'PY' 2>&1 | tee "$OUT/compile.txt"
 import time
 from softbody.backends import cuda_loader
-for mode in cuda_loader.MODES:
+modules = [(mode, mode, cuda_loader.kernel_names()) for mode in cuda_loader.MODES]
+modules.append(("extended", cuda_loader.EXTENDED_MODE, cuda_loader.extended_kernel_names()))
+for label, mode, names in modules:
     t0 = time.perf_counter()
-    mod = cuda_loader.load_module(mode)
-    names = cuda_loader.kernel_names()
-    print(f"{mode}: {len(names)} kernels compiled in {time.perf_counter() - t0:.1f} s")
+    mod = cuda_loader.load_module(mode, names=names)
+    print(f"{label}: {len(names)} kernels compiled in {time.perf_counter() - t0:.1f} s")
     for n in names:
         k = mod.get_function(n)
         print(f"  {n}: {k.num_regs} regs, {k.local_size_bytes} B local, {k.shared_size_bytes} B shared")
@@ -53,7 +54,7 @@ PY
 
 stage() { case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
 if stage tests; then
-  timeout "${TEST_TIMEOUT:-300}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py \
+  timeout "${TEST_TIMEOUT:-400}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py tests/test_cuda_extras.py \
     ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
