@@ -467,7 +467,7 @@ class CudaEngine:
         rows[idx // self._cfg.cols] = 1
         count = int(idx.size)
         with self._device, self._stream:
-            if count > self._spec_capacity:
+            if count > self._spec_capacity or not self._spec_bufs:  # (the first call: none yet)
                 capacity = max(16, count, 2 * self._spec_capacity)
                 self._spec_bufs = (
                     cp.zeros(capacity, dtype=cp.int32),
