@@ -174,6 +174,35 @@ def test_every_grid_shape_with_everything_on(rows, cols):
 
 @pytest.mark.gpu
 @needs_cuda
+@pytest.mark.parametrize("friction", [0.3, 1.0])
+def test_a_cloth_sliding_on_the_floor_and_over_circles(friction):
+    # Many contacts (every point on the floor for most of the run, moving sideways): a
+    # friction step rounded differently would show within a few steps.
+    cfg = softbody.Config(
+        rows=4,
+        cols=120,
+        pin="none",
+        floor=-50.0,
+        circles=((30.0, -52.0, 3.0), (70.0, -49.0, 1.0)),
+        friction=friction,
+        shear_coeff=2.0,
+    )
+    cpu = softbody.Simulation(cfg)
+    gpus = cuda_engines(cfg)
+    start = cpu.positions
+    start[..., 1] -= 46.0 - start[..., 0] * 0.005  # a strip just above the floor, tilted
+    vel = np.zeros_like(start)
+    vel[..., 0] = 4.0  # sliding to the right, into the circles
+    for sim in (cpu, *gpus.values()):
+        sim.set_state(start, vel)
+        sim.step(300)
+    compare(cpu, gpus, "after 300 steps on the floor")
+    y = cpu.positions[..., 1]
+    assert (y == np.float32(-50.0)).sum() > cfg.cols // 2  # lying on it
+
+
+@pytest.mark.gpu
+@needs_cuda
 def test_tearing_matches_step_by_step():
     # One step per call: the torn bits of every step, not only at checkpoints.
     cfg = config("tear+shear+bend", rows=9, cols=11)
