@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 import time
@@ -80,6 +81,11 @@ def graphics_doc(machine) -> dict:
         label="test",
         **FAST,
     )
+
+
+@pytest.fixture(scope="module")
+def terms_doc(machine) -> dict:
+    return sweeps.terms_sweep([(8, 8)], backends=["cpu"], machine=machine, label="test", **FAST)
 
 
 def check_record(rec: dict) -> None:
@@ -227,6 +233,27 @@ def test_a_failing_point_is_skipped_with_its_reason(monkeypatch, machine):
 def test_baseline_sweep_records(baseline_doc):
     check_document(baseline_doc, "baseline")
     assert all(r["backend"] == "numpy" and r["threads"] == 1 for r in baseline_doc["records"])
+
+
+def test_terms_sweep_switches_each_term_on(terms_doc):
+    check_document(terms_doc, "terms")
+    assert [r["terms"] for r in terms_doc["records"]] == list(sweeps.TERMS)
+    settings = sweeps.term_settings(softbody.Config(rows=8, cols=8))
+    assert settings["none"] == {} and set(settings) == set(sweeps.TERMS)
+    for name, fields in settings.items():
+        cfg = softbody.Config(rows=8, cols=8, **fields)
+        assert cfg.has_extras == (name != "none"), name
+        sim = softbody.Simulation(cfg)
+        sim.step(200)
+        assert np.isfinite(sim.positions).all(), name  # stable as timed
+    union = {k for name, f in settings.items() if name != "all" for k in f}
+    assert set(settings["all"]) == union
+    assert settings["floor"]["floor"] < 0 and len(settings["circles"]["circles"]) == 4
+
+
+def test_terms_sweep_refuses_unknown_terms(machine):
+    with pytest.raises(ConfigError, match="terms"):
+        sweeps.terms_sweep([(4, 4)], terms=["none", "gravity"], machine=machine, **FAST)
 
 
 def test_gpu_sweep_without_cuda_says_why(machine):
@@ -544,14 +571,15 @@ def fake_gpu_doc(cpu_doc: dict, old: bool = False) -> dict:
 
 
 @pytest.fixture
-def all_docs(cpu_doc, baseline_doc, graphics_doc, tmp_path, machine):
+def all_docs(cpu_doc, baseline_doc, graphics_doc, terms_doc, tmp_path, machine):
     results = tmp_path / "results"
     root = tmp_path / "criterion"
     write_criterion(root, 8, 2, 1e4)
     crit = criterion.criterion_document(root, machine=machine, label="test")
     old = {**fake_gpu_doc(cpu_doc, old=True), "label": "old"}
     cpu_old = {**cpu_doc, "label": "old"}
-    for doc in (cpu_doc, fake_gpu_doc(cpu_doc), baseline_doc, graphics_doc, crit, old, cpu_old):
+    docs = (cpu_doc, fake_gpu_doc(cpu_doc), baseline_doc, graphics_doc, terms_doc, crit, old)
+    for doc in (*docs, cpu_old):
         R.write(doc, results)
     return R.load_all([results])
 
@@ -615,6 +643,8 @@ def test_report_fills_marked_blocks(tmp_path, all_docs):
     assert "| cuda | 64² | 1 | 30.00 | 3.00 | 2.50 |" in text  # the call pattern
     assert "one-pass bound is the copy bandwidth" in text
     assert "1 threads" not in text
+    assert "| terms | cpu 8² |" in text and "| none | " in text  # the cost of each term
+    assert re.search(r"\| all \| [\d.,]+ \([\d.]+x\) \|", text)
     assert report.update_document(all_docs, doc) and doc.read_text() == text  # idempotent
 
 
@@ -647,6 +677,8 @@ def test_cli_bench_commands(tmp_path):
     assert main(["baseline", "--sizes", "6", "--set", "external_magnitude=0.01", *fast]) == 0
     assert main(["graphics", "--sizes", "6", "--substeps", "2", "--modes", "physics", *fast]) == 0
     assert main(["graphics", "--sizes", "6", "--backends", "nonesuch", *fast]) == 1  # nothing ran
+    assert main(["terms", "--sizes", "6", "--terms", "none,all", "--backends", "cpu", *fast]) == 0
+    assert [r["terms"] for r in R.read(tmp_path / "terms-cli.json")["records"]] == ["none", "all"]
     base = R.read(tmp_path / "baseline-cli.json")
     assert base["parameters"]["config"]["external_magnitude"] == 0.01
     cpu = R.read(tmp_path / "cpu-cli.json")
@@ -669,6 +701,7 @@ def test_cli_bench_commands(tmp_path):
         ["baseline", "--set", "rows=-1"],
         ["baseline", "--set", "nonesuch=1"],
         ["graphics", "--substeps", "one"],
+        ["terms", "--terms", "none,gravity"],
         ["nonesuch"],
     ],
 )

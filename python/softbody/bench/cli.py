@@ -23,6 +23,7 @@ examples:
   softbody bench gpu                                # every CUDA variant, 64^2..8192^2
   softbody bench graphics --substeps 1,10
   softbody bench baseline
+  softbody bench terms                              # shear, bend, tearing, wind, obstacles
   softbody bench plot --doc docs/performance.md     # every figure and table from benches/results
 
 exit status: 0 done, 1 failed (or nothing measured), 2 bad usage
@@ -86,6 +87,7 @@ def cmd_sweep(args) -> int:
     for r in doc["records"]:
         what = f"{r['backend']} {r['rows']}x{r['cols']} threads={r['threads']}"
         what += f" K={r['steps_per_pass']} {r.get('mode', '')} {r.get('substeps', '')}"
+        what += r.get("terms", "")
         print(f"  {what:<52} {r['point_steps_per_s'] / 1e6:>12,.1f} M point-steps/s")
     for c in doc.get("calls", []):
         calls = ", ".join(f"{x:.2f}" for x in c["us_per_step"])
@@ -171,6 +173,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     a("--modes", type=_words, default=list(sweeps.GRAPHICS_MODES), help="physics,readback,draw")
     a("--threads", type=int, help="CPU threads (default: one per core)")
     a("--viewport", type=_ints, default=[800, 800], help="W,H of the offscreen frame")
+
+    text = "the cost of each term beyond the specification"
+    a = _sweep(sub, "terms", text, sweeps.terms_sweep, sweeps.TERMS_SIZES)
+    a("--backends", type=_words, help="default: cpu,cuda where available")
+    terms = ",".join(sweeps.TERMS)
+    a("--terms", type=_usage(sweeps.parse_terms), default=list(sweeps.TERMS), help=terms)
+    a("--threads", type=int, help="CPU threads (default: one per core)")
 
     _sweep(sub, "baseline", "the plain NumPy step", sweeps.baseline_sweep, sweeps.CPU_SIZES)
 

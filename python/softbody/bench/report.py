@@ -148,6 +148,29 @@ def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
     return how, table
 
 
+def _terms(docs: list[dict], label: str) -> tuple[str, str] | None:
+    doc = R.document(docs, "terms", label)
+    if doc is None or not doc["records"]:
+        return None
+    index = {(r["backend"], r["points"], r["terms"]): r for r in doc["records"]}
+    columns = sorted({k[:2] for k in index})
+    names = [t for t in doc["parameters"]["terms"] if any(k[2] == t for k in index)]
+    rows = []
+    for term in names:
+        cells = [term]
+        for backend, points in columns:
+            rec, none = index.get((backend, points, term)), index.get((backend, points, "none"))
+            cost = F.ratio(none, rec) if term != "none" else None
+            cells.append(_m(rec) + (f" ({cost:.1f}x)" if cost else ""))
+        rows.append(cells)
+    head = ["terms"] + [f"{b} {F.size(index[(b, p, names[0])])}" for b, p in columns]
+    threads = {r["threads"] for r in doc["records"] if r["backend"] == "cpu"}
+    title = "million point-steps/s of each term alone and all at once (in brackets: how many "
+    title += "times slower than the specification's model, `none`, in the same run"
+    title += f"; CPU threads: {', '.join(map(str, sorted(threads)))})" if threads else ")"
+    return title, _table(head, rows)
+
+
 def _limits(docs: list[dict]) -> str:
     rows = []
     for label in R.labels(docs):
@@ -202,6 +225,7 @@ BLOCKS: dict[str, Callable[[list[dict]], str]] = {
     "gpu-variants": _per_label(_variants, "GPU variant"),
     "gpu-calls": _per_label(_calls, "GPU call-pattern"),
     "graphics": _per_label(_graphics, "graphics"),
+    "terms": _per_label(_terms, "term-cost"),
     "limits": _limits,
     **{f"figures-{stem}": _figure(stem) for stem in KINDS},
 }

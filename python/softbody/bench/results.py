@@ -14,12 +14,12 @@ from pathlib import Path
 from ..errors import ConfigError
 
 SCHEMA = "softbody-bench/1"
-KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion")
+KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion", "terms")
 RESULTS_DIR = Path("benches/results")
 BYTES_PER_POINT_STEP = 24  # read prev + cur, write next: 3 x float2 (DESIGN.md "Measuring")
 
 CSV_FIELDS = (
-    "label kind backend rows cols points threads steps_per_pass steps_per_pass_asked mode "
+    "label kind backend rows cols points threads steps_per_pass steps_per_pass_asked mode terms "
     "substeps steps repeats clock median_s min_s max_s q1_s q3_s spread step_s "
     "point_steps_per_s point_steps_per_s_min point_steps_per_s_max effective_gbps copy_gbps "
     "host_median_s fps resets gl_renderer times_s"

@@ -27,6 +27,8 @@ SUBSTEPS = (1, 10)
 #: What a failing point raises (CuPy's out-of-memory is a MemoryError): it is skipped.
 RECOVERABLE = (MemoryError, RuntimeError, ValueError)
 GRAPHICS_MODES = ("physics", "readback", "draw")
+TERMS_SIZES: tuple[Size, ...] = ((256, 256), (1024, 1024))
+TERMS = ("none", "shear", "bend", "tearing", "wind", "floor", "circles", "all")
 
 
 # --- the command line's lists ------------------------------------------------------------
@@ -59,6 +61,14 @@ def parse_threads(text: str | Iterable, cores: int) -> list[int]:
     if not counts or min(counts) < 1:
         raise ConfigError("threads", text, "positive integers, 'cores' or Nx (N x cores)")
     return sorted(set(counts))
+
+
+def parse_terms(text: str | Iterable[str]) -> list[str]:
+    """``"none,shear,all"`` -> the names, each one of :data:`TERMS`."""
+    names = [t.strip() for t in (text.split(",") if isinstance(text, str) else text)]
+    if not names or not set(names) <= set(TERMS):
+        raise ConfigError("terms", ",".join(names), f"some of {', '.join(TERMS)}")
+    return names
 
 
 # --- one point --------------------------------------------------------------------------
@@ -196,6 +206,54 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
         (f"numpy {r}x{c}", engine_point(partial(NumpyCloth, run.grid(r, c)))) for r, c in sizes
     ]
     time_points(run, doc, "bench baseline", points)
+    return doc
+
+
+def term_settings(cfg: Config) -> dict[str, dict]:
+    """The Config fields that switch each term beyond the specification on, for a grid
+    of cfg's size ("none": the specification's model, "all": every term at once).
+    Obstacles lie where the hanging cloth is (their cost is per point, contact or not)."""
+    h, w = cfg.rows * cfg.spacing, cfg.cols * cfg.spacing
+    circles = tuple((w * (i + 1) / 5, -h / 2, max(h, w) / 12) for i in range(4))
+    one = {
+        "shear": {"shear_coeff": cfg.spring_coeff / 2},
+        "bend": {"bend_coeff": cfg.spring_coeff / 5},
+        "tearing": {"tear_strain": 1.0},
+        "wind": {"wind_velocity": (3.0, 0.0), "wind_drag": cfg.damping_coeff / 5},
+        "floor": {"floor": -0.9 * h},
+        "circles": {"circles": circles},
+    }
+    return {"none": {}, **one, "all": {k: v for d in one.values() for k, v in d.items()}}
+
+
+def terms_sweep(
+    sizes: Iterable[Size] = TERMS_SIZES,
+    *,
+    backends: Iterable[str] | None = None,
+    terms: Iterable[str] = TERMS,
+    threads: int | None = None,
+    **settings,
+) -> dict:
+    """The cost of each term beyond the specification: every term alone and all at once
+    beside the specification's model, on every backend, at each grid size. A backend
+    that cannot run a term is skipped, saying why."""
+    run, sizes, terms = Run(**settings), list(sizes), parse_terms(terms)
+    wanted, have = list(backends or ("cpu", "cuda")), available_backends()
+    used = [b for b in wanted if b in have]
+    params = {"sizes": sizes, "backends": used, "terms": terms, "threads": threads}
+    doc = run.document("terms", **params)
+    absent = [b for b in wanted if b not in have]
+    doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in absent]
+
+    def point(backend: str, r: int, c: int, term: str):
+        cfg = run.grid(r, c)
+        cfg = cfg.replace(**term_settings(cfg)[term])
+        t = threads if backend == "cpu" else None
+        make = partial(Simulation, cfg, backend, threads=t)
+        return f"{backend} {r}x{c} {term}", engine_point(make, events=backend != "cpu", terms=term)
+
+    points = [point(b, r, c, t) for b, (r, c), t in product(used, sizes, terms)]
+    time_points(run, doc, "bench terms", points)
     return doc
 
 
