@@ -313,6 +313,252 @@ pub fn tears(inp: &ExtInput<'_>, r: usize, c: usize) -> u8 {
     bits
 }
 
+/// The rows around one row's interior columns [lo, hi), each sliced so that element c
+/// is the neighbour of column lo + c (so the loop over c needs no bounds tests).
+struct Hood<'a> {
+    /// This point, its left, right, up, down neighbours; then up-left, up-right,
+    /// down-left, down-right (shear); then two left, two right, two up, two down (bend).
+    pos: [&'a [Vec2]; 13],
+    prev: &'a [Vec2],
+    /// Broken bits of the owners of those springs: this point, left, up, up-left,
+    /// up-right, two left, two up (empty slices when nothing tears).
+    bits: [&'a [u8]; 7],
+}
+
+impl<'a> Hood<'a> {
+    fn new(inp: &ExtInput<'a>, r: usize, lo: usize, hi: usize, bend: bool) -> Self {
+        let cols = inp.k.cols;
+        let at = |rr: usize, dc: isize| -> &'a [Vec2] {
+            let s = (rr * cols + lo).wrapping_add_signed(dc);
+            &inp.cur[s..s + (hi - lo)]
+        };
+        let (up, down) = (r - 1, r + 1);
+        let (up2, down2) = if bend { (r - 2, r + 2) } else { (r, r) };
+        let pos = [
+            at(r, 0),
+            at(r, -1),
+            at(r, 1),
+            at(up, 0),
+            at(down, 0),
+            at(up, -1),
+            at(up, 1),
+            at(down, -1),
+            at(down, 1),
+            at(r, if bend { -2 } else { 0 }),
+            at(r, if bend { 2 } else { 0 }),
+            at(up2, 0),
+            at(down2, 0),
+        ];
+        let start = r * cols + lo;
+        let prev = &inp.prev[start..start + (hi - lo)];
+        let bit = |rr: usize, dc: isize| -> &'a [u8] {
+            if !inp.f.tear {
+                return &[];
+            }
+            let s = (rr * cols + lo).wrapping_add_signed(dc);
+            &inp.broken[s..s + (hi - lo)]
+        };
+        let bits = [
+            bit(r, 0),
+            bit(r, -1),
+            bit(up, 0),
+            bit(up, -1),
+            bit(up, 1),
+            bit(r, if bend { -2 } else { 0 }),
+            bit(up2, 0),
+        ];
+        Hood { pos, prev, bits }
+    }
+}
+
+/// One spring's pull on p from o, zero when broken (a select, not a branch).
+#[inline(always)]
+fn pull_from(p: Vec2, o: Vec2, e: &mut (f32, f32), broken: bool, gain: f32, ngr: f32) {
+    let s = scale(gain, ngr, length2(p, o));
+    let s = if broken { 0.0 } else { s };
+    *e = step::pull(s, o.x, o.y, p.x, p.y, *e);
+}
+
+/// The interior columns of one row: `point`'s terms in `point`'s order (no user force,
+/// no contact: `band` applies those afterwards), with no bounds tests and every choice
+/// a select, so the loop over the columns vectorises.
+#[inline(always)]
+fn interior<
+    const EXT: bool,
+    const VEL: bool,
+    const SHEAR: bool,
+    const BEND: bool,
+    const TEAR: bool,
+>(
+    inp: &ExtInput<'_>,
+    h: &Hood<'_>,
+    first: usize,
+    out: &mut [Vec2],
+) {
+    let (k, x) = (inp.k, inp.x);
+    let len = out.len();
+    let [p_, l_, r_, u_, d_, ul_, ur_, dl_, dr_, l2_, r2_, u2_, d2_] = h.pos.map(|s| &s[..len]);
+    let prev = &h.prev[..len];
+    let [bo, bl, bu, bul, bur, bl2, bu2] = if TEAR {
+        h.bits.map(|s| &s[..len])
+    } else {
+        [&[][..]; 7]
+    };
+    let (sg, sgr) = (k.spring_gain, k.neg_spring_gain_rest);
+    let (hg, hgr) = (x.shear_gain, x.neg_shear_gain_rest);
+    let (bg, bgr) = (x.bend_gain, x.neg_bend_gain_rest);
+    for c in 0..len {
+        let p = p_[c];
+        let q = prev[c];
+        let (dx, dy) = if VEL {
+            (q.x * k.dt, q.y * k.dt)
+        } else {
+            (p.x - q.x, p.y - q.y)
+        };
+        let mut e = (
+            fma(x.neg_drag_gain, dx, x.wind_x),
+            fma(x.neg_drag_gain, dy, x.drift_y),
+        );
+        if EXT {
+            let n = (first + c) as u64;
+            e.0 = fma(
+                k.external_gain,
+                crate::rng::uniform(k.seed, inp.step, n, 0),
+                e.0,
+            );
+            e.1 = fma(
+                k.external_gain,
+                crate::rng::uniform(k.seed, inp.step, n, 1),
+                e.1,
+            );
+        }
+        // The owner's bit of each spring (never set without tearing).
+        let b = |v: &[u8], bit: u8| TEAR && v[c] & bit != 0;
+        pull_from(p, l_[c], &mut e, b(bl, RIGHT), sg, sgr);
+        pull_from(p, r_[c], &mut e, b(bo, RIGHT), sg, sgr);
+        pull_from(p, u_[c], &mut e, b(bu, DOWN), sg, sgr);
+        pull_from(p, d_[c], &mut e, b(bo, DOWN), sg, sgr);
+        if SHEAR {
+            pull_from(p, ul_[c], &mut e, b(bul, DOWN_RIGHT), hg, hgr);
+            pull_from(p, ur_[c], &mut e, b(bur, DOWN_LEFT), hg, hgr);
+            pull_from(p, dl_[c], &mut e, b(bo, DOWN_LEFT), hg, hgr);
+            pull_from(p, dr_[c], &mut e, b(bo, DOWN_RIGHT), hg, hgr);
+        }
+        if BEND {
+            pull_from(p, l2_[c], &mut e, b(bl2, RIGHT2), bg, bgr);
+            pull_from(p, r2_[c], &mut e, b(bo, RIGHT2), bg, bgr);
+            pull_from(p, u2_[c], &mut e, b(bu2, DOWN2), bg, bgr);
+            pull_from(p, d2_[c], &mut e, b(bo, DOWN2), bg, bgr);
+        }
+        let (nx, ny) = step::advance(p.x, p.y, dx, dy, e);
+        out[c] = Vec2::new(nx, ny);
+    }
+}
+
+/// One row's new positions without contact: the interior through `interior`, the
+/// points near an edge through `point` (with contact off: `band` applies it to the
+/// whole row afterwards, which is the same per point).
+#[inline(always)]
+fn row<const EXT: bool, const VEL: bool, const SHEAR: bool, const BEND: bool, const TEAR: bool>(
+    inp: &ExtInput<'_>,
+    plain: &ExtInput<'_>,
+    r: usize,
+    out: &mut [Vec2],
+) {
+    let (rows, cols) = (inp.k.rows, inp.k.cols);
+    let m = if BEND { 2 } else { 1 };
+    let (lo, hi) = if r >= m && r + m < rows && cols > 2 * m {
+        (m, cols - m)
+    } else {
+        (cols, cols)
+    };
+    for c in (0..lo).chain(hi..cols) {
+        out[c] = point::<EXT, VEL>(plain, r, c, None);
+    }
+    if lo < hi {
+        let hood = Hood::new(inp, r, lo, hi, BEND);
+        interior::<EXT, VEL, SHEAR, BEND, TEAR>(inp, &hood, r * cols + lo, &mut out[lo..hi]);
+    }
+}
+
+/// Contact for every point of a row: the floor, then each circle in turn (the same
+/// per point as `contact`, one obstacle at a time so that each loop vectorises).
+#[inline(always)]
+fn contact_row(x: &ExtraConsts, cur: &[Vec2], out: &mut [Vec2]) {
+    let (floor, keep) = (x.floor, x.keep);
+    for (n, &p) in out.iter_mut().zip(cur) {
+        let below = n.y < floor;
+        let m = Vec2::new(fma(keep, n.x - p.x, p.x), floor);
+        *n = if below { m } else { *n };
+    }
+    for &[cx, cy, radius, r2] in &x.circles {
+        for (n, &p) in out.iter_mut().zip(cur) {
+            let inside = length2(Vec2::new(cx, cy), *n) < r2;
+            let m = Vec2::new(fma(keep, n.x - p.x, p.x), fma(keep, n.y - p.y, p.y));
+            let q2 = length2(Vec2::new(cx, cy), m);
+            let t = radius * step::inv_length(q2);
+            let pushed = Vec2::new(fma(m.x - cx, t, cx), fma(m.y - cy, t, cy));
+            let centre = Vec2::new(cx, cy + radius); // at the centre: straight up
+            let moved = if q2 >= r2 {
+                m
+            } else if q2 > step::MIN_LENGTH2 {
+                pushed
+            } else {
+                centre
+            };
+            *n = if inside { moved } else { *n };
+        }
+    }
+}
+
+/// The broken bits of one row after this step (`tears` per point), the interior
+/// columns without bounds tests or branches, so that loop vectorises.
+#[inline(always)]
+fn tears_row<const SHEAR: bool, const BEND: bool>(inp: &ExtInput<'_>, r: usize, out: &mut [u8]) {
+    let (rows, cols) = (inp.k.rows, inp.k.cols);
+    let m = if BEND { 2 } else { 1 };
+    let (lo, hi) = if r + m < rows && cols > m + 1 {
+        (1, cols - m)
+    } else {
+        (cols, cols)
+    };
+    for c in (0..lo).chain(hi..cols) {
+        out[c] = tears(inp, r, c);
+    }
+    if lo >= hi {
+        return;
+    }
+    let len = hi - lo;
+    let i = r * cols + lo;
+    let (d, d2) = (i + cols, i + if BEND { 2 * cols } else { cols });
+    let sl = |s: usize| &inp.cur[s..s + len];
+    let (p_, r_, d_, dr_, dl_) = (sl(i), sl(i + 1), sl(d), sl(d + 1), sl(d - 1));
+    let (r2_, d2_) = (sl(i + if BEND { 2 } else { 1 }), sl(d2));
+    let old_ = &inp.broken[i..i + len];
+    let [t_struct, t_shear, t_bend] = inp.x.tear_d2;
+    for (c, o) in out[lo..hi].iter_mut().enumerate() {
+        let (p, old) = (p_[c], old_[c]);
+        // A plain function: a closure would lose the caller's target features (FMA).
+        #[inline(always)]
+        fn snap(p: Vec2, old: u8, q: Vec2, bit: u8, limit: f32) -> u8 {
+            if old & bit == 0 && length2(p, q) > limit {
+                bit
+            } else {
+                0
+            }
+        }
+        let snap = |q: Vec2, bit: u8, limit: f32| snap(p, old, q, bit, limit);
+        let mut bits = old | snap(r_[c], RIGHT, t_struct) | snap(d_[c], DOWN, t_struct);
+        if SHEAR {
+            bits |= snap(dr_[c], DOWN_RIGHT, t_shear) | snap(dl_[c], DOWN_LEFT, t_shear);
+        }
+        if BEND {
+            bits |= snap(r2_[c], RIGHT2, t_bend) | snap(d2_[c], DOWN2, t_bend);
+        }
+        *o = bits;
+    }
+}
+
 /// One band of rows [r0, r1) of one step into `out` (its rows of the next positions)
 /// and `out_broken` (its rows of the next broken bits, when tearing); true when every
 /// new position is finite. Inlined into simd.rs's wrappers, so it is compiled with their
@@ -325,11 +571,45 @@ pub fn band<const EXT: bool, const VEL: bool>(
     out: &mut [Vec2],
     out_broken: &mut [u8],
 ) -> bool {
+    let args = (inp, r0, r1, out, out_broken);
+    match (inp.f.shear, inp.f.bend, inp.f.tear) {
+        (false, false, false) => band_with::<EXT, VEL, false, false, false>(args),
+        (true, false, false) => band_with::<EXT, VEL, true, false, false>(args),
+        (false, true, false) => band_with::<EXT, VEL, false, true, false>(args),
+        (true, true, false) => band_with::<EXT, VEL, true, true, false>(args),
+        (false, false, true) => band_with::<EXT, VEL, false, false, true>(args),
+        (true, false, true) => band_with::<EXT, VEL, true, false, true>(args),
+        (false, true, true) => band_with::<EXT, VEL, false, true, true>(args),
+        (true, true, true) => band_with::<EXT, VEL, true, true, true>(args),
+    }
+}
+
+type BandArgs<'a, 'o> = (ExtInput<'a>, usize, usize, &'o mut [Vec2], &'o mut [u8]);
+
+#[inline(always)]
+fn band_with<
+    const EXT: bool,
+    const VEL: bool,
+    const SHEAR: bool,
+    const BEND: bool,
+    const TEAR: bool,
+>(
+    (inp, r0, r1, out, out_broken): BandArgs<'_, '_>,
+) -> bool {
     let cols = inp.k.cols;
     let base = r0 * cols;
+    let plain = ExtInput {
+        f: Features {
+            obstacles: false,
+            ..inp.f
+        },
+        ..inp
+    };
     for r in r0..r1 {
-        for c in 0..cols {
-            out[r * cols + c - base] = point::<EXT, VEL>(&inp, r, c, None);
+        let o = &mut out[(r - r0) * cols..(r - r0 + 1) * cols];
+        row::<EXT, VEL, SHEAR, BEND, TEAR>(&inp, &plain, r, o);
+        if inp.f.obstacles {
+            contact_row(inp.x, &inp.cur[r * cols..(r + 1) * cols], o);
         }
     }
     let from = inp.specials.partition_point(|s| s.index < base);
@@ -344,13 +624,159 @@ pub fn band<const EXT: bool, const VEL: bool>(
             None => out[s.index - base],
         };
     }
-    if inp.f.tear {
+    if TEAR {
         for r in r0..r1 {
-            for c in 0..cols {
-                out_broken[r * cols + c - base] = tears(&inp, r, c);
-            }
+            let o = &mut out_broken[(r - r0) * cols..(r - r0 + 1) * cols];
+            tears_row::<SHEAR, BEND>(&inp, r, o);
         }
     }
     out.iter()
         .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    //! `band`'s vectorised rows against the plain per-point formula (`point`, `contact`
+    //! and `tears` for every point, in order): the same bits for every family, grid
+    //! shape and variant.
+    use super::*;
+    use crate::extras::{Circle, Extras};
+    use crate::params::Params;
+
+    fn noise(seed: &mut u64) -> f32 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 40) as f32) / 16_777_216.0 - 0.5
+    }
+
+    fn reference<const EXT: bool, const VEL: bool>(inp: &ExtInput<'_>) -> (Vec<Vec2>, Vec<u8>) {
+        let (rows, cols) = (inp.k.rows, inp.k.cols);
+        let mut out = Vec::new();
+        let mut bits = Vec::new();
+        for i in 0..rows * cols {
+            let (r, c) = (i / cols, i % cols);
+            let s = inp.specials.iter().find(|s| s.index == i);
+            out.push(match s {
+                Some(s) if s.pinned => inp.cur[i],
+                Some(s) => point::<EXT, VEL>(inp, r, c, s.force),
+                None => point::<EXT, VEL>(inp, r, c, None),
+            });
+            if inp.f.tear {
+                bits.push(tears(inp, r, c));
+            }
+        }
+        (out, bits)
+    }
+
+    fn check<const EXT: bool, const VEL: bool>(inp: ExtInput<'_>) {
+        let n = inp.k.rows * inp.k.cols;
+        let (want, want_bits) = reference::<EXT, VEL>(&inp);
+        let mut out = vec![Vec2::ZERO; n];
+        let mut bits = vec![0; if inp.f.tear { n } else { 0 }];
+        band::<EXT, VEL>(inp, 0, inp.k.rows, &mut out, &mut bits);
+        let b = |v: &[Vec2]| {
+            v.iter()
+                .map(|p| (p.x.to_bits(), p.y.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        let what = format!(
+            "{}x{} {:?} ext={EXT} vel={VEL}",
+            inp.k.rows, inp.k.cols, inp.f
+        );
+        assert_eq!(b(&out), b(&want), "{what}");
+        assert_eq!(bits, want_bits, "{what}");
+    }
+
+    #[test]
+    fn vectorised_rows_match_the_per_point_formula() {
+        let mut seed = 7u64;
+        for (rows, cols) in [
+            (1, 1),
+            (1, 9),
+            (9, 1),
+            (2, 2),
+            (3, 5),
+            (5, 3),
+            (4, 6),
+            (6, 7),
+            (17, 29),
+        ] {
+            let p = Params {
+                rows,
+                cols,
+                seed: 3,
+                ..Params::default()
+            };
+            let cur: Vec<Vec2> = (0..rows * cols)
+                .map(|i| {
+                    let (r, c) = ((i / cols) as f32, (i % cols) as f32);
+                    Vec2::new(
+                        c * 1.02 + noise(&mut seed) * 0.3,
+                        -r + noise(&mut seed) * 0.3,
+                    )
+                })
+                .collect();
+            let prev: Vec<Vec2> = cur
+                .iter()
+                .map(|q| *q + Vec2::new(noise(&mut seed), noise(&mut seed)) * 0.05)
+                .collect();
+            // Random broken bits, only on springs that exist.
+            let broken: Vec<u8> = (0..rows * cols)
+                .map(|i| (noise(&mut seed) * 256.0) as u8 & possible(rows, cols, i, true, true))
+                .collect();
+            let specials = crate::special::specials(
+                &(0..rows * cols).map(|i| i % 7 == 3).collect::<Vec<_>>(),
+                &[
+                    (rows * cols / 2, (0.3, -0.2)),
+                    (rows * cols - 1, (-0.1, 0.4)),
+                ],
+            );
+            let x = Extras {
+                shear_coeff: 4.0,
+                bend_coeff: 1.5,
+                tear_strain: Some(0.01),
+                wind: (2.0, -1.0),
+                wind_drag: 0.02,
+                floor: Some(-(rows as f64) * 0.6),
+                circles: vec![
+                    Circle {
+                        x: cols as f64 / 2.0,
+                        y: -(rows as f64) / 2.0,
+                        radius: 1.5,
+                    },
+                    Circle {
+                        x: 1.0,
+                        y: -1.0,
+                        radius: 0.7,
+                    },
+                ],
+                friction: 0.3,
+            };
+            let k = StepConsts::new(&p, true, 0.02);
+            let xc = ExtraConsts::new(&p, &x, true);
+            for mask in 0..16u8 {
+                let f = Features {
+                    shear: mask & 1 != 0,
+                    bend: mask & 2 != 0,
+                    tear: mask & 4 != 0,
+                    obstacles: mask & 8 != 0,
+                };
+                let inp = ExtInput {
+                    k: &k,
+                    x: &xc,
+                    f,
+                    step: 11,
+                    prev: &prev,
+                    cur: &cur,
+                    broken: if f.tear { &broken } else { &[] },
+                    specials: &specials,
+                };
+                check::<false, false>(inp);
+                check::<true, false>(inp);
+                check::<false, true>(inp);
+                check::<true, true>(inp);
+            }
+        }
+    }
 }
