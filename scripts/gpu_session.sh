@@ -8,8 +8,9 @@
 #     tune    scripts/gpu_tune.py (stream_kernel shapes; TUNE_ARGS)
 #     bench   softbody bench gpu (BENCH_ARGS)
 #     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment
+#     terms   softbody bench terms on the CPU and CUDA engines (TERMS_ARGS)
 #     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line)
-#   bench and cpu results are tarred into $OUT/results.tgz (untar into benches/results/).
+#   bench, cpu and terms results are tarred into $OUT/results.tgz (untar into benches/results/).
 #   Logs go to $OUT (default ./out).
 #
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
@@ -71,6 +72,9 @@ if stage bench; then
 fi
 if stage cpu; then
   timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R" ${CPU_ARGS:---sizes 64,1024,4096 --threads 16,32,64} 2>&1 | tail -n 40 | tee "$OUT/cpu.log"
+fi
+if stage terms; then
+  timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$OUT/terms.log"
 fi
 if stage trace; then
   mkdir -p "$OUT/traces"
