@@ -71,7 +71,9 @@ def zeros(shape, dtype=float):
 
 
 def empty(shape, dtype=float):
-    fill = numpy.nan if numpy.dtype(dtype).kind == "f" else 0  # catch reads of unset data
+    # NaN catches reads of unset data; smoke mode's kernels write nothing, so zeros there.
+    nan = numpy.nan if not os.environ.get("SOFTBODY_HOST_SMOKE") else 0
+    fill = nan if numpy.dtype(dtype).kind == "f" else 0
     return ndarray(numpy.full(shape, fill, dtype))
 
 
@@ -99,6 +101,12 @@ class Stream(_Context):
     def synchronize(self):
         pass
 
+    def begin_capture(self):
+        pass
+
+    def end_capture(self):
+        return _Graph()
+
 
 class _Kernel:
     kernel = None
@@ -114,6 +122,9 @@ class _Kernel:
             out._a[...] = (cur._a - prev._a) / numpy.float32(dt)
             return
         if self.flags is None:
+            if os.environ.get("SOFTBODY_HOST_SMOKE"):
+                _check_args(self.name, grid, block, args)
+                return  # smoke mode: the host code runs, the kernel does nothing
             raise NotImplementedError(f"{self.name} does not run on the host emulation")
         x, prev, cur, out, broken, broken_out, sp, step, op, status = args
         assert x.dtype.itemsize == _lib.ext_size() and sp.dtype.itemsize == _lib.sp_size()
@@ -129,6 +140,19 @@ class _Kernel:
             status.data.ptr,
             int(grid[0]),
         )
+
+
+def _check_args(name, grid, block, args):
+    """Smoke mode's only check of a launch: a sane shape and arguments CuPy can pass."""
+    assert all(isinstance(g, int) and g >= 1 for g in grid), (name, grid)
+    assert all(isinstance(b, int) and b >= 1 for b in block), (name, block)
+    for a in args:
+        assert isinstance(a, (ndarray, numpy.ndarray, numpy.generic, int, float)), (name, type(a))
+
+
+class _Graph:
+    def launch(self, stream=None):
+        pass
 
 
 class RawModule:
