@@ -12,6 +12,7 @@ and every explicit ``steps_per_pass`` (graphs of K-step launches).
 from __future__ import annotations
 
 import re
+import time
 
 import numpy as np
 import pytest
@@ -285,6 +286,33 @@ def test_no_call_pattern_recaptures_graphs(steps_per_pass):
     sim.external_magnitude = 0.0
     sim.step(2000)
     assert sim.engine.graph_captures <= captured + 2  # at most the random-force variant
+
+
+@pytest.mark.gpu
+@needs_cuda
+@pytest.mark.parametrize("backend", ["cuda", "cuda-fast"])
+@pytest.mark.parametrize(("rows", "cols", "n"), [(8, 8, 2**40), (512, 512, 10**7)])
+def test_ctrl_c_interrupts_a_long_cuda_step_at_a_committed_step(backend, rows, cols, n):
+    from test_reliability import _interrupt_after, same_state
+
+    cfg = softbody.Config(rows=rows, cols=cols, external_magnitude=0.01, seed=9)
+    sim = softbody.Simulation(cfg, backend=backend)
+    sim.step(10)  # compiled and captured before the clock starts
+    sent = _interrupt_after(0.5)
+    with pytest.raises(KeyboardInterrupt):
+        sim.step(n)
+    latency = time.perf_counter() - sent[0]
+    assert latency < 0.2, f"Ctrl-C answered after {latency:.3f} s"
+    k = sim.step_count
+    assert 10 < k < n
+    # The state is the one after k steps (bit-exact: the CPU engine's; fast mode: its
+    # own uninterrupted run), and it continues as an uninterrupted run would.
+    ref = softbody.Simulation(cfg, backend="cpu" if backend == "cuda" else backend)
+    ref.step(k)
+    assert same_state(sim, ref)
+    sim.step(100)
+    ref.step(100)
+    assert same_state(sim, ref)
 
 
 # --- no GPU needed -----------------------------------------------------------------------
