@@ -9,7 +9,10 @@
 #     bench   softbody bench gpu (BENCH_ARGS)
 #     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment
 #     terms   softbody bench terms on the CPU and CUDA engines (TERMS_ARGS)
-#     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line)
+#     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line; default:
+#             the 512^2 CPU-vs-CUDA race of README's videos, filmed here with
+#             xvfb-run -a softbody record --replay trace-512-cpu16.npz
+#             --replay trace-512-cuda.npz --size 1280x720 --out docs/video/race-512-cpu-vs-cuda.mp4)
 #   bench, cpu and terms results are tarred into $OUT/results.tgz (untar into benches/results/).
 #   Logs go to $OUT (default ./out).
 #
@@ -77,11 +80,13 @@ fi
 if stage terms; then
   timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$OUT/terms.log"
 fi
+RACE="trace --backend cpu --threads 16 --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cpu16.npz
+trace --backend cuda --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cuda.npz"
 if stage trace; then
   mkdir -p "$OUT/traces"
   while IFS= read -r line; do
     [ -n "$line" ] && (cd "$OUT/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$OUT/trace.log"
-  done <<<"${TRACE_COMMANDS:-}"
+  done <<<"${TRACE_COMMANDS:-$RACE}"
 fi
 if [ -n "$(ls -A "$R" 2>/dev/null)" ]; then tar czf "$OUT/results.tgz" -C "$R" .; fi
 exit $rc
