@@ -14,7 +14,8 @@
 #             xvfb-run -a softbody record --replay trace-512-cpu16.npz
 #             --replay trace-512-cuda.npz --size 1280x720 --out docs/video/race-512-cpu-vs-cuda.mp4)
 #   bench, cpu and terms results are tarred into $OUT/results.tgz (untar into benches/results/).
-#   Logs go to $OUT (default ./out).
+#   Logs go to $OUT (default ./out), packed at the end into $OUT/session.tgz (with
+#   pytest_gpu.log beside it), since at most 8 files come back from the device.
 #
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
 set -uo pipefail
@@ -36,8 +37,10 @@ if [ -z "$wheel" ]; then
   echo "no wheel in .devcarry/: build one with maturin build --release" | tee -a "$OUT/env.txt"
   exit 1
 fi
-python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" "$wheel" || exit 1
-cp -r python/softbody/. "$SITE/softbody/"   # this checkout's Python; the wheel's _core stays
+rm -rf "$SITE"; python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" "$wheel" || exit 1
+# This checkout's Python over the wheel's; the wheel's _core stays (a local build's
+# ignored _core*.so is not copied).
+(cd python && find softbody -type f ! -name '_core*.so' ! -path '*__pycache__*' -exec cp --parents {} "$SITE/" \;)
 export PYTHONPATH=$SITE SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
 python3 scripts/source_hash.py --check 2>&1 | tee -a "$OUT/env.txt"
 [ "${PIPESTATUS[0]}" = 0 ] || exit 1
@@ -59,7 +62,7 @@ PY
 stage() { case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
 if stage tests; then
   timeout "${TEST_TIMEOUT:-400}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py tests/test_cuda_extras.py \
-    ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log"
+    ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log" /tmp/session-pytest.log
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
 if stage quick; then
@@ -89,4 +92,8 @@ if stage trace; then
   done <<<"${TRACE_COMMANDS:-$RACE}"
 fi
 if [ -n "$(ls -A "$R" 2>/dev/null)" ]; then tar czf "$OUT/results.tgz" -C "$R" .; fi
+# At most 8 files come back from the device: everything goes into one archive, and the
+# test log stays beside it for a quick look.
+tar czf /tmp/session.tgz -C "$OUT" . && find "$OUT" -mindepth 1 -delete && mv /tmp/session.tgz "$OUT/"
+[ -f /tmp/session-pytest.log ] && cp /tmp/session-pytest.log "$OUT/pytest_gpu.log"
 exit $rc
