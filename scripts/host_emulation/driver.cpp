@@ -1,20 +1,261 @@
-// Runs extended_kernel for every thread of a launch, one after another (run.sh).
-#include "softbody.cu"
-using namespace softbody;
-extern "C" void run_ext(int ext, int vel, const void* X, const float2* prev, const float2* cur,
-                        float2* out, const unsigned char* broken, unsigned char* broken_out,
-                        const void* sp, unsigned long long step, int op, int* status, int nblocks) {
-    Extended x; std::memcpy(&x, X, sizeof x);
-    Specials s; std::memcpy(&s, sp, sizeof s);
-    for (int b = 0; b < nblocks; ++b) {
-        for (int t = 0; t < SOFTBODY_EXTENDED_BLOCK; ++t) {
-            blockIdx.x = b; threadIdx.x = t;
-            if (ext && vel) extended_kernel<true, true>(x, prev, cur, out, broken, broken_out, s, step, op, status);
-            else if (ext) extended_kernel<true, false>(x, prev, cur, out, broken, broken_out, s, step, op, status);
-            else if (vel) extended_kernel<false, true>(x, prev, cur, out, broken, broken_out, s, step, op, status);
-            else extended_kernel<false, false>(x, prev, cur, out, broken, broken_out, s, step, op, status);
-        }
-    }
+// Runs the kernels of cuda/softbody.cu on the host (build.sh): every CUDA thread of a
+// launch is a fiber on this one OS thread (shim.h says what that emulates), started in
+// order and switched at warp shuffles, block barriers and __nanosleep.
+#include <cstddef>
+#include <cstdio>
+#include <cstdlib>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+#include "softbody_host.cu"
+
+uint3_ threadIdx, blockIdx, gridDim, blockDim;
+
+// --- fibers ---------------------------------------------------------------------------------
+// emu_switch(save, to): saves the callee-saved registers and the stack pointer in *save,
+// continues on the stack `to` (whose top holds what an earlier emu_switch saved there).
+extern "C" void emu_switch(void** save, void* to);
+asm(R"(
+    .text
+    .globl emu_switch
+    .hidden emu_switch
+    .type emu_switch, @function
+emu_switch:
+    pushq %rbp
+    pushq %rbx
+    pushq %r12
+    pushq %r13
+    pushq %r14
+    pushq %r15
+    movq %rsp, (%rdi)
+    movq %rsi, %rsp
+    popq %r15
+    popq %r14
+    popq %r13
+    popq %r12
+    popq %rbx
+    popq %rbp
+    ret
+    .size emu_switch, .-emu_switch
+)");
+
+namespace {
+constexpr size_t STACK = 256 * 1024;
+
+struct Barrier {
+    int expected = 0;
+    int arrived = 0;
+    std::vector<int> waiters;
+};
+
+struct Fiber {
+    void* sp = nullptr;
+    uint3_ tid{}, bid{};
+    int warp = 0;   // index into warps
+    int block = 0;  // index into blocks
+    int lane = 0;
+    int phase = 0;  // which half of the warp's exchange buffer the next shuffle uses
+    bool done = false;
+};
+
+struct Warp {
+    Barrier bar;
+    float buf[2][32];
+};
+
+std::vector<char*> stacks;  // reused between launches
+std::vector<Fiber> fibers;
+std::vector<Warp> warps;
+std::vector<Barrier> blocks;
+std::deque<int> runq;
+std::map<std::pair<const void*, unsigned>, std::unique_ptr<std::max_align_t[]>> shared;
+const std::function<void()>* body = nullptr;
+void* sched_sp = nullptr;
+volatile int cur = -1;  // the fiber running
+
+[[noreturn]] void fail(const char* what) {
+    std::fprintf(stderr, "host emulation: %s (thread %u of block %u)\n", what, threadIdx.x,
+                 blockIdx.x);
+    std::abort();
 }
-extern "C" int ext_size() { return sizeof(Extended); }
-extern "C" int sp_size() { return sizeof(Specials); }
+
+// The memory clobbers: the compiler keeps nothing in registers across a switch.
+void switch_to(void** save, void* to) {
+    asm volatile("" ::: "memory");
+    emu_switch(save, to);
+    asm volatile("" ::: "memory");
+}
+
+void to_scheduler() { switch_to(&fibers[cur].sp, sched_sp); }
+
+void release(Barrier& b) {
+    b.arrived = 0;
+    for (int w : b.waiters) runq.push_back(w);
+    b.waiters.clear();
+}
+
+void arrive(Barrier& b) {
+    if (++b.arrived >= b.expected) {
+        release(b);
+        return;
+    }
+    b.waiters.push_back((int)cur);
+    to_scheduler();
+}
+
+void drop(Barrier& b) {
+    --b.expected;
+    if (b.arrived > 0 && b.arrived >= b.expected) release(b);
+}
+
+extern "C" [[noreturn]] void emu_trampoline() {
+    (*body)();
+    Fiber& f = fibers[cur];
+    f.done = true;
+    drop(warps[f.warp].bar);
+    drop(blocks[f.block]);
+    to_scheduler();
+    fail("a finished thread was resumed");
+}
+
+struct Dims {
+    unsigned x, y, z;
+};
+
+void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
+    if (grid.y != 1 || grid.z != 1 || block.y != 1 || block.z != 1 || block.x == 0 ||
+        grid.x == 0)
+        fail("only 1-D launches are emulated");
+    const size_t n = (size_t)grid.x * block.x;
+    const unsigned wpb = (block.x + 31) / 32;  // warps per block
+    while (stacks.size() < n) stacks.push_back(static_cast<char*>(std::malloc(STACK)));
+    fibers.assign(n, Fiber{});
+    warps.assign((size_t)grid.x * wpb, Warp{});
+    blocks.assign(grid.x, Barrier{});
+    shared.clear();
+    gridDim = {grid.x, 1, 1};
+    blockDim = {block.x, 1, 1};
+    body = &fn;
+    for (size_t i = 0; i < n; ++i) {
+        Fiber& f = fibers[i];
+        f.bid = {(unsigned)(i / block.x), 0, 0};
+        f.tid = {(unsigned)(i % block.x), 0, 0};
+        f.warp = (int)(f.bid.x * wpb + f.tid.x / 32);
+        f.lane = (int)(f.tid.x % 32);
+        f.block = (int)f.bid.x;
+        auto* top = reinterpret_cast<uint64_t*>(
+            (reinterpret_cast<uintptr_t>(stacks[i]) + STACK) & ~uintptr_t(15));
+        top[-1] = 0;  // the trampoline's return address: it never returns
+        top[-2] = reinterpret_cast<uint64_t>(&emu_trampoline);
+        for (int r = 3; r <= 8; ++r) top[-r] = 0;  // rbp rbx r12 r13 r14 r15
+        f.sp = top - 8;
+        runq.push_back((int)i);
+    }
+    for (size_t i = 0; i < n; ++i) ++warps[fibers[i].warp].bar.expected;
+    for (auto& b : blocks) b.expected = (int)block.x;
+    size_t finished = 0;
+    while (!runq.empty()) {
+        cur = runq.front();
+        runq.pop_front();
+        threadIdx = fibers[cur].tid;
+        blockIdx = fibers[cur].bid;
+        switch_to(&sched_sp, fibers[cur].sp);
+        if (fibers[cur].done) ++finished;
+    }
+    if (finished != n) {
+        std::fprintf(stderr, "host emulation: deadlock, %zu of %zu threads finished\n",
+                     finished, n);
+        std::abort();
+    }
+    cur = -1;
+    shared.clear();
+}
+
+template <class... A, size_t... I>
+void launch_impl(void (*k)(A...), Dims g, Dims b, void** args, std::index_sequence<I...>) {
+    // The arguments are copied once, as a launch does; memory is read as the kernel runs.
+    std::tuple<std::decay_t<A>...> vals{*static_cast<std::decay_t<A>*>(args[I])...};
+    run_grid(g, b, [&] { std::apply(k, vals); });
+}
+
+template <class... A>
+void launch(void (*k)(A...), Dims g, Dims b, void** args) {
+    launch_impl(k, g, b, args, std::index_sequence_for<A...>{});
+}
+
+template <class... A>
+std::vector<int> arg_sizes(void (*)(A...)) {
+    return {(int)sizeof(std::decay_t<A>)...};
+}
+
+struct Entry {
+    std::function<void(Dims, Dims, void**)> run;
+    std::vector<int> sizes;
+};
+
+#define E(name, ...)                                                                        \
+    {name, Entry{[](Dims g, Dims b, void** a) { launch(&__VA_ARGS__, g, b, a); },          \
+                 arg_sizes(&__VA_ARGS__)}},
+const std::map<std::string, Entry> kernels = {
+#include "kernels.inc"
+};
+#undef E
+}  // namespace
+
+// --- the scheduler's side of the built-ins (shim.h) -----------------------------------------
+float emu_shfl(unsigned mask, float v, int delta, int up) {
+    if (mask != 0xffffffffu) fail("a shuffle with a partial mask");
+    Fiber& f = fibers[cur];
+    Warp& w = warps[f.warp];
+    const int lane = f.lane;
+    const int phase = f.phase;
+    // Every lane of the mask must take part (CUDA leaves it undefined otherwise).
+    if (w.bar.expected != 32) fail("a shuffle in a warp some of whose lanes exited");
+    w.buf[phase][lane] = v;
+    arrive(w.bar);
+    const int src = up ? lane - delta : lane + delta;
+    f.phase ^= 1;
+    return (src < 0 || src >= 32) ? v : w.buf[phase][src];
+}
+
+void emu_syncthreads() { arrive(blocks[fibers[cur].block]); }
+
+void emu_yield() {
+    runq.push_back((int)cur);
+    to_scheduler();
+}
+
+void* emu_shared_block(const void* key, unsigned size) {
+    auto& slot = shared[{key, blockIdx.x}];
+    if (!slot) {
+        const size_t words = (size + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t);
+        slot.reset(new std::max_align_t[words]);
+        std::memset(slot.get(), 0xff, words * sizeof(std::max_align_t));  // NaN: unset
+    }
+    return slot.get();
+}
+
+// --- what fake/cupy calls -------------------------------------------------------------------
+// The kernel's argument sizes (at most max of them); -1 when this library lacks it.
+extern "C" __attribute__((visibility("default"))) int emu_arg_sizes(const char* name, int* out, int max) {
+    auto it = kernels.find(name);
+    if (it == kernels.end()) return -1;
+    const auto& s = it->second.sizes;
+    for (size_t i = 0; i < s.size() && (int)i < max; ++i) out[i] = s[i];
+    return (int)s.size();
+}
+
+// Runs one launch; args[i] points at the bytes of argument i (as cuLaunchKernel's).
+extern "C" __attribute__((visibility("default"))) int emu_launch(const char* name, unsigned gx, unsigned gy, unsigned gz,
+                          unsigned bx, unsigned by, unsigned bz, void** args) {
+    auto it = kernels.find(name);
+    if (it == kernels.end()) return -1;
+    it->second.run(Dims{gx, gy, gz}, Dims{bx, by, bz}, args);
+    return 0;
+}

@@ -1,20 +1,31 @@
-"""A NumPy stand-in for the part of CuPy that the CUDA engine's extended path uses
-(scripts/host_emulation/run.sh): arrays in host memory, and extended_kernel run from
-cuda/softbody.cu compiled for the host ($SOFTBODY_HOST_EMULATION). Not CuPy."""
+"""A NumPy stand-in for the part of CuPy that the CUDA engine uses (scripts/host_emulation/):
+arrays in host memory, and the kernels of cuda/softbody.cu compiled for the host
+(build.sh; $SOFTBODY_HOST_EMULATION names the folder of libemu-parity.so and
+libemu-fast.so). A launch hands the library the bytes of each argument (as
+cuLaunchKernel does); a stream being captured records its launches, arguments copied
+by value then, and the graph replays them, the kernels reading memory as they run.
+SOFTBODY_HOST_SMOKE=1: the stream and resident kernels do nothing. Not CuPy."""
 
 import ctypes
 import os
-import re
 import types
 
 import numpy
 
-_lib = ctypes.CDLL(os.environ["SOFTBODY_HOST_EMULATION"])
-_lib.run_ext.argtypes = (
-    [ctypes.c_int, ctypes.c_int]
-    + [ctypes.c_void_p] * 7
-    + [ctypes.c_ulonglong, ctypes.c_int, ctypes.c_void_p, ctypes.c_int]
-)
+_DIR = os.environ["SOFTBODY_HOST_EMULATION"]
+_LIBS: dict = {}
+
+
+def _lib(mode):
+    lib = _LIBS.get(mode)
+    if lib is None:
+        lib = ctypes.CDLL(os.path.join(_DIR, f"libemu-{mode}.so"))
+        lib.emu_launch.argtypes = [ctypes.c_char_p] + [ctypes.c_uint] * 6 + [ctypes.c_void_p]
+        lib.emu_arg_sizes.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int]
+        _LIBS[mode] = lib
+    return lib
+
+
 float32, uint8, int32, uint32, uint64 = (
     numpy.float32,
     numpy.uint8,
@@ -94,77 +105,110 @@ class Device(_Context):
         self.id = i
 
 
+_streams: list = []  # the streams entered, innermost last
+
+
 class Stream(_Context):
     def __init__(self, non_blocking=False):
-        pass
+        self._capture = None
+
+    def __enter__(self):
+        _streams.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        _streams.pop()
+        return False
 
     def synchronize(self):
         pass
 
     def begin_capture(self):
-        pass
+        assert self._capture is None, "capture already under way"
+        self._capture = []
 
     def end_capture(self):
-        return _Graph()
+        graph, self._capture = _Graph(self._capture), None
+        return graph
+
+
+def _arg_bytes(a):
+    """The bytes a launch passes for argument a (a device array: its address)."""
+    if isinstance(a, ndarray):
+        return numpy.array([a.data.ptr], dtype=numpy.uint64)
+    if isinstance(a, numpy.ndarray):
+        assert a.size == 1, a.shape  # a struct passed by value
+        return numpy.ascontiguousarray(a).copy()
+    if isinstance(a, numpy.generic):
+        return numpy.array(a)
+    raise TypeError(f"kernel argument of type {type(a).__name__}: pass NumPy scalars")
 
 
 class _Kernel:
     kernel = None
 
-    def __init__(self, name):
+    def __init__(self, name, mode):
         self.name = name
-        m = re.fullmatch(r"softbody::extended_kernel<(true|false), (true|false)>", name)
-        self.flags = None if m is None else (m.group(1) == "true", m.group(2) == "true")
+        self.mode = mode
+        lib = _lib(mode)
+        sizes = (ctypes.c_int * 32)()
+        count = lib.emu_arg_sizes(name.encode(), sizes, 32)
+        assert count >= 0, f"{name} is not in the host emulation's {mode} library"
+        self.sizes = list(sizes[:count])
 
     def __call__(self, grid, block, args):
-        if self.name == "softbody::velocity_kernel":
-            prev, cur, out, _, dt = args
-            out._a[...] = (cur._a - prev._a) / numpy.float32(dt)
-            return
-        if self.flags is None:
-            if os.environ.get("SOFTBODY_HOST_SMOKE"):
-                _check_args(self.name, grid, block, args)
-                return  # smoke mode: the host code runs, the kernel does nothing
-            raise NotImplementedError(f"{self.name} does not run on the host emulation")
-        x, prev, cur, out, broken, broken_out, sp, step, op, status = args
-        assert x.dtype.itemsize == _lib.ext_size() and sp.dtype.itemsize == _lib.sp_size()
-        ptrs = [a.data.ptr for a in (prev, cur, out, broken, broken_out)]
-        _lib.run_ext(
-            int(self.flags[0]),
-            int(self.flags[1]),
-            x.ctypes.data,
-            *ptrs,
-            sp.ctypes.data,
-            int(step),
-            int(op),
-            status.data.ptr,
-            int(grid[0]),
-        )
+        _check_args(self.name, grid, block, args)
+        smoke = os.environ.get("SOFTBODY_HOST_SMOKE")
+        if smoke and ("stream_kernel" in self.name or "resident_kernel" in self.name):
+            return  # smoke mode: the host code runs, these kernels do nothing
+        assert len(args) == len(self.sizes), (self.name, len(args), self.sizes)
+        packed = [_arg_bytes(a) for a in args]
+        for i, (b, size) in enumerate(zip(packed, self.sizes, strict=True)):
+            assert b.nbytes == size, (self.name, i, b.dtype, size)
+        launch = (self, tuple(grid), tuple(block), packed)
+        stream = _streams[-1] if _streams else None
+        if stream is not None and stream._capture is not None:
+            stream._capture.append(launch)
+        else:
+            _run(launch)
+
+
+def _run(launch):
+    kernel, grid, block, packed = launch
+    ptrs = (ctypes.c_void_p * max(1, len(packed)))(*[b.ctypes.data for b in packed])
+    rc = _lib(kernel.mode).emu_launch(kernel.name.encode(), *grid, *block, ptrs)
+    assert rc == 0, kernel.name
 
 
 def _check_args(name, grid, block, args):
-    """Smoke mode's only check of a launch: a sane shape and arguments CuPy can pass."""
+    """A sane shape and arguments CuPy can pass."""
+    assert len(grid) == 3 and len(block) == 3, (name, grid, block)
     assert all(isinstance(g, int) and g >= 1 for g in grid), (name, grid)
     assert all(isinstance(b, int) and b >= 1 for b in block), (name, block)
     for a in args:
-        assert isinstance(a, (ndarray, numpy.ndarray, numpy.generic, int, float)), (name, type(a))
+        assert isinstance(a, (ndarray, numpy.ndarray, numpy.generic)), (name, type(a))
 
 
 class _Graph:
+    def __init__(self, launches):
+        self._launches = launches
+
     def launch(self, stream=None):
-        pass
+        for launch in self._launches:
+            _run(launch)
 
 
 class RawModule:
     def __init__(self, code=None, options=(), backend="nvrtc", name_expressions=()):
         self.names = list(name_expressions)
+        self.mode = "fast" if "-DSOFTBODY_FAST=1" in options else "parity"
 
     def compile(self):
         pass
 
     def get_function(self, name):
         assert name in self.names, name
-        return _Kernel(name)
+        return _Kernel(name, self.mode)
 
 
 cuda = types.SimpleNamespace(

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The CUDA engine's stream and resident kernels without a GPU (build.sh, fake/cupy):
+# tests/test_cuda_parity.py's GPU tests against the CPU engine, bit for bit, on the
+# small grids (every CUDA thread is a fiber on one core: the big grids take too long),
+# without the Ctrl-C tests (they time a real GPU).
+#   scripts/host_emulation/run_parity.sh [pytest args]
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
+build="$("$here/build.sh" | tail -n 1)"
+cd "$repo"
+SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
+    python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
+    -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
