@@ -145,7 +145,9 @@ def test_divergence_in_velocity_mode():
     vel = np.full((8, 9, 2), 3e38, dtype=np.float32)
     for sim in sims.values():
         sim.step(3)
-        sim.set_state(sim.positions, vel)
+        # Springs 1e20 times as long overflow in the first (velocity-mode) step; the
+        # velocity alone would not (v dt stays finite: the next step would fail).
+        sim.set_state(sim.positions * np.float32(1e20), vel)
         with pytest.raises(softbody.SimulationDiverged) as info:
             sim.step(10)
         assert info.value.step == 3
