@@ -56,6 +56,8 @@ DEFAULT_STEPS_PER_PASS = {"parity": 8, "fast": 8}
 #: resident: [0] = diverged, [1] = first diverging step, [2] = barrier timed out.
 STATUS_WORDS = 1 + max(cuda_loader.STREAM_SHAPES)
 _NO_STEP = np.iinfo(np.int32).max
+#: The index of the special list's unused entries (after every point: it stays sorted).
+_NO_POINT = np.iinfo(np.int32).max
 
 #: Host images of the kernels' by-value structs (softbody.cu Phys, Control, Specials);
 #: ``align=True`` lays them out as the C compiler does.
@@ -296,7 +298,8 @@ class CudaEngine:
         self._spec_index_host = np.zeros(0, dtype=np.int64)
         # The special-point list keeps its buffers until it must grow, so a captured
         # graph stays valid while only the forces' values (the mouse grab) or the list's
-        # contents change; the version counts reallocations.
+        # contents or length change (the kernels search its whole capacity); the version
+        # counts reallocations.
         self._spec_capacity = 0
         self._spec_version = 0
         self._spec_count = 0
@@ -484,15 +487,16 @@ class CudaEngine:
                 d_idx[:count].set(idx.astype(np.int32), stream=self._stream)
                 d_force[:count].set(force, stream=self._stream)
                 flat_mask[d_idx[:count]] = cp.asarray(flags)
+            # The rest of the list: indices past every point, so the kernels search the
+            # whole capacity (a captured argument that changes only when the list grows).
+            d_idx[count:].fill(_NO_POINT)
             self._row_flags.set(rows, stream=self._stream)
             self._stream.synchronize()  # the host arrays may be freed after we return
         self._spec_index_host = idx
         s = self._specials
         s["mask"], s["row_flags"] = self._mask.data.ptr, self._row_flags.data.ptr
         s["index"], s["force"] = d_idx.data.ptr, d_force.data.ptr
-        s["count"] = count
-        if count != self._spec_count:
-            self._graphs.clear()  # the count is a captured kernel argument
+        s["count"] = self._spec_capacity
         self._spec_count = count
 
     # --- running ------------------------------------------------------------------------
@@ -594,7 +598,7 @@ class CudaEngine:
 
     def _graph(self, m: int, velocity: bool, k: int, ops: tuple[Op, ...], ext: bool):
         """The captured graph of a plan (cached: the plan and flags determine its launches)."""
-        key = (m, velocity, k, ext, self._spec_version, self._spec_count)
+        key = (m, velocity, k, ext, self._spec_version)
         graph = self._graphs.get(key)
         if graph is not None:
             self._graphs.move_to_end(key)
