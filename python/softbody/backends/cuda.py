@@ -676,9 +676,16 @@ class CudaEngine:
             # intact, so take the multi-launch path from here on.
             self._resident = None
             self._steps_per_pass = DEFAULT_STEPS_PER_PASS[self._mode]
-            return self._advance_graph(
-                min(m, CHUNK_STEPS), step0, consts, ext, self._steps_per_pass
-            )
+            done = 0  # all m steps (fewer only on divergence), a graph at a time
+            while done < m:
+                chunk = min(m - done, CHUNK_STEPS)
+                completed = self._advance_graph(
+                    chunk, step0 + done, consts, ext, self._steps_per_pass
+                )
+                done += completed
+                if completed < chunk:
+                    break
+            return done
         if int(status[0]):
             bad = int(status[1])
             return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
