@@ -4,6 +4,8 @@
 # ${TMPDIR:-/tmp}/softbody-host-emulation): libemu-parity.so, libemu-fast.so.
 # g++ without contraction or fast maths, so parity mode does the contract's operations.
 # __shared__ declarations become per-block storage (emu_shared<T, line>()).
+# $EMU_DEFS: more -D options, after the loader's (e.g. -DSOFTBODY_BARRIER_SPINS=0u: the
+# resident kernel's grid barrier times out, and the host takes the other path).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
@@ -27,7 +29,7 @@ print(" ".join(o for o in L.COMPILE_OPTIONS[mode] if o.startswith("-D")))
 PY
 )
     g++ -O2 -ffp-contract=off -fno-fast-math -std=c++17 -shared -fPIC -fvisibility=hidden \
-        -Wno-unknown-pragmas -include "$here/shim.h" -I "$build" -I "$build/$mode" $defs \
+        -Wno-unknown-pragmas -include "$here/shim.h" -I "$build" -I "$build/$mode" $defs ${EMU_DEFS:-} \
         "$here/driver.cpp" -o "$build/libemu-$mode.so.tmp"
     mv "$build/libemu-$mode.so.tmp" "$build/libemu-$mode.so"
 done

@@ -46,7 +46,7 @@ emu_switch:
 )");
 
 namespace {
-constexpr size_t STACK = 256 * 1024;
+constexpr size_t STACK = 64 * 1024;
 
 struct Barrier {
     int expected = 0;

@@ -49,6 +49,14 @@ class ndarray:
     size = property(lambda s: s._a.size)
     data = property(lambda s: _Data(s._a))
 
+    # The interchange protocols a CuPy array has (here: the host array's).
+    @property
+    def __cuda_array_interface__(self):
+        return self._a.__array_interface__
+
+    def __dlpack__(self, *args, **kwargs):
+        return self._a.__dlpack__(*args, **kwargs)
+
     def reshape(self, *shape):
         return ndarray(self._a.reshape(*shape))
 
