@@ -28,6 +28,9 @@ with open(inc, "w") as f:
 print(" ".join(o for o in L.COMPILE_OPTIONS[mode] if o.startswith("-D")))
 PY
 )
+    for d in ${EMU_DEFS:-}; do  # an option of $EMU_DEFS replaces the loader's
+        defs=$(printf '%s\n' $defs | grep -v -- "^${d%%=*}=" | tr '\n' ' ')
+    done
     g++ -O2 -ffp-contract=off -fno-fast-math -std=c++17 -shared -fPIC -fvisibility=hidden \
         -Wno-unknown-pragmas -include "$here/shim.h" -I "$build" -I "$build/$mode" $defs ${EMU_DEFS:-} \
         "$here/driver.cpp" -o "$build/libemu-$mode.so.tmp"

@@ -3,11 +3,18 @@
 # tests/test_cuda_parity.py's GPU tests against the CPU engine, bit for bit, on the
 # small grids (every CUDA thread is a fiber on one core: the big grids take too long),
 # without the Ctrl-C tests (they time a real GPU).
+# EMU_BARRIER_TIMEOUT=1: the resident kernel's grid barrier gives up at once
+# (SOFTBODY_BARRIER_SPINS=0), so each resident engine falls back to the graph path.
 #   scripts/host_emulation/run_parity.sh [pytest args]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
-build="$("$here/build.sh" | tail -n 1)"
+build="${TMPDIR:-/tmp}/softbody-host-emulation"
+if [ -n "${EMU_BARRIER_TIMEOUT:-}" ]; then
+    build="$build-barrier-timeout"
+    export EMU_DEFS="${EMU_DEFS:-} -DSOFTBODY_BARRIER_SPINS=0u"
+fi
+build="$("$here/build.sh" "$build" | tail -n 1)"
 cd "$repo"
 SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
     python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
