@@ -2,7 +2,8 @@
 # The CUDA engine's stream and resident kernels without a GPU (build.sh, fake/cupy):
 # tests/test_cuda_parity.py's GPU tests against the CPU engine, bit for bit, on the
 # small grids (every CUDA thread is a fiber on one core: the big grids take too long),
-# without the Ctrl-C tests (they time a real GPU).
+# without the Ctrl-C tests (they time a real GPU); then fuzz_parity.py (random call
+# sequences, every exact engine against the CPU after every call).
 # EMU_BARRIER_TIMEOUT=1: the resident kernel's grid barrier gives up at once
 # (SOFTBODY_BARRIER_SPINS=0), so each resident engine falls back to the graph path.
 #   scripts/host_emulation/run_parity.sh [pytest args]
@@ -16,6 +17,7 @@ if [ -n "${EMU_BARRIER_TIMEOUT:-}" ]; then
 fi
 build="$("$here/build.sh" "$build" | tail -n 1)"
 cd "$repo"
-SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
-    python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
+export SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
+python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
+python "$here/fuzz_parity.py"
