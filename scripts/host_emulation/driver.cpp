@@ -159,8 +159,16 @@ void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
     }
     for (size_t i = 0; i < n; ++i) ++warps[fibers[i].warp].bar.expected;
     for (auto& b : blocks) b.expected = (int)block.x;
+    // $EMU_SCHEDULE_SEED: run the runnable threads in a pseudo-random order instead of
+    // first come first served (a kernel whose result depends on the order is racy).
+    static const char* seed_text = std::getenv("EMU_SCHEDULE_SEED");
+    static uint64_t rng = seed_text ? std::strtoull(seed_text, nullptr, 10) * 2 + 1 : 0;
     size_t finished = 0;
     while (!runq.empty()) {
+        if (rng) {
+            rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+            std::swap(runq.front(), runq[rng % runq.size()]);
+        }
         cur = runq.front();
         runq.pop_front();
         threadIdx = fibers[cur].tid;

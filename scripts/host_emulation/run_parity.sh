@@ -4,7 +4,8 @@
 # small grids (every CUDA thread is a fiber on one core: the big grids take too long),
 # without the Ctrl-C tests (they time a real GPU); then fuzz_parity.py (random call
 # sequences, every exact engine against the CPU after every call).
-# EMU_BARRIER_TIMEOUT=1: the resident kernel's grid barrier gives up at once
+# EMU_SCHEDULE_SEED=N: threads run in a pseudo-random order (an order-dependent result
+# is a race). EMU_BARRIER_TIMEOUT=1: the resident kernel's grid barrier gives up at once
 # (SOFTBODY_BARRIER_SPINS=0), so each resident engine falls back to the graph path.
 #   scripts/host_emulation/run_parity.sh [pytest args]
 set -euo pipefail
