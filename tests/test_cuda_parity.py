@@ -271,23 +271,43 @@ def test_changing_a_force_every_step_stays_bit_exact_even_near_zero(options):
     compare(cpu, {"cuda": gpu}, "after 60 grabbed steps")
 
 
+#: Graph lengths an engine may capture: the powers of two up to CHUNK_STEPS.
+GRAPH_LENGTHS = cuda.CHUNK_STEPS.bit_length()
+
+
 @pytest.mark.gpu
 @needs_cuda
 @pytest.mark.parametrize("steps_per_pass", SHAPES)
 def test_no_call_pattern_recaptures_graphs(steps_per_pass):
+    # However step(n) calls are cut up (the facade's chunks follow the clock), graphs
+    # hold powers of two of steps: at most GRAPH_LENGTHS per random-force variant, ever,
+    # and the first step after set_state (a fresh engine's first) alone: 2 more.
     sim = softbody.Simulation(
         softbody.Config(rows=512, cols=300), backend="cuda", steps_per_pass=steps_per_pass
     )
-    sim.step(2000)
+    rng = np.random.default_rng(steps_per_pass)
+    for i, n in enumerate(rng.integers(1, 5000, 40)):
+        if i % 10 == 0:
+            sim.gravity_enabled = not sim.gravity_enabled  # in the control block
+        sim.external_magnitude = 0.001 if i % 3 == 0 else 0.0
+        sim.step(int(n))
+    assert sim.engine.graph_captures <= 2 * GRAPH_LENGTHS + 2, sim.engine.graph_captures
+    # Both variants of every length now exist: nothing is ever captured again.
+    for ext in (0.0, 0.001):
+        sim.external_magnitude = ext
+        for n in 2 ** np.arange(GRAPH_LENGTHS):
+            sim.engine.step(int(n), sim.step_count, True, ext)  # one graph each, uncut
     captured = sim.engine.graph_captures
-    for n in (2000, 2000, 2000, 2000):  # every buffer rotation comes round
-        sim.step(n)
-    sim.gravity_enabled = False
-    sim.external_magnitude = 0.001
-    sim.step(2000)
-    sim.external_magnitude = 0.0
-    sim.step(2000)
-    assert sim.engine.graph_captures <= captured + 2  # at most the random-force variant
+    for n in rng.integers(1, 5000, 20):
+        sim.external_magnitude = float(rng.choice([0.0, 0.001]))
+        sim.step(int(n))
+    assert sim.engine.graph_captures == captured
+
+
+def test_graph_lengths_are_powers_of_two():
+    for n in (1, 2, 3, 1000, 1023, 1024, 1025, 5000):
+        g = cuda.graph_steps(n)
+        assert g & (g - 1) == 0 and g <= min(n, cuda.CHUNK_STEPS) < 2 * g
 
 
 @pytest.mark.gpu

@@ -21,4 +21,6 @@ cd "$repo"
 export SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
+# Graph captures depend on the host code alone: the recapture test in smoke mode.
+SOFTBODY_HOST_SMOKE=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py -k recaptures
 python "$here/fuzz_parity.py"

@@ -11,10 +11,13 @@ rows that hold any, and a short sorted list of them with their forces.
 * small grids with ``steps_per_pass=None``: the resident kernel runs all n steps in one
   launch (one block per tile, a grid-wide barrier every ``RESIDENT_DEPTH`` steps);
 * otherwise: CUDA graphs of ``stream_kernel`` launches, each advancing the grid
-  ``steps_per_pass`` steps (at most ``CHUNK_STEPS`` steps a graph), captured once per
-  plan and replayed. The kernels find their buffers through a control block in device
-  memory (step number, gravity, force scale, buffer rotation), so one captured graph
-  serves every call pattern;
+  ``steps_per_pass`` steps, captured once per plan and replayed. A graph holds a power
+  of two of steps (at most ``CHUNK_STEPS``; n is cut into the largest that fit), and
+  the first step after set_state (velocity mode) is a graph of one step, so an engine
+  ever captures at most 11 graphs per random-force variant and 2 of that first step,
+  whatever the call pattern. The kernels find their buffers
+  through a control block in device memory (step number, gravity, force scale, buffer
+  rotation), so one captured graph serves every rotation;
 * a config with terms beyond the specification (``cfg.has_extras``): the extended
   step, ``extended_kernel`` (one thread per point, one launch per step, three rotating
   position buffers and double-buffered broken-spring bits), chosen at construction; it
@@ -48,8 +51,9 @@ INSTALL_HINT = "pip install 'softbody[cuda]'"
 CHUNK_STEPS = 1024
 #: Most steps one resident launch runs (the host checks for divergence in between).
 RESIDENT_CHUNK = 1 << 16
-#: Captured graphs kept per engine (least recently used dropped first).
-GRAPH_CACHE_SIZE = 16
+#: Captured graphs kept per engine (least recently used dropped first): room for every
+#: length of graph_steps in each of the four variants.
+GRAPH_CACHE_SIZE = 48
 #: Steps per launch of the multi-launch path when steps_per_pass is None.
 DEFAULT_STEPS_PER_PASS = {"parity": 8, "fast": 8}
 #: Status words: graphs: [0] = op+1 of the op that diverged, [1 + t] = its step t;
@@ -168,6 +172,12 @@ class Op:
 
 
 @functools.lru_cache(maxsize=64)
+def graph_steps(remaining: int) -> int:
+    """Steps of the next graph: the largest power of two not above ``remaining`` or
+    ``CHUNK_STEPS``. Graph lengths then never depend on how a call was cut up."""
+    return 1 << (min(remaining, CHUNK_STEPS).bit_length() - 1)
+
+
 def plan_ops(
     n: int, velocity_first: bool, steps_per_pass: int
 ) -> tuple[tuple[Op, ...], tuple[int, int]]:
@@ -520,7 +530,10 @@ class CudaEngine:
                     m = min(n - done, RESIDENT_CHUNK)
                     completed = self._advance_resident(m, step0, consts, ext)
                 else:
-                    m = 1 if self._resident is not None else min(n - done, CHUNK_STEPS)
+                    # The first step after set_state (velocity mode) is a graph of its
+                    # own, so velocity-mode graphs have one length only.
+                    alone = self._resident is not None or self._velocity_mode
+                    m = 1 if alone else graph_steps(n - done)
                     completed = self._advance_graph(m, step0, consts, ext, self._graph_depth())
                 done += completed
                 if completed < m:
@@ -678,7 +691,7 @@ class CudaEngine:
             self._steps_per_pass = DEFAULT_STEPS_PER_PASS[self._mode]
             done = 0  # all m steps (fewer only on divergence), a graph at a time
             while done < m:
-                chunk = min(m - done, CHUNK_STEPS)
+                chunk = graph_steps(m - done)
                 completed = self._advance_graph(
                     chunk, step0 + done, consts, ext, self._steps_per_pass
                 )
