@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command: set-up, lint, Rust tests, CUDA compile check, pytest (viewer under Xvfb).
+# The test command: set-up, lint, Rust tests, CUDA compile check, the CUDA kernels in
+# host emulation, pytest (viewer under Xvfb).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "$(id -u)" = 0 ] && [ -x scripts/ci_viewer_deps.sh ]; then
@@ -22,6 +23,14 @@ cargo test --release
 echo "== CUDA source compiles (NVRTC, sm_90)"
 if [ -f scripts/check_cuda_compile.py ]; then
     python scripts/check_cuda_compile.py
+fi
+
+echo "== CUDA kernels on the host (g++ emulation), bit for bit against the CPU engine"
+if command -v g++ >/dev/null; then
+    scripts/host_emulation/run.sh
+    scripts/host_emulation/run_parity.sh
+else
+    echo "skipped: no g++"
 fi
 
 echo "== pytest"
