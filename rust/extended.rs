@@ -94,19 +94,17 @@ fn length2(p: Vec2, q: Vec2) -> f32 {
     fma(dx, dx, dy * dy)
 }
 
-/// One point's new position, every term in the contract's order.
+/// Point i's displacement d (from p and its previous position or, when `VEL`, velocity
+/// q) and the increment of damper, drag, wind, gravity and the random force: the terms
+/// before the springs, shared by `point` and the vectorised rows.
 #[inline(always)]
-pub fn point<const EXT: bool, const VEL: bool>(
+fn body<const EXT: bool, const VEL: bool>(
     inp: &ExtInput<'_>,
-    r: usize,
-    c: usize,
-    user: Option<(f32, f32)>,
-) -> Vec2 {
+    i: usize,
+    p: Vec2,
+    q: Vec2,
+) -> ((f32, f32), (f32, f32)) {
     let (k, x) = (inp.k, inp.x);
-    let (rows, cols) = (k.rows, k.cols);
-    let i = r * cols + c;
-    let p = inp.cur[i];
-    let q = inp.prev[i];
     let (dx, dy) = if VEL {
         (q.x * k.dt, q.y * k.dt)
     } else {
@@ -129,6 +127,22 @@ pub fn point<const EXT: bool, const VEL: bool>(
             e.1,
         );
     }
+    ((dx, dy), e)
+}
+
+/// One point's new position, every term in the contract's order.
+#[inline(always)]
+pub fn point<const EXT: bool, const VEL: bool>(
+    inp: &ExtInput<'_>,
+    r: usize,
+    c: usize,
+    user: Option<(f32, f32)>,
+) -> Vec2 {
+    let (k, x) = (inp.k, inp.x);
+    let (rows, cols) = (k.rows, k.cols);
+    let i = r * cols + c;
+    let p = inp.cur[i];
+    let ((dx, dy), mut e) = body::<EXT, VEL>(inp, i, p, inp.prev[i]);
     // A plain function rather than a closure: a closure would be compiled without the
     // caller's target features (its FMAs would become libm calls).
     #[inline(always)]
@@ -409,29 +423,7 @@ fn interior<
     let (bg, bgr) = (x.bend_gain, x.neg_bend_gain_rest);
     for c in 0..len {
         let p = p_[c];
-        let q = prev[c];
-        let (dx, dy) = if VEL {
-            (q.x * k.dt, q.y * k.dt)
-        } else {
-            (p.x - q.x, p.y - q.y)
-        };
-        let mut e = (
-            fma(x.neg_drag_gain, dx, x.wind_x),
-            fma(x.neg_drag_gain, dy, x.drift_y),
-        );
-        if EXT {
-            let n = (first + c) as u64;
-            e.0 = fma(
-                k.external_gain,
-                crate::rng::uniform(k.seed, inp.step, n, 0),
-                e.0,
-            );
-            e.1 = fma(
-                k.external_gain,
-                crate::rng::uniform(k.seed, inp.step, n, 1),
-                e.1,
-            );
-        }
+        let ((dx, dy), mut e) = body::<EXT, VEL>(inp, first + c, p, prev[c]);
         // The owner's bit of each spring (never set without tearing).
         let b = |v: &[u8], bit: u8| TEAR && v[c] & bit != 0;
         pull_from(p, l_[c], &mut e, b(bl, RIGHT), sg, sgr);

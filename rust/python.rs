@@ -239,19 +239,16 @@ impl PyEngine {
         circles: Vec<(f64, f64, f64)>,
         friction: f64,
     ) -> PyResult<()> {
-        let extras = Extras {
+        let extras = extras_of(
             shear_coeff,
             bend_coeff,
             tear_strain,
             wind,
             wind_drag,
             floor,
-            circles: circles
-                .into_iter()
-                .map(|(x, y, radius)| Circle { x, y, radius })
-                .collect(),
+            circles,
             friction,
-        };
+        );
         Ok(self.engine()?.set_extras(extras)?)
     }
 
@@ -405,6 +402,33 @@ fn params_of(values: [&Bound<'_, PyAny>; 9]) -> PyResult<Params> {
     })
 }
 
+/// The extra terms as the Python facade passes them (`set_extras`, `extra_constants`).
+#[allow(clippy::too_many_arguments)]
+fn extras_of(
+    shear_coeff: f64,
+    bend_coeff: f64,
+    tear_strain: Option<f64>,
+    wind: (f64, f64),
+    wind_drag: f64,
+    floor: Option<f64>,
+    circles: Vec<(f64, f64, f64)>,
+    friction: f64,
+) -> Extras {
+    Extras {
+        shear_coeff,
+        bend_coeff,
+        tear_strain,
+        wind,
+        wind_drag,
+        floor,
+        circles: circles
+            .into_iter()
+            .map(|(x, y, radius)| Circle { x, y, radius })
+            .collect(),
+        friction,
+    }
+}
+
 /// The float32 constants of a step (docs/step-contract.md), derived once from the
 /// float64 parameters: the one place the Rust engine, the CUDA engine and the NumPy
 /// baseline take them from. Returns [(name, float32 value as a Python float)].
@@ -487,19 +511,16 @@ fn extra_constants(
         seed,
     ])?;
     p.validate()?;
-    let extras = Extras {
+    let extras = extras_of(
         shear_coeff,
         bend_coeff,
         tear_strain,
         wind,
         wind_drag,
         floor,
-        circles: circles
-            .into_iter()
-            .map(|(x, y, radius)| Circle { x, y, radius })
-            .collect(),
+        circles,
         friction,
-    };
+    );
     extras.validate()?;
     let x = ExtraConsts::new(&p, &extras, gravity_enabled);
     Ok((x.named().to_vec(), x.circles.clone()))

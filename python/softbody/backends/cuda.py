@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, native_extras, native_params
 from ..errors import ConfigError, StateError
 from . import cuda_loader
 
@@ -552,22 +552,7 @@ class CudaEngine:
         if found is None:
             from .. import _core
 
-            c = self._cfg
-            found = dict(
-                _core.step_constants(
-                    c.rows,
-                    c.cols,
-                    c.spring_coeff,
-                    c.rest_length,
-                    c.damping_coeff,
-                    c.mass,
-                    c.gravity,
-                    c.dt,
-                    c.seed,
-                    gravity,
-                    ext,
-                )
-            )
+            found = dict(_core.step_constants(*native_params(self._cfg), gravity, ext))
             if len(self._consts) > 64:
                 self._consts.clear()
             self._consts[key] = found
@@ -831,26 +816,7 @@ def extended_struct(cfg: Config, step: dict[str, float], gravity: bool) -> np.nd
     from .. import _core
 
     c = cfg
-    named, circles = _core.extra_constants(
-        c.rows,
-        c.cols,
-        c.spring_coeff,
-        c.rest_length,
-        c.damping_coeff,
-        c.mass,
-        c.gravity,
-        c.dt,
-        c.seed,
-        gravity,
-        c.shear_coeff,
-        c.bend_coeff,
-        c.tear_strain,
-        tuple(c.wind_velocity),
-        c.wind_drag,
-        c.floor,
-        [tuple(t) for t in c.circles],
-        c.friction,
-    )
+    named, circles = _core.extra_constants(*native_params(c), gravity, *native_extras(c))
     extra = dict(named)
     x = np.zeros(1, dtype=EXTENDED_DTYPE)
     x["seed"], x["rows"], x["cols"] = c.seed, c.rows, c.cols

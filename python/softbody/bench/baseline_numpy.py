@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core, grid
-from ..config import Config
+from ..config import Config, native_params
 from ..errors import SimulationDiverged, StateError
 
 # DESIGN.md's counter-based random force (SplitMix64), in wrapping uint64 arithmetic.
@@ -60,10 +60,8 @@ class NumpyCloth:
         self.step_count = 0
 
     def _constants(self) -> dict[str, np.float32]:
-        c = self.config
-        names = ("spring_coeff", "rest_length", "damping_coeff", "mass", "gravity", "dt", "seed")
-        args = [getattr(c, n) for n in names] + [self.gravity_enabled, self.external_magnitude]
-        return {k: np.float32(v) for k, v in _core.step_constants(c.rows, c.cols, *args)}
+        args = (*native_params(self.config), self.gravity_enabled, self.external_magnitude)
+        return {k: np.float32(v) for k, v in _core.step_constants(*args)}
 
     positions = property(lambda self: self._p.copy())
 
