@@ -16,6 +16,7 @@ import pytest
 import softbody
 from reference import Reference
 from softbody.backends import cuda, cuda_loader
+from test_cuda_parity import assert_same_bits
 
 REASON = cuda.unavailable_reason()
 needs_cuda = pytest.mark.skipif(REASON is not None, reason=f"CUDA backend unavailable: {REASON}")
@@ -50,21 +51,6 @@ PULL = {"tear": (0.0, -40.0), "tear+shear+bend": (0.0, -60.0), "everything": (0.
 def config(terms: str, rows: int = 21, cols: int = 17, pin: str = "top", **more):
     fields = dict(rows=rows, cols=cols, pin=pin, external_magnitude=0.002, seed=5)
     return softbody.Config(**{**fields, **TERMS[terms], **more})
-
-
-def bits(a: np.ndarray) -> np.ndarray:
-    return a.view(np.uint32)
-
-
-def assert_same_bits(expected: np.ndarray, got: np.ndarray, what: str) -> None:
-    assert got.dtype == expected.dtype and got.shape == expected.shape, what
-    differ = bits(expected) != bits(got)
-    if differ.any():
-        first = tuple(np.argwhere(differ)[0])
-        raise AssertionError(
-            f"{what}: {int(differ.sum())} values differ in their bits, first at {first}: "
-            f"cpu {expected[first]!r} cuda {got[first]!r}"
-        )
 
 
 def compare(cpu: softbody.Simulation, others: dict, when: str) -> None:
