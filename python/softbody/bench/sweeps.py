@@ -209,6 +209,16 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
     return doc
 
 
+def split_backends(backends: Iterable[str] | None) -> tuple[list[str], list[dict]]:
+    """The backends asked for (default: cpu and cuda) that run here, and a skipped entry
+    for each that does not."""
+    wanted, have = list(backends or ("cpu", "cuda")), available_backends()
+    absent = [
+        {"what": f"backend {b}", "reason": "not available here"} for b in wanted if b not in have
+    ]
+    return [b for b in wanted if b in have], absent
+
+
 def term_settings(cfg: Config) -> dict[str, dict]:
     """The Config fields that switch each term beyond the specification on, for a grid
     of cfg's size ("none": the specification's model, "all": every term at once).
@@ -238,12 +248,10 @@ def terms_sweep(
     beside the specification's model, on every backend, at each grid size. A backend
     that cannot run a term is skipped, saying why."""
     run, sizes, terms = Run(**settings), list(sizes), parse_terms(terms)
-    wanted, have = list(backends or ("cpu", "cuda")), available_backends()
-    used = [b for b in wanted if b in have]
+    used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "terms": terms, "threads": threads}
     doc = run.document("terms", **params)
-    absent = [b for b in wanted if b not in have]
-    doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in absent]
+    doc["skipped"] += absent
 
     def point(backend: str, r: int, c: int, term: str):
         cfg = run.grid(r, c)
@@ -277,17 +285,15 @@ def graphics_sweep(
 
     run, sizes, substeps = Run(**settings), list(sizes), list(substeps)
     modes = [m for m in GRAPHICS_MODES if m in set(modes)]
-    wanted, have = list(backends or ("cpu", "cuda")), available_backends()
     factory, why = graphics.find_offscreen_renderer() if "draw" in modes else (None, None)
     if factory is None and "draw" in modes:
         modes.remove("draw")
         print(f"bench graphics: not drawing: {why}", file=sys.stderr)
-    used = [b for b in wanted if b in have]
+    used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "substeps": substeps, "modes": modes}
     params |= {"threads": threads, "viewport": list(viewport)}
     doc = run.document("graphics", **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
-    absent = [b for b in wanted if b not in have]
-    doc["skipped"] += [{"what": f"backend {b}", "reason": "not available here"} for b in absent]
+    doc["skipped"] += absent
     doc["skipped"] += [{"what": "mode draw", "reason": why}] if why else []
 
     @contextmanager
