@@ -9,6 +9,8 @@
 #     bench   softbody bench gpu (BENCH_ARGS)
 #     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment
 #     terms   softbody bench terms on the CPU and CUDA engines (TERMS_ARGS)
+#     peers   scripts/peer_taichi.py on CUDA and on this host's CPU cores, from the Taichi
+#             and dill wheels in .whl/ (carry it too; PEERS_CUDA_SIZES, PEERS_CPU_SIZES)
 #     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line; default:
 #             the 512^2 CPU-vs-CUDA race of README's videos, filmed here with
 #             xvfb-run -a softbody record --replay trace-512-cpu16.npz
@@ -82,6 +84,20 @@ if stage cpu; then
 fi
 if stage terms; then
   timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$OUT/terms.log"
+fi
+if stage peers; then
+  if ls .whl/taichi-*.whl >/dev/null 2>&1; then
+    TI=/tmp/taichi-site
+    [ -d "$TI/taichi" ] || python3 -m pip install -q --no-index --no-deps --no-compile --target "$TI" .whl/*.whl
+    mkdir -p "$R/peers"
+    host=$(nproc)
+    (PYTHONPATH=$TI timeout "${PEERS_TIMEOUT:-150}" python3 scripts/peer_taichi.py --arch cuda \
+      --sizes ${PEERS_CUDA_SIZES:-64 256 1024 4096 8192} --min-repeat-s 0.1 --out "$R/peers/taichi-cuda.json"
+     PYTHONPATH=$TI timeout "${PEERS_TIMEOUT:-150}" python3 scripts/peer_taichi.py --arch cpu --threads "$host" \
+      --sizes ${PEERS_CPU_SIZES:-64 1024 4096} --min-repeat-s 0.1 --out "$R/peers/taichi-cpu-${host}t.json") 2>&1 | grep -v '^\[Taichi\]' | tee "$OUT/peers.log"
+  else
+    echo "peers: no Taichi wheel in .whl/" | tee "$OUT/peers.log"
+  fi
 fi
 RACE="trace --backend cpu --threads 16 --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cpu16.npz
 trace --backend cuda --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cuda.npz"

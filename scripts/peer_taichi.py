@@ -97,6 +97,23 @@ def measure(ti, n: int, args) -> dict:
     return rec
 
 
+def gpu_name() -> str | None:
+    """The card's name, so that a CUDA result says which card gave it."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip().splitlines()[0] if out.stdout.strip() else None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--arch", choices=("cpu", "cuda"), default="cpu")
@@ -121,6 +138,7 @@ def main(argv=None) -> int:
             "arch": args.arch,
             "machine": platform.node(),
             "processor": platform.processor(),
+            "device": gpu_name() if args.arch == "cuda" else None,
             "records": records,
         }
         with open(args.out, "w") as f:
