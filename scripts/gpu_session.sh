@@ -7,7 +7,8 @@
 #     quick   scripts/gpu_quick.py (a few sizes, the small-grid call pattern)
 #     tune    scripts/gpu_tune.py (stream_kernel shapes; TUNE_ARGS)
 #     bench   softbody bench gpu (BENCH_ARGS)
-#     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment
+#     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment,
+#             and every fused depth (DEPTH_ARGS)
 #     terms   softbody bench terms on the CPU and CUDA engines (TERMS_ARGS)
 #     peers   scripts/peer_taichi.py on CUDA and on this host's CPU cores, from the Taichi
 #             and dill wheels in .whl/ (carry it too; PEERS_CUDA_SIZES, PEERS_CPU_SIZES)
@@ -15,14 +16,23 @@
 #             the 512^2 CPU-vs-CUDA race of README's videos, filmed here with
 #             xvfb-run -a softbody record --replay trace-512-cpu16.npz
 #             --replay trace-512-cuda.npz --size 1280x720 --out docs/video/race-512-cpu-vs-cuda.mp4)
-#   bench, cpu and terms results are tarred into $OUT/results.tgz (untar into benches/results/).
-#   Logs go to $OUT (default ./out), packed at the end into $OUT/session.tgz (with
-#   pytest_gpu.log beside it), since at most 8 files come back from the device.
+#   Logs and results (results/: untar into benches/results/) are packed into
+#   $OUT/session.tgz after every stage, with pytest_gpu.log beside it: at most 8 files come
+#   back from the device, and a session cut off by its time limit keeps what it finished.
 #
 #   run(command="bash scripts/gpu_session.sh", carry=[".devcarry"], kind="nvidia-h100-x1")
 set -uo pipefail
 OUT=${OUT:-$PWD/out}
 mkdir -p "$OUT"
+LOG=/tmp/session   # what session.tgz holds
+rm -rf "$LOG"; mkdir -p "$LOG"
+R=$LOG/results
+mkdir -p "$R"
+pack() {
+  tar czf /tmp/session.tgz.part -C "$LOG" . && mv /tmp/session.tgz.part "$OUT/session.tgz"
+  [ -f "$LOG/pytest_gpu.log" ] && cp "$LOG/pytest_gpu.log" "$OUT/"
+  return 0
+}
 export PYTHONUNBUFFERED=1
 SITE=/tmp/softbody-site
 rc=0
@@ -31,12 +41,12 @@ rc=0
   nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
   python3 -c 'import cupy, numpy; print("cupy", cupy.__version__, "numpy", numpy.__version__)'
   nproc
-} >"$OUT/env.txt" 2>&1
-cat "$OUT/env.txt"
+} >"$LOG/env.txt" 2>&1
+cat "$LOG/env.txt"
 
 wheel=$(ls .devcarry/softbody-*.whl 2>/dev/null | head -1)
 if [ -z "$wheel" ]; then
-  echo "no wheel in .devcarry/: build one with maturin build --release" | tee -a "$OUT/env.txt"
+  echo "no wheel in .devcarry/: build one with maturin build --release" | tee -a "$LOG/env.txt"
   exit 1
 fi
 rm -rf "$SITE"; python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" "$wheel" || exit 1
@@ -44,10 +54,10 @@ rm -rf "$SITE"; python3 -m pip install -q --no-index --no-deps --no-compile --ta
 # ignored _core*.so is not copied).
 (cd python && find softbody -type f ! -name '_core*.so' ! -path '*__pycache__*' -exec cp --parents {} "$SITE/" \;)
 export PYTHONPATH=$SITE SOFTBODY_CUDA_SOURCE=$PWD/cuda/softbody.cu
-python3 scripts/source_hash.py --check 2>&1 | tee -a "$OUT/env.txt"
+python3 scripts/source_hash.py --check 2>&1 | tee -a "$LOG/env.txt"
 [ "${PIPESTATUS[0]}" = 0 ] || exit 1
 
-python3 - <<'PY' 2>&1 | tee "$OUT/compile.txt"
+python3 - <<'PY' 2>&1 | tee "$LOG/compile.txt"
 import time
 from softbody.backends import cuda_loader
 modules = [(mode, mode, cuda_loader.kernel_names()) for mode in cuda_loader.MODES]
@@ -61,29 +71,29 @@ for label, mode, names in modules:
         print(f"  {n}: {k.num_regs} regs, {k.local_size_bytes} B local, {k.shared_size_bytes} B shared")
 PY
 
-stage() { case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
+stage() { pack; case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
 if stage tests; then
   timeout "${TEST_TIMEOUT:-400}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py tests/test_cuda_extras.py \
-    ${PYTEST_ARGS:-} 2>&1 | tee "$OUT/pytest_gpu.log" /tmp/session-pytest.log
+    ${PYTEST_ARGS:-} 2>&1 | tee "$LOG/pytest_gpu.log"
   [ "${PIPESTATUS[0]}" = 0 ] || rc=1
 fi
 if stage quick; then
-  timeout "${QUICK_TIMEOUT:-200}" python3 scripts/gpu_quick.py ${QUICK_ARGS:-} 2>&1 | tee "$OUT/quick.log"
-  cp /tmp/gpu_quick.json "$OUT/" 2>/dev/null
+  timeout "${QUICK_TIMEOUT:-200}" python3 scripts/gpu_quick.py ${QUICK_ARGS:-} 2>&1 | tee "$LOG/quick.log"
+  cp /tmp/gpu_quick.json "$LOG/" 2>/dev/null
 fi
 if stage tune; then
-  timeout "${TUNE_TIMEOUT:-240}" python3 scripts/gpu_tune.py --out "$OUT/tune.json" ${TUNE_ARGS:-} 2>&1 | tee "$OUT/tune.log"
+  timeout "${TUNE_TIMEOUT:-240}" python3 scripts/gpu_tune.py --out "$LOG/tune.json" ${TUNE_ARGS:-} 2>&1 | tee "$LOG/tune.log"
 fi
-R=/tmp/results
-mkdir -p "$R"
 if stage bench; then
-  timeout "${BENCH_TIMEOUT:-300}" python3 -m softbody.bench gpu --out "$R" ${BENCH_ARGS:-} 2>&1 | tail -n 60 | tee "$OUT/bench.log"
+  timeout "${BENCH_TIMEOUT:-300}" python3 -m softbody.bench gpu --out "$R" ${BENCH_ARGS:-} 2>&1 | tail -n 60 | tee "$LOG/bench.log"
 fi
 if stage cpu; then
-  timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R" ${CPU_ARGS:---sizes 64,1024,4096 --threads 16,32,64} 2>&1 | tail -n 40 | tee "$OUT/cpu.log"
+  timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R" ${CPU_ARGS:---sizes 64,256,1024,2048,4096 --threads 1,2,4,8,16,32,64} 2>&1 | tail -n 60 | tee "$LOG/cpu.log"
+  # every fused depth where the pass-length rule lets depth matter (results/depths/)
+  timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R/depths" ${DEPTH_ARGS:---sizes 1024,4096 --threads 16 --steps-per-pass all} 2>&1 | tail -n 30 | tee "$LOG/depths.log"
 fi
 if stage terms; then
-  timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$OUT/terms.log"
+  timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$LOG/terms.log"
 fi
 if stage peers; then
   if ls .whl/taichi-*.whl >/dev/null 2>&1; then
@@ -94,22 +104,18 @@ if stage peers; then
     (PYTHONPATH=$TI timeout "${PEERS_TIMEOUT:-150}" python3 scripts/peer_taichi.py --arch cuda \
       --sizes ${PEERS_CUDA_SIZES:-64 256 1024 4096 8192} --min-repeat-s 0.1 --out "$R/peers/taichi-cuda.json"
      PYTHONPATH=$TI timeout "${PEERS_TIMEOUT:-150}" python3 scripts/peer_taichi.py --arch cpu --threads "$host" \
-      --sizes ${PEERS_CPU_SIZES:-64 1024 4096} --min-repeat-s 0.1 --out "$R/peers/taichi-cpu-${host}t.json") 2>&1 | grep -v '^\[Taichi\]' | tee "$OUT/peers.log"
+      --sizes ${PEERS_CPU_SIZES:-64 1024 4096} --min-repeat-s 0.1 --out "$R/peers/taichi-cpu-${host}t.json") 2>&1 | grep -v '^\[Taichi\]' | tee "$LOG/peers.log"
   else
-    echo "peers: no Taichi wheel in .whl/" | tee "$OUT/peers.log"
+    echo "peers: no Taichi wheel in .whl/" | tee "$LOG/peers.log"
   fi
 fi
 RACE="trace --backend cpu --threads 16 --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cpu16.npz
 trace --backend cuda --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cuda.npz"
 if stage trace; then
-  mkdir -p "$OUT/traces"
+  mkdir -p "$LOG/traces"
   while IFS= read -r line; do
-    [ -n "$line" ] && (cd "$OUT/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$OUT/trace.log"
+    [ -n "$line" ] && (cd "$LOG/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$LOG/trace.log"
   done <<<"${TRACE_COMMANDS:-$RACE}"
 fi
-if [ -n "$(ls -A "$R" 2>/dev/null)" ]; then tar czf "$OUT/results.tgz" -C "$R" .; fi
-# At most 8 files come back from the device: everything goes into one archive, and the
-# test log stays beside it for a quick look.
-tar czf /tmp/session.tgz -C "$OUT" . && find "$OUT" -mindepth 1 -delete && mv /tmp/session.tgz "$OUT/"
-[ -f /tmp/session-pytest.log ] && cp /tmp/session-pytest.log "$OUT/pytest_gpu.log"
+pack
 exit $rc
