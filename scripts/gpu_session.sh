@@ -87,6 +87,14 @@ fi
 if stage bench; then
   timeout "${BENCH_TIMEOUT:-300}" python3 -m softbody.bench gpu --out "$R" ${BENCH_ARGS:-} 2>&1 | tail -n 60 | tee "$LOG/bench.log"
 fi
+RACE="trace --backend cpu --threads 16 --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cpu16.npz
+trace --backend cuda --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cuda.npz"
+if stage trace; then
+  mkdir -p "$LOG/traces"
+  while IFS= read -r line; do
+    [ -n "$line" ] && (cd "$LOG/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$LOG/trace.log"
+  done <<<"${TRACE_COMMANDS:-$RACE}"
+fi
 if stage cpu; then
   timeout "${CPU_TIMEOUT:-200}" python3 -m softbody.bench cpu --out "$R" ${CPU_ARGS:---sizes 64,256,1024,2048,4096 --threads 1,2,4,8,16,32,64} 2>&1 | tail -n 60 | tee "$LOG/cpu.log"
   # every fused depth where the pass-length rule lets depth matter (results/depths/)
@@ -108,14 +116,6 @@ if stage peers; then
   else
     echo "peers: no Taichi wheel in .whl/" | tee "$LOG/peers.log"
   fi
-fi
-RACE="trace --backend cpu --threads 16 --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cpu16.npz
-trace --backend cuda --rows 512 --cols 512 --spring-coeff 80 --scenario hang --seconds 15 --time-scale 4 --out trace-512-cuda.npz"
-if stage trace; then
-  mkdir -p "$LOG/traces"
-  while IFS= read -r line; do
-    [ -n "$line" ] && (cd "$LOG/traces" && timeout "${TRACE_TIMEOUT:-120}" python3 -m softbody $line) 2>&1 | tail -n 5 | tee -a "$LOG/trace.log"
-  done <<<"${TRACE_COMMANDS:-$RACE}"
 fi
 pack
 exit $rc
