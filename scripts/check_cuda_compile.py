@@ -2,7 +2,8 @@
 """Compile cuda/softbody.cu with NVRTC for sm_90 in every mode; no GPU needed.
 
 Uses PyPI's ``cuda-bindings`` and ``nvidia-cuda-nvrtc-cu12`` (the ``dev`` extra), the
-same options and kernel instantiations as the engine (softbody.backends.cuda_loader):
+same compile call, options and kernel instantiations as the engine
+(softbody.backends.nvrtc.compile_program, cuda_loader.nvrtc_options):
 each mode's module, and the extended step's module (compiled in EXTENDED_MODE only).
 Exits non-zero on any compiler error or warning, printing NVRTC's log.
 
@@ -28,9 +29,17 @@ def _loader():
     return cuda_loader
 
 
-def _check(result):
-    err, *rest = result
-    return err, (rest[0] if len(rest) == 1 else rest)
+def _program(mode: str, arch: str, names: tuple[str, ...] | None):
+    """The module the engine would load for ``mode`` on an ``arch`` card: the same
+    source, options and compile call (backends/nvrtc.py), through cuda-bindings."""
+    loader = _loader()
+    from softbody.backends import nvrtc
+
+    names = loader.kernel_names() if names is None else names
+    options = loader.nvrtc_options(mode, arch)
+    return nvrtc.compile_program(
+        nvrtc.BindingsNvrtc(), loader.read_source(), loader.SOURCE_NAME, options, names
+    )
 
 
 def compile_mode(
@@ -38,61 +47,17 @@ def compile_mode(
 ) -> tuple[bool, str, dict[str, str]]:
     """Compile one mode's module (default: its kernel_names()): (ok, NVRTC log, {name
     expression: lowered name})."""
-    from cuda.bindings import nvrtc
+    from softbody.backends.nvrtc import CompileError
 
-    loader = _loader()
-    source = loader.read_source().encode()
-    names = loader.kernel_names() if names is None else names
-    err, prog = _check(nvrtc.nvrtcCreateProgram(source, loader.SOURCE_NAME.encode(), 0, [], []))
-    if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
-        return False, f"nvrtcCreateProgram: {err}", {}
     try:
-        for name in names:
-            (err,) = nvrtc.nvrtcAddNameExpression(prog, name.encode())
-            if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
-                return False, f"nvrtcAddNameExpression({name}): {err}", {}
-        options = [f"--gpu-architecture={arch}", *loader.COMPILE_OPTIONS[mode]]
-        (status,) = nvrtc.nvrtcCompileProgram(prog, len(options), [o.encode() for o in options])
-        _, size = _check(nvrtc.nvrtcGetProgramLogSize(prog))
-        buf = b" " * size
-        nvrtc.nvrtcGetProgramLog(prog, buf)
-        log = buf.decode(errors="replace").rstrip("\x00").strip()
-        ok = status == nvrtc.nvrtcResult.NVRTC_SUCCESS
-        lowered = {}
-        if ok:
-            for name in names:
-                err, low = _check(nvrtc.nvrtcGetLoweredName(prog, name.encode()))
-                if err != nvrtc.nvrtcResult.NVRTC_SUCCESS:
-                    return False, f"{log}\nnvrtcGetLoweredName({name}): {err}", {}
-                lowered[name] = low.decode() if isinstance(low, bytes) else str(low)
-        return ok, log, lowered
-    finally:
-        nvrtc.nvrtcDestroyProgram(prog)
+        program = _program(mode, arch, names)
+    except CompileError as exc:
+        return False, str(exc), {}
+    return True, program.log, program.lowered
 
 
 def _cubin(mode: str, arch: str, names: tuple[str, ...] | None = None) -> bytes:
-    from cuda.bindings import nvrtc
-
-    loader = _loader()
-    names = loader.kernel_names() if names is None else names
-    err, prog = _check(
-        nvrtc.nvrtcCreateProgram(
-            loader.read_source().encode(), loader.SOURCE_NAME.encode(), 0, [], []
-        )
-    )
-    try:
-        for name in names:
-            nvrtc.nvrtcAddNameExpression(prog, name.encode())
-        options = [f"--gpu-architecture={arch}", *loader.COMPILE_OPTIONS[mode]]
-        (status,) = nvrtc.nvrtcCompileProgram(prog, len(options), [o.encode() for o in options])
-        if status != nvrtc.nvrtcResult.NVRTC_SUCCESS:
-            raise RuntimeError(f"NVRTC failed: {status}")
-        _, size = _check(nvrtc.nvrtcGetCUBINSize(prog))
-        buf = b" " * size
-        nvrtc.nvrtcGetCUBIN(prog, buf)
-        return buf
-    finally:
-        nvrtc.nvrtcDestroyProgram(prog)
+    return _program(mode, arch, names).binary
 
 
 def _nvdisasm() -> str | None:
@@ -140,12 +105,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arch", default="sm_90", help="GPU architecture (default sm_90)")
     args = parser.parse_args(argv)
-    from cuda.bindings import nvrtc
+    loader = _loader()
+    from softbody.backends import nvrtc
 
-    _, major, minor = nvrtc.nvrtcVersion()
+    major, minor = nvrtc.BindingsNvrtc().version()
     print(f"NVRTC {major}.{minor}, target {args.arch}")
     failed = False
-    loader = _loader()
     modules = [(mode, mode, None) for mode in loader.MODES]
     modules.append(("extended", loader.EXTENDED_MODE, loader.extended_kernel_names()))
     for label, mode, names in modules:

@@ -93,3 +93,86 @@ def test_options_differ_only_in_arithmetic():
     parity = cuda_loader.COMPILE_OPTIONS["parity"]
     assert {"-fmad=false", "-prec-sqrt=true", "-prec-div=true", "-ftz=false"} <= set(parity)
     assert "--use_fast_math" in cuda_loader.COMPILE_OPTIONS["fast"]
+
+
+def test_nvrtc_gets_the_modes_options_last():
+    # NVRTC keeps the last of repeated options: CuPy's own compile appends -ftz=true
+    # after the caller's, so the engine compiles itself and appends nothing.
+    options = cuda_loader.nvrtc_options("parity", "sm_90")
+    assert options[0] == "-arch=sm_90"
+    assert options[1:] == cuda_loader.COMPILE_OPTIONS["parity"]
+    assert [o for o in options if o.startswith("-ftz")] == ["-ftz=false"]
+
+
+def test_target_is_the_cards_cubin_or_older_ptx():
+    assert cuda_loader.target_for(90, (80, 86, 89, 90, 100)) == "sm_90"
+    assert cuda_loader.target_for(91, (80, 90, 100)) == "compute_90"
+    from softbody.errors import BackendUnavailableError
+
+    with pytest.raises(BackendUnavailableError, match="compute capability 70"):
+        cuda_loader.target_for(70, (75, 80))
+
+
+TINY = 'extern "C" __global__ void scale(float* a, float b) { a[0] = a[0] * b + b; }'
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
+def test_exact_compile_keeps_subnormals_where_cupys_would_flush():
+    # The engine's compile of a multiply-add in the exact mode gives IEEE mul/add
+    # without .ftz; the same options with CuPy's appended -ftz=true give .ftz: the
+    # cause of v1's 1e-36 m CPU/CUDA differences.
+    from softbody.backends import nvrtc
+
+    api = nvrtc.BindingsNvrtc()
+    options = cuda_loader.nvrtc_options("parity", "compute_90")
+
+    def arithmetic(opts):
+        ptx = nvrtc.compile_program(api, TINY, "tiny.cu", opts, ("scale",)).binary.decode()
+        return [
+            ln.split()[0]
+            for ln in ptx.splitlines()
+            if ln.split()[:1]
+            in (["mul.rn.f32"], ["add.rn.f32"], ["mul.rn.ftz.f32"], ["add.rn.ftz.f32"])
+        ]
+
+    assert arithmetic(options) == ["mul.rn.f32", "add.rn.f32"]
+    assert arithmetic((*options, "-ftz=true")) == ["mul.rn.ftz.f32", "add.rn.ftz.f32"]
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
+def test_compiled_modules_are_cached_by_everything_that_goes_in(tmp_path, monkeypatch):
+    from softbody.backends import nvrtc
+
+    monkeypatch.setenv(nvrtc.CACHE_ENV, str(tmp_path))
+    api = nvrtc.BindingsNvrtc()
+    options = cuda_loader.nvrtc_options("parity", "compute_90")
+    path, lowered = nvrtc.cached_module(api, TINY, "tiny.cu", options, ("scale",))
+    assert path.parent == tmp_path and lowered == {"scale": "scale"}
+    assert b"mul.rn.f32" in path.read_bytes()
+    calls = []
+
+    def compile_again(*args):
+        calls.append(args)
+        raise LookupError("compiled")
+
+    monkeypatch.setattr(nvrtc, "compile_program", compile_again)
+    assert nvrtc.cached_module(api, TINY, "tiny.cu", options, ("scale",)) == (path, lowered)
+    assert calls == []  # the second load compiled nothing
+    fast = cuda_loader.nvrtc_options("fast", "compute_90")
+    with pytest.raises(LookupError):  # other options: another key, so it compiles again
+        nvrtc.cached_module(api, TINY, "tiny.cu", fast, ("scale",))
+    assert len(calls) == 1
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
+def test_compile_errors_carry_nvrtcs_log():
+    from softbody.backends import nvrtc
+
+    with pytest.raises(nvrtc.CompileError, match="undefined_thing"):
+        nvrtc.compile_program(
+            nvrtc.BindingsNvrtc(),
+            "__global__ void k() { undefined_thing(); }",
+            "bad.cu",
+            ("-arch=compute_90",),
+            ("k",),
+        )

@@ -12,5 +12,5 @@ here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 build="$("$here/build.sh" | tail -n 1)"
 cd "$repo"
-SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
+SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
     python -m pytest -q -p no:cacheprovider tests/test_cuda_extras.py -k "not switching" "$@"

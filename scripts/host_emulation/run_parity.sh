@@ -18,7 +18,7 @@ if [ -n "${EMU_BARRIER_TIMEOUT:-}" ]; then
 fi
 build="$("$here/build.sh" "$build" | tail -n 1)"
 cd "$repo"
-export SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
+export SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
 # Graph captures depend on the host code alone: the recapture test in smoke mode.

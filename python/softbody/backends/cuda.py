@@ -629,8 +629,13 @@ class CudaEngine:
                         np.int32(shape.segment_rows),
                     ),
                 )
-        finally:
-            graph = stream.end_capture()
+        except BaseException:
+            try:  # end the capture, but report why it failed, not that it was invalidated
+                stream.end_capture()
+            except Exception:
+                pass
+            raise
+        graph = stream.end_capture()
         self.graph_captures += 1
         self._graphs[key] = graph
         while len(self._graphs) > GRAPH_CACHE_SIZE:
@@ -770,8 +775,6 @@ class CudaEngine:
         for ext in (False, True):
             for vel in (False, True):
                 kernels[("extended", ext, vel)] = get(cuda_loader.extended_name(ext, vel))
-        for kernel in kernels.values():
-            _ = kernel.kernel
         return kernels
 
     def _load_kernels(self) -> dict:
@@ -790,8 +793,6 @@ class CudaEngine:
             for ext in (False, True):
                 if shape == self._resident:
                     kernels[("resident", ext)] = get(cuda_loader.resident_name(shape, ext))
-        for kernel in kernels.values():
-            _ = kernel.kernel  # load now, not while a graph is being captured
         return kernels
 
     def __repr__(self) -> str:

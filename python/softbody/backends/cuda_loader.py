@@ -2,12 +2,13 @@
 its shapes and flags.
 
 Reads the source (a development checkout's file, else the copy embedded in the native
-module), prepends a ``#line`` directive so NVRTC errors name lines of softbody.cu, and
-compiles it with CuPy's ``RawModule`` once per (device, mode), memoised. Every block
-size, tile shape and flag bit the kernels use reaches them from the constants below,
-as ``-D`` options or template arguments. Nothing here imports CuPy at import time;
-``scripts/check_cuda_compile.py`` uses the same source, options and kernel names
-without CuPy or a GPU.
+module), prepends a ``#line`` directive so NVRTC errors name lines of softbody.cu,
+compiles it with NVRTC directly (``backends/nvrtc.py``: CuPy's own compile would add
+``-ftz=true``) once per (device, mode), memoised and cached on disk, and loads the
+cubin with CuPy. Every block size, tile shape and flag bit the kernels use reaches them
+from the constants below, as ``-D`` options or template arguments. Nothing here imports
+CuPy at import time; ``scripts/check_cuda_compile.py`` compiles the same source with the
+same options and kernel names without CuPy or a GPU.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ RESIDENT_SHAPES: tuple[ResidentShape, ...] = (
     ResidentShape(32, 16, 512),
 )
 
-#: NVRTC options per mode (CuPy adds the -arch of the device it compiles for).
+#: NVRTC options per mode (nvrtc_options adds the target).
 #: parity: no implicit fused multiply-add, IEEE operations, denormals kept: the exact
 #: float32 arithmetic of docs/step-contract.md, bit-identical to the Rust engine.
 #: fast: FMA and approximate maths, checked against a float64 reference instead.
@@ -191,23 +192,60 @@ def read_source() -> str:
     return f'#line 1 "{SOURCE_NAME}"\n{text}'
 
 
+def nvrtc_options(mode: str, target: str) -> tuple[str, ...]:
+    """Every option NVRTC gets for ``mode``: the target (``sm_90`` gives a cubin,
+    ``compute_90`` PTX), then the mode's options. Nothing is appended after them."""
+    return (f"-arch={target}", *COMPILE_OPTIONS[mode])
+
+
+def target_for(capability: int, supported: tuple[int, ...]) -> str:
+    """The device's own architecture where NVRTC knows it (a cubin), else PTX of the
+    newest one NVRTC knows below it, for the driver to finish."""
+    if capability in supported:
+        return f"sm_{capability}"
+    older = [a for a in supported if a <= capability]
+    if not older:
+        from ..errors import BackendUnavailableError
+
+        raise BackendUnavailableError(
+            f"this NVRTC compiles for {min(supported)}..{max(supported)}, not for the "
+            f"GPU's compute capability {capability}; install a CuPy built for an older CUDA"
+        )
+    return f"compute_{max(older)}"
+
+
+class Kernels:
+    """A loaded module: ``get_function(name expression)`` gives CuPy's RawKernel."""
+
+    def __init__(self, module, lowered: dict[str, str]) -> None:
+        self._module = module
+        self.lowered = lowered
+
+    def get_function(self, name: str):
+        return self._module.get_function(self.lowered[name])
+
+
 @functools.cache
-def _module(device_id: int, mode: str, names: tuple[str, ...]):
+def _module(device_id: int, mode: str, names: tuple[str, ...]) -> Kernels:
     import cupy
 
-    with cupy.cuda.Device(device_id):
-        module = cupy.RawModule(
-            code=read_source(),
-            options=COMPILE_OPTIONS[mode],
-            backend="nvrtc",
-            name_expressions=list(names),
-        )
-        module.compile()
-    return module
+    from . import nvrtc
+
+    api = nvrtc.CupyNvrtc()
+    with cupy.cuda.Device(device_id) as device:
+        capability = int(device.compute_capability)
+        target = target_for(capability, tuple(api.supported_archs()))
+        options = nvrtc_options(mode, target)
+        path, lowered = nvrtc.cached_module(api, read_source(), SOURCE_NAME, options, names)
+        module = cupy.RawModule(path=str(path))
+        kernels = Kernels(module, lowered)
+        for name in names:
+            _ = kernels.get_function(name).kernel  # loaded now, not during a graph capture
+    return kernels
 
 
 def load_module(mode: str, device_id: int | None = None, names: tuple[str, ...] | None = None):
-    """The compiled RawModule for ``mode`` on a device (default: the current one)."""
+    """The loaded kernels of ``mode`` on a device (default: the current one)."""
     if mode not in COMPILE_OPTIONS:
         from ..errors import ConfigError
 

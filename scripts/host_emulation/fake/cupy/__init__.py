@@ -109,6 +109,8 @@ class _Context:
 
 
 class Device(_Context):
+    compute_capability = "90"
+
     def __init__(self, i=0):
         self.id = i
 
@@ -207,15 +209,21 @@ class _Graph:
 
 
 class RawModule:
-    def __init__(self, code=None, options=(), backend="nvrtc", name_expressions=()):
-        self.names = list(name_expressions)
-        self.mode = "fast" if "-DSOFTBODY_FAST=1" in options else "parity"
+    """Loads what the fake NVRTC (cupy_backends.cuda.libs.nvrtc) wrote: the mode and
+    the name expressions. The engine must compile itself: CuPy's own compile from
+    code= would append -ftz=true (backends/nvrtc.py), so code= is refused here."""
 
-    def compile(self):
-        pass
+    def __init__(self, *, code=None, path=None, options=(), backend="nvrtc", name_expressions=None):
+        assert code is None and path is not None, "compile with NVRTC, load the cubin by path"
+        import json
+
+        with open(path, "rb") as f:
+            made = json.loads(f.read())
+        self.mode = made["mode"]
+        self.names = set(made["names"])
 
     def get_function(self, name):
-        assert name in self.names, name
+        assert name in self.names, name  # the lowered name the fake NVRTC gave
         return _Kernel(name, self.mode)
 
 
