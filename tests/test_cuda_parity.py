@@ -314,7 +314,9 @@ def test_graph_lengths_are_powers_of_two():
 @needs_cuda
 @pytest.mark.parametrize("backend", ["cuda", "cuda-fast"])
 @pytest.mark.parametrize(("rows", "cols", "n"), [(8, 8, 2**40), (512, 512, 10**7)])
-def test_ctrl_c_interrupts_a_long_cuda_step_at_a_committed_step(backend, rows, cols, n):
+def test_ctrl_c_interrupts_a_long_cuda_step_at_a_committed_step(
+    backend, rows, cols, n, sigint_raises
+):
     from test_reliability import _interrupt_after, same_state
 
     cfg = softbody.Config(rows=rows, cols=cols, external_magnitude=0.01, seed=9)

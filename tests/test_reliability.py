@@ -582,7 +582,7 @@ def _interrupt_after(seconds: float) -> list[float]:
 
 
 @pytest.mark.parametrize(("rows", "cols", "n"), [(8, 8, 10**7), (8, 8, 2**40), (192, 192, 10**6)])
-def test_ctrl_c_interrupts_a_long_step_at_a_committed_step(rows, cols, n):
+def test_ctrl_c_interrupts_a_long_step_at_a_committed_step(rows, cols, n, sigint_raises):
     cfg = softbody.Config(rows=rows, cols=cols, external_magnitude=0.01, seed=9)
     sim = softbody.Simulation(cfg)
     handler = signal.getsignal(signal.SIGINT)
@@ -604,7 +604,7 @@ def test_ctrl_c_interrupts_a_long_step_at_a_committed_step(rows, cols, n):
     assert same_state(sim, ref)
 
 
-def test_ctrl_c_during_many_short_steps_keeps_the_count_with_the_state():
+def test_ctrl_c_during_many_short_steps_keeps_the_count_with_the_state(sigint_raises):
     """The viewer's pattern: a Ctrl-C that lands while a short step(7) runs must not
     leave the state 7 steps ahead of step_count (it would repeat the random forces)."""
     cfg = softbody.Config(rows=8, cols=8, external_magnitude=0.01, seed=2)
