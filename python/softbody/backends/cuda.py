@@ -46,7 +46,7 @@ from ..config import Config, native_extras, native_params
 from ..errors import ConfigError, StateError
 from . import cuda_loader
 
-INSTALL_HINT = "pip install 'softbody[cuda]'"
+INSTALL_HINT = "pip install 'softbody[cuda]' (CUDA 12 drivers) or 'softbody[cuda13]' (CUDA 13)"
 #: Most steps one captured graph holds; the host reads the status word once per graph.
 CHUNK_STEPS = 1024
 #: Most steps one resident launch runs (the host checks for divergence in between).
@@ -142,7 +142,7 @@ def unavailable_reason() -> str | None:
     except Exception as exc:
         return (
             f"no usable CUDA device ({exc}); check the NVIDIA driver and that the CuPy "
-            f"wheel matches its CUDA version ({INSTALL_HINT} installs cupy-cuda12x)"
+            f"wheel matches its CUDA version: {INSTALL_HINT}"
         )
     if count == 0:
         return "no CUDA device found; the CUDA backend needs an NVIDIA GPU"
