@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import softbody
 from softbody import ConfigError, SimulationDiverged, SoftbodyError, StateError
+from softbody.simulation import MAX_STEPS_PER_CALL
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, event, given, settings  # noqa: E402
@@ -165,8 +166,20 @@ MASK = mostly(
         ODD,
     ),
 )
+
+
+def _long_run(n) -> bool:
+    """A step count the engine accepts but that would run for minutes on this grid."""
+    integral = isinstance(n, (int, np.integer)) and not isinstance(n, (bool, np.bool_))
+    return integral and 10_000 < n <= MAX_STEPS_PER_CALL
+
+
+#: Odd step counts: everything but valid long runs (rejections up to 2**70 stay in).
+ODD_STEPS = ODD.filter(lambda n: not _long_run(n))
 OPS = st.one_of(
-    st.tuples(st.just("step"), mostly(st.integers(0, 40), st.one_of(st.integers(-3, -1), ODD))),
+    st.tuples(
+        st.just("step"), mostly(st.integers(0, 40), st.one_of(st.integers(-3, -1), ODD_STEPS))
+    ),
     st.tuples(st.just("pin"), INDEX, INDEX, FLAG),
     st.tuples(st.just("apply_force"), INDEX, INDEX, FLOAT, FLOAT),
     st.tuples(st.just("clear_forces"), st.one_of(st.none(), INDEX), st.one_of(st.none(), INDEX)),
