@@ -71,7 +71,8 @@ for label, mode, names in modules:
         print(f"  {n}: {k.num_regs} regs, {k.local_size_bytes} B local, {k.shared_size_bytes} B shared")
 PY
 
-stage() { pack; case ",${STAGES:-tests,bench}," in *",$1,"*) return 0 ;; esac; return 1; }
+# A selected stage first packs what the stages before it left.
+stage() { case ",${STAGES:-tests,bench}," in *",$1,"*) pack; return 0 ;; esac; return 1; }
 if stage tests; then
   timeout "${TEST_TIMEOUT:-400}" python3 -m pytest -q -rsfE -p no:cacheprovider -m gpu tests/test_cuda_parity.py tests/test_cuda_extras.py \
     ${PYTEST_ARGS:-} 2>&1 | tee "$LOG/pytest_gpu.log"

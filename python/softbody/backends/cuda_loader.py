@@ -215,7 +215,8 @@ def target_for(capability: int, supported: tuple[int, ...]) -> str:
 
 
 class Kernels:
-    """A loaded module: ``get_function(name expression)`` gives CuPy's RawKernel."""
+    """A loaded module: ``get_function(name expression)`` gives CuPy's RawKernel, loaded
+    on the current device at once (so never while a graph is being captured)."""
 
     def __init__(self, module, lowered: dict[str, str]) -> None:
         self._module = module
@@ -237,11 +238,7 @@ def _module(device_id: int, mode: str, names: tuple[str, ...]) -> Kernels:
         target = target_for(capability, tuple(api.supported_archs()))
         options = nvrtc_options(mode, target)
         path, lowered = nvrtc.cached_module(api, read_source(), SOURCE_NAME, options, names)
-        module = cupy.RawModule(path=str(path))
-        kernels = Kernels(module, lowered)
-        for name in names:
-            _ = kernels.get_function(name).kernel  # loaded now, not during a graph capture
-    return kernels
+        return Kernels(cupy.RawModule(path=str(path)), lowered)
 
 
 def load_module(mode: str, device_id: int | None = None, names: tuple[str, ...] | None = None):

@@ -147,9 +147,7 @@ def compile_program(
     """Compile ``source`` with ``options`` (they name the target: ``-arch=sm_XX`` gives a
     cubin, ``-arch=compute_XX`` PTX) and the kernels ``names``; raises CompileError
     with NVRTC's log if it fails."""
-    cubin = not any(
-        o.startswith(("-arch=compute_", "--gpu-architecture=compute_")) for o in options
-    )
+    cubin = not any(o.startswith("-arch=compute_") for o in options)
     prog = api.create(source, filename)
     try:
         for name in names:
