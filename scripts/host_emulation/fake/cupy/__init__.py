@@ -26,8 +26,9 @@ def _lib(mode):
     return lib
 
 
-float32, uint8, int32, uint32, uint64 = (
+float32, float64, uint8, int32, uint32, uint64 = (
     numpy.float32,
+    numpy.float64,
     numpy.uint8,
     numpy.int32,
     numpy.uint32,
@@ -48,6 +49,7 @@ class ndarray:
     dtype = property(lambda s: s._a.dtype)
     size = property(lambda s: s._a.size)
     data = property(lambda s: _Data(s._a))
+    nbytes = property(lambda s: s._a.nbytes)
 
     # The interchange protocols a CuPy array has (here: the host array's).
     @property
@@ -96,6 +98,27 @@ def empty(shape, dtype=float):
     return ndarray(numpy.full(shape, fill, dtype))
 
 
+def ones(shape, dtype=float):
+    return ndarray(numpy.ones(shape, dtype))
+
+
+def empty_like(a):
+    return ndarray(numpy.empty_like(a._a))
+
+
+def copyto(dst, src):
+    numpy.copyto(dst._a, src._a)
+
+
+class _MemoryPool:
+    def free_all_blocks(self):
+        pass
+
+
+def get_default_memory_pool():
+    return _MemoryPool()
+
+
 def asarray(a):
     return ndarray(numpy.array(a._a if isinstance(a, ndarray) else a))
 
@@ -140,6 +163,27 @@ class Stream(_Context):
     def end_capture(self):
         graph, self._capture = _Graph(self._capture), None
         return graph
+
+
+class Event:
+    """Host-clock stand-in: the fake runs every launch synchronously, so an event's time
+    is the host's when it is recorded."""
+
+    def __init__(self, block=False, disable_timing=False, interprocess=False):
+        self._t = None
+
+    def record(self, stream=None):
+        import time
+
+        self._t = time.perf_counter()
+
+    def synchronize(self):
+        assert self._t is not None, "event never recorded"
+
+
+def get_elapsed_time(start, stop):
+    """Milliseconds, as CuPy's."""
+    return 1e3 * (stop._t - start._t)
 
 
 def _arg_bytes(a):
@@ -230,11 +274,21 @@ class RawModule:
 cuda = types.SimpleNamespace(
     Device=Device,
     Stream=Stream,
+    Event=Event,
+    get_elapsed_time=get_elapsed_time,
     alloc_pinned_memory=bytearray,
     runtime=types.SimpleNamespace(
         getDevice=lambda: 0,
         getDeviceCount=lambda: 1,
-        getDeviceProperties=lambda i: {"name": b"host emulation", "multiProcessorCount": 132},
+        getDeviceProperties=lambda i: {
+            "name": b"host emulation",
+            "multiProcessorCount": 132,
+            "totalGlobalMem": 1 << 30,
+            "major": 9,
+            "minor": 0,
+        },
+        runtimeGetVersion=lambda: 12090,
+        driverGetVersion=lambda: 12090,
     ),
     nvrtc=types.SimpleNamespace(getVersion=lambda: (12, 9)),
 )
