@@ -12,20 +12,20 @@ here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 build="$("$here/build.sh" | tail -n 1)"
 cd "$repo"
-SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
-    python -m pytest -q -p no:cacheprovider tests/test_cuda_extras.py -k "not switching" "$@"
+export SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
+python -m pytest -q -p no:cacheprovider tests/test_cuda_extras.py -k "not switching" "$@"
 # softbody bench gpu end to end (CUDA events, the device copy, every variant, the JSON):
 # the fake's timings mean nothing, but the harness must not first fail on the GPU machine.
 bench="$build/bench"
 rm -rf "$bench"
-SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}" \
-    python -m softbody.bench gpu --sizes 16 --repeats 2 --min-repeat-s 0.001 --warmup-s 0 --no-calls --quiet --out "$bench"
+python -m softbody.bench gpu --sizes 16 --repeats 2 --min-repeat-s 0.001 --warmup-s 0 --no-calls --quiet --out "$bench"
 python - "$bench" <<'PY'
 import glob, json, sys
 from softbody import steps_per_pass_options
+from softbody.bench.gpu import GPU_BACKENDS
 (path,) = glob.glob(f"{sys.argv[1]}/gpu-*.json")
 doc = json.load(open(path))
-want = {(b, k) for b in ("cuda", "cuda-fast") for k in steps_per_pass_options(b)}
+want = {(b, k) for b in GPU_BACKENDS for k in steps_per_pass_options(b)}
 got = {(r["backend"], r["steps_per_pass"]) for r in doc["records"] if r["clock"] == "cuda-events"}
 assert want <= got and not doc["skipped"], (sorted(want - got), doc["skipped"])
 assert doc["bandwidth"]["device_copy"]["gbps"] > 0

@@ -8,6 +8,7 @@ SOFTBODY_HOST_SMOKE=1: the stream and resident kernels do nothing. Not CuPy."""
 
 import ctypes
 import os
+import time
 import types
 
 import numpy
@@ -173,8 +174,6 @@ class Event:
         self._t = None
 
     def record(self, stream=None):
-        import time
-
         self._t = time.perf_counter()
 
     def synchronize(self):
