@@ -511,6 +511,57 @@ def test_calls_from_other_threads_wait_for_the_running_step():
     assert same_state(sim, twin)
 
 
+def test_a_reader_waits_for_the_running_step_not_for_every_later_one():
+    """A thread that calls step() back to back must not starve a reader on another."""
+    sim = softbody.Simulation(softbody.Config(rows=128, cols=128), threads=1)
+    calls = [0]
+    stop = threading.Event()
+
+    def stepper():
+        while not stop.is_set():
+            sim.step(10)
+            calls[0] += 1
+
+    worker = threading.Thread(target=stepper)
+    worker.start()
+    try:
+        while calls[0] < 3:  # the stepper is looping
+            time.sleep(0.001)
+        waited = []
+        for _ in range(30):
+            before = calls[0]
+            _ = sim.positions
+            waited.append(calls[0] - before)
+            time.sleep(0.002)
+    finally:
+        stop.set()
+        worker.join()
+    # The call running when the read began, then the read; at most one call more
+    # where the counter lags. An unfair lock lets dozens of calls go first.
+    assert max(waited) <= 2, waited
+
+
+def test_ctrl_c_while_waiting_for_a_stepping_thread_leaves_the_simulation_usable(
+    sigint_raises,
+):
+    sim = softbody.Simulation(softbody.Config(rows=64, cols=64), threads=1)
+    worker = threading.Thread(target=sim.step, args=(100_000,))  # about a second here
+    worker.start()
+    while sim.step_count == 0:
+        time.sleep(0.001)
+    _interrupt_after(0.05)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        _ = sim.positions  # waits for the worker's step; Ctrl-C ends the wait
+    latency = time.perf_counter() - t0
+    assert worker.is_alive(), "the step ended before Ctrl-C: the test proved nothing"
+    assert latency < 0.5, latency
+    worker.join()
+    assert sim.step_count == 100_000
+    sim.step(5)  # nobody holds the lock or waits at its turnstile now
+    assert sim.step_count == 100_005 and sim.positions.shape == (64, 64, 2)
+
+
 def test_the_native_engine_is_busy_not_corrupted_when_shared():
     """softbody._core.Engine used from two threads directly: a documented StateError."""
     import softbody._core as core

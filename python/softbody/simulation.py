@@ -3,7 +3,9 @@
 Three guarantees hold here for every backend, so the engines need not know of them:
 
 - **Threads.** Every call that reads or changes the engine holds the simulation's lock,
-  so a call from another thread waits for a running ``step`` (or any other call) to end.
+  so a call from another thread waits for a running ``step`` (or any other call) to end,
+  and only for that one: the lock (``fair_lock.FairLock``) goes to a waiting thread
+  before one that calls ``step`` back to back comes round again.
 - **Failed calls change nothing.** A mutator checks its arguments first, then changes the
   engine, then the Python-side copy: an error at any point leaves both as they were.
 - **Ctrl-C.** ``step(n)`` runs the engine in chunks of measured length (each about
@@ -28,6 +30,7 @@ from . import grid, savefile
 from .backends import check_backend, check_steps_per_pass, create_engine
 from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_real
 from .errors import ConfigError, OutOfMemoryError, SimulationDiverged, StateError
+from .fair_lock import FairLock
 
 try:  # the C functions behind signal.signal/getsignal, without their enum conversion
     from _signal import SIGINT
@@ -124,7 +127,7 @@ class Simulation:
         if not isinstance(cfg, Config):
             raise ConfigError("config", cfg, "a softbody.Config")
         _check_engine_options(backend, threads, steps_per_pass)
-        self._lock = threading.RLock()
+        self._lock = FairLock()  # a reader waits for the running call, not every later one
         self._config = cfg
         self._gravity_enabled = cfg.gravity_enabled
         self._external_magnitude = cfg.external_magnitude
