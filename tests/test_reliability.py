@@ -549,13 +549,12 @@ def test_ctrl_c_while_waiting_for_a_stepping_thread_leaves_the_simulation_usable
     worker.start()
     while sim.step_count == 0:
         time.sleep(0.001)
-    _interrupt_after(0.05)
-    t0 = time.perf_counter()
+    sent = _interrupt_after(0.05)
     with pytest.raises(KeyboardInterrupt):
         _ = sim.positions  # waits for the worker's step; Ctrl-C ends the wait
-    latency = time.perf_counter() - t0
+    latency = time.perf_counter() - sent[0]
     assert worker.is_alive(), "the step ended before Ctrl-C: the test proved nothing"
-    assert latency < 0.5, latency
+    assert latency < 0.2, f"Ctrl-C answered after {latency:.3f} s"
     worker.join()
     assert sim.step_count == 100_000
     sim.step(5)  # nobody holds the lock or waits at its turnstile now

@@ -18,7 +18,7 @@ _get_ident = threading.get_ident
 
 class FairLock:
     """A reentrant lock; Ctrl-C while waiting for it raises KeyboardInterrupt, holding
-    nothing. Costs about a microsecond more than an RLock when nobody waits."""
+    nothing. Costs about 2 µs a call more than an RLock when nobody waits."""
 
     __slots__ = ("_turnstile", "_mutex", "_owner", "_depth")
 
