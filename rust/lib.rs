@@ -9,6 +9,8 @@ pub mod engine;
 pub mod error;
 mod extended;
 pub mod extras;
+#[cfg(feature = "python")]
+mod fair_lock;
 pub mod params;
 pub mod rng;
 mod row;

@@ -532,6 +532,7 @@ type ExtraConstants = (Vec<(&'static str, f32)>, Vec<[f32; 4]>);
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
+    m.add_class::<crate::fair_lock::FairLock>()?;
     m.add_function(wrap_pyfunction!(cuda_source, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(step_constants, m)?)?;

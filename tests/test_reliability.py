@@ -561,6 +561,72 @@ def test_ctrl_c_while_waiting_for_a_stepping_thread_leaves_the_simulation_usable
     assert sim.step_count == 100_005 and sim.positions.shape == (64, 64, 2)
 
 
+def test_a_signal_landing_anywhere_in_a_locked_call_never_leaves_the_lock_held():
+    """20,000 one-shot timers of 1-30 us, each landing somewhere in or after taking and
+    giving back the simulation's lock, whose handler raises as Ctrl-C's does. A lock
+    written in Python was left held by nobody in the first storm (the next acquire
+    hung); threading.RLock never is. In a child, so that a held lock fails, not hangs."""
+    code = """
+        import signal, threading
+        import numpy as np, softbody
+
+        class Tick(BaseException):
+            pass
+
+        def tick(signum, frame):
+            raise Tick
+
+        lock = softbody.Simulation(softbody.Config(rows=2, cols=2))._lock
+        signal.signal(signal.SIGALRM, tick)
+        entered = 0
+        for delay in np.random.default_rng(1).uniform(1e-6, 3e-5, 20_000):
+            try:
+                signal.setitimer(signal.ITIMER_REAL, delay)
+                with lock:
+                    entered += 1
+                while True:  # until the timer fires, inside the try
+                    pass
+            except Tick:
+                pass
+        other = threading.Thread(target=lambda: (lock.acquire(), lock.release()), daemon=True)
+        other.start()
+        other.join(5.0)
+        print("entered", entered, "held" if other.is_alive() else "free")
+    """
+    try:
+        child = run_child(code, timeout=90)
+    except subprocess.TimeoutExpired:
+        pytest.fail("a signal left the lock held: the storm's next acquire hung")
+    assert child.returncode == 0, child.stderr
+    _, entered, state = child.stdout.split()
+    assert 0 < int(entered) < 20_000, "the timers all missed the lock: widen the delays"
+    assert state == "free", "a signal left the lock held: another thread hangs on it"
+
+
+def test_the_lock_is_reentrant_and_refuses_a_release_it_does_not_hold():
+    lock = softbody.Simulation(softbody.Config(rows=2, cols=2))._lock
+    with pytest.raises(StateError, match="does not hold"):
+        lock.release()
+    got: list[object] = []
+
+    def release_elsewhere():
+        try:
+            lock.release()
+        except StateError as exc:
+            got.append(exc)
+
+    with lock, lock:
+        other = threading.Thread(target=release_elsewhere)
+        other.start()
+        other.join()
+        assert len(got) == 1 and "does not hold" in str(got[0])  # and it changed nothing
+    got.clear()
+    other = threading.Thread(target=lambda: (lock.acquire(), got.append(True), lock.release()))
+    other.start()
+    other.join(2.0)
+    assert got == [True]  # both levels were given back
+
+
 def test_the_native_engine_is_busy_not_corrupted_when_shared():
     """softbody._core.Engine used from two threads directly: a documented StateError."""
     import softbody._core as core

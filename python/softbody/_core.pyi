@@ -7,6 +7,7 @@ import numpy.typing as npt
 
 __all__ = [
     "Engine",
+    "FairLock",
     "__version__",
     "build_commit",
     "cuda_source",
@@ -78,6 +79,20 @@ class Engine:
     ) -> int:
         """Runs up to n steps with the GIL released; returns how many completed (fewer:
         the next one would have produced a non-finite position)."""
+
+@final
+class FairLock:
+    """A reentrant lock that serves waiting threads first come first (rust/fair_lock.rs).
+
+    Taking it and recording its owner happen in one native call, so a Ctrl-C cannot leave
+    it held by nobody; Ctrl-C while waiting raises KeyboardInterrupt, holding nothing.
+    ``release`` from a thread that does not hold it raises StateError.
+    """
+
+    def acquire(self) -> bool: ...
+    def release(self) -> None: ...
+    def __enter__(self) -> bool: ...
+    def __exit__(self, *exc: object) -> None: ...
 
 def cuda_source() -> str: ...
 def simd_level() -> str: ...

@@ -4,7 +4,8 @@ Three guarantees hold here for every backend, so the engines need not know of th
 
 - **Threads.** Every call that reads or changes the engine holds the simulation's lock,
   so a call from another thread waits for a running ``step`` (or any other call) to end,
-  and only for that one: the lock (``fair_lock.FairLock``) goes to a waiting thread
+  and only for that one: the lock (``_core.FairLock``, native so that a Ctrl-C
+  cannot leave it held by nobody) goes to a waiting thread
   before one that calls ``step`` back to back comes round again.
 - **Failed calls change nothing.** A mutator checks its arguments first, then changes the
   engine, then the Python-side copy: an error at any point leaves both as they were.
@@ -27,10 +28,10 @@ import time
 import numpy as np
 
 from . import grid, savefile
+from ._core import FairLock
 from .backends import check_backend, check_steps_per_pass, create_engine
 from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_real
 from .errors import ConfigError, OutOfMemoryError, SimulationDiverged, StateError
-from .fair_lock import FairLock
 
 try:  # the C functions behind signal.signal/getsignal, without their enum conversion
     from _signal import SIGINT

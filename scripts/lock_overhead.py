@@ -1,0 +1,73 @@
+"""The cost of Simulation's lock against threading.RLock, in one run, when nobody waits.
+
+    python scripts/lock_overhead.py benches/results/lock/lock-<label>.json [--python-lock FILE]
+
+Times ``with lock: pass`` and ``Simulation.step(1)`` on 8x8 with each lock put in the
+simulation's place: medians of 7 rounds of 20,000 calls, the kinds interleaved per round.
+``--python-lock`` adds a file's ``FairLock`` class (e.g. the pure-Python lock of ef59bac).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import statistics
+import threading
+import time
+
+import softbody
+from softbody import _core
+from softbody.machine import cpu_model
+
+CALLS = 20_000
+ROUNDS = 7
+
+
+def per_with(lock) -> float:
+    t = time.perf_counter()
+    for _ in range(CALLS):
+        with lock:
+            pass
+    return (time.perf_counter() - t) / CALLS * 1e6
+
+
+def per_step(lock) -> float:
+    sim = softbody.Simulation(softbody.Config(rows=8, cols=8))
+    sim._lock = lock
+    sim.step(100)
+    t = time.perf_counter()
+    for _ in range(CALLS):
+        sim.step(1)
+    return (time.perf_counter() - t) / CALLS * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out")
+    ap.add_argument("--python-lock", help="a .py file defining FairLock, timed beside")
+    args = ap.parse_args()
+    kinds = {"threading.RLock": threading.RLock, "softbody FairLock": _core.FairLock}
+    if args.python_lock:
+        spec = importlib.util.spec_from_file_location("python_lock", args.python_lock)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        kinds[f"FairLock of {args.python_lock}"] = module.FairLock
+    result = {"cpu": cpu_model(), "calls": CALLS, "rounds": ROUNDS, "us_per_call": {}}
+    for label, timer in [("with lock: pass", per_with), ("step(1) 8x8", per_step)]:
+        times: dict[str, list[float]] = {k: [] for k in kinds}
+        for _ in range(ROUNDS):
+            for k, make in kinds.items():
+                times[k].append(timer(make()))
+        result["us_per_call"][label] = {
+            k: {"median": statistics.median(v), "min": min(v), "max": max(v)}
+            for k, v in times.items()
+        }
+        for k, v in times.items():
+            print(f"{label:16s} {k:40s} {statistics.median(v):7.3f} us [{min(v):.3f}, {max(v):.3f}]")
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
