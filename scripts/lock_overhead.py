@@ -64,7 +64,9 @@ def main() -> None:
             for k, v in times.items()
         }
         for k, v in times.items():
-            print(f"{label:16s} {k:40s} {statistics.median(v):7.3f} us [{min(v):.3f}, {max(v):.3f}]")
+            print(
+                f"{label:16s} {k:40s} {statistics.median(v):7.3f} us [{min(v):.3f}, {max(v):.3f}]"
+            )
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
 
