@@ -12,12 +12,12 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import statistics
 import threading
 import time
 
 import softbody
 from softbody import _core
+from softbody.bench.measure import summarise
 from softbody.machine import cpu_model
 
 CALLS = 20_000
@@ -46,26 +46,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out")
     ap.add_argument("--python-lock", help="a .py file defining FairLock, timed beside")
+    ap.add_argument("--python-lock-label", help="its name in the results")
     args = ap.parse_args()
     kinds = {"threading.RLock": threading.RLock, "softbody FairLock": _core.FairLock}
     if args.python_lock:
         spec = importlib.util.spec_from_file_location("python_lock", args.python_lock)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-        kinds[f"FairLock of {args.python_lock}"] = module.FairLock
+        kinds[args.python_lock_label or f"FairLock of {args.python_lock}"] = module.FairLock
     result = {"cpu": cpu_model(), "calls": CALLS, "rounds": ROUNDS, "us_per_call": {}}
     for label, timer in [("with lock: pass", per_with), ("step(1) 8x8", per_step)]:
         times: dict[str, list[float]] = {k: [] for k in kinds}
         for _ in range(ROUNDS):
             for k, make in kinds.items():
                 times[k].append(timer(make()))
-        result["us_per_call"][label] = {
-            k: {"median": statistics.median(v), "min": min(v), "max": max(v)}
-            for k, v in times.items()
-        }
-        for k, v in times.items():
+        stats = {k: summarise(v, unit="us") for k, v in times.items()}
+        result["us_per_call"][label] = stats
+        for k, st in stats.items():
             print(
-                f"{label:16s} {k:40s} {statistics.median(v):7.3f} us [{min(v):.3f}, {max(v):.3f}]"
+                f"{label:16s} {k:40s} {st['median_us']:7.3f} us"
+                f" [{st['min_us']:.3f}, {st['max_us']:.3f}]"
             )
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)

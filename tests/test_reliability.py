@@ -557,7 +557,7 @@ def test_ctrl_c_while_waiting_for_a_stepping_thread_leaves_the_simulation_usable
     assert latency < 0.2, f"Ctrl-C answered after {latency:.3f} s"
     worker.join()
     assert sim.step_count == 100_000
-    sim.step(5)  # nobody holds the lock or waits at its turnstile now
+    sim.step(5)  # nobody holds the lock or waits in its queue now
     assert sim.step_count == 100_005 and sim.positions.shape == (64, 64, 2)
 
 

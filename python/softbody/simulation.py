@@ -4,9 +4,9 @@ Three guarantees hold here for every backend, so the engines need not know of th
 
 - **Threads.** Every call that reads or changes the engine holds the simulation's lock,
   so a call from another thread waits for a running ``step`` (or any other call) to end,
-  and only for that one: the lock (``_core.FairLock``, native so that a Ctrl-C
-  cannot leave it held by nobody) goes to a waiting thread
-  before one that calls ``step`` back to back comes round again.
+  and only for that one: the lock (``_core.FairLock``, native so that a Ctrl-C cannot
+  leave it held by nobody) goes to a waiting thread before one that calls ``step`` back
+  to back comes round again.
 - **Failed calls change nothing.** A mutator checks its arguments first, then changes the
   engine, then the Python-side copy: an error at any point leaves both as they were.
 - **Ctrl-C.** ``step(n)`` runs the engine in chunks of measured length (each about
