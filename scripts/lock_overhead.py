@@ -1,10 +1,12 @@
 """The cost of Simulation's lock against threading.RLock, in one run, when nobody waits.
 
-    python scripts/lock_overhead.py benches/results/lock/lock-<label>.json [--python-lock FILE]
+    python scripts/lock_overhead.py benches/results/lock/lock-<label>.json \
+        [--python-lock FILE [--python-lock-label NAME]]
 
 Times ``with lock: pass`` and ``Simulation.step(1)`` on 8x8 with each lock put in the
-simulation's place: medians of 7 rounds of 20,000 calls, the kinds interleaved per round.
-``--python-lock`` adds a file's ``FairLock`` class (e.g. the pure-Python lock of ef59bac).
+simulation's place: 7 rounds of 20,000 calls, the kinds interleaved per round, summarised
+by ``bench.measure.summarise``. ``--python-lock`` adds a file's ``FairLock`` class (e.g.
+the pure-Python lock of ef59bac), named NAME in the results.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ def main() -> None:
     ap.add_argument("--python-lock", help="a .py file defining FairLock, timed beside")
     ap.add_argument("--python-lock-label", help="its name in the results")
     args = ap.parse_args()
+    if args.python_lock_label and not args.python_lock:
+        ap.error("--python-lock-label names the lock of --python-lock, which is missing")
     kinds = {"threading.RLock": threading.RLock, "softbody FairLock": _core.FairLock}
     if args.python_lock:
         spec = importlib.util.spec_from_file_location("python_lock", args.python_lock)
