@@ -11,7 +11,9 @@
 //
 // Kernels (each reads only its input state and writes buffers nobody reads during it,
 // so threads never race and need no locks or atomics for the physics):
-//   stream_kernel    K steps per launch over strips of the grid. A warp owns a strip
+//   point_kernel     one step per launch, one thread per mass (the specification's
+//                    design): each point reads its neighbours and evaluates its springs.
+//   fused_kernel     K steps per launch over strips of the grid. A warp owns a strip
 //                    of 32*P columns and a segment of rows; each lane keeps P columns
 //                    and sweeps the rows, computing step t of row w-t when row w
 //                    arrives (a wavefront), with three rows per step level in
@@ -36,7 +38,8 @@
 #if !defined(SOFTBODY_SPECIAL_PINNED) || !defined(SOFTBODY_SPECIAL_FORCED)
 #error "the loader passes the special-point flag bits as -D options"
 #endif
-#if !defined(SOFTBODY_VELOCITY_BLOCK) || !defined(SOFTBODY_BARRIER_SPINS)
+#if !defined(SOFTBODY_VELOCITY_BLOCK) || !defined(SOFTBODY_BARRIER_SPINS) || \
+    !defined(SOFTBODY_POINT_BLOCK)
 #error "the loader passes the block sizes as -D options"
 #endif
 
@@ -180,21 +183,244 @@ __device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
 
 // --- K steps per launch, one warp per strip and segment ---------------------------------------
 // Lane l of a warp owns columns x0 + l*P + j (j < P) of the strip starting at x0; strip s
-// starts at s*(32P - 2K) - K and owns its middle 32P - 2K columns. Level t (the state
+// starts at s*(32P - 2K) - K and owns its middle 32P - 2K columns; segment g owns rows
+// [g*seg_rows, (g+1)*seg_rows) and reads K rows more on each side. Level t (the state
 // after t steps of this launch) is computed for row w - t when the wavefront is at row
-// w; each level keeps rows (w-t-2, w-t-1, w-t) in `win`, shifted every row so that
-// level t finds rows r-1, r, r+1 of level t-1 and row r of level t-2 in fixed places.
-// status[0] = op + 1 of a diverging launch, status[1 + t] = 1 for its step t.
+// w, from rows r-1, r, r+1 of level t-1 and row r of level t-2 (its previous position).
+// Each level keeps its last three rows in a ring of registers indexed by the
+// iteration's phase (w mod 3, the loop unrolled three times), so no row is copied.
+//
+// The work has two paths. An iteration whose K rows are all live, inside the grid and
+// free of special points (most of them) runs fused_steady: no branch and no per-level
+// test; a lane's edge columns are predicates; one finiteness test per point of the
+// last level. The others (a segment's first 2K rows, the grid's edges, segments with
+// pinned or pushed points) run fused_general, which tests everything.
+//
+// Divergence: status[0] = op + 1 of a diverging launch, status[1 + t] = 1 for its step
+// t. fused_general flags the step of a non-finite point exactly; fused_steady tests the
+// last level only and flags the launch's last step: a non-finite position stays
+// non-finite in every later step (p + anything is), and the host replays the steps
+// before the flagged one one at a time, so it still finds the exact step.
+template <int K, int P>
+struct FusedRing {
+    float2 row[K][3][P];      // level L < K: rows by the phase of the iteration that made them
+    float carried[K + 1][P];  // level t: scale of the spring below its last row
+};
+
+struct FusedArgs {
+    const float2* __restrict__ prev;  // or the velocities (VEL)
+    const float2* __restrict__ cur;
+    float2* out_prev;
+    float2* out_cur;
+    Specials sp;
+    unsigned long long step0;
+    float gravity_step;
+    float external_gain;
+    int R0, R1, x0;
+    unsigned in_grid, owned, has_left, has_right;  // bit j: column x0 + j of this lane
+    int op;
+    int* status;
+};
+
+// Row neighbours of a lane's P points at one level: from its own registers and, at its
+// ends, from the next lanes.
+template <int P>
+__device__ __forceinline__ void row_springs(const Phys& Ph, const float2 (&m)[P], float2 (&left)[P],
+                                            float2 (&right)[P], float (&shl)[P], float (&sh)[P]) {
+#pragma unroll
+    for (int j = 0; j < P; ++j) {
+        if (j + 1 < P) {
+            right[j] = m[j + 1];
+        } else {
+            right[j].x = __shfl_down_sync(0xffffffffu, m[0].x, 1);
+            right[j].y = __shfl_down_sync(0xffffffffu, m[0].y, 1);
+        }
+        sh[j] = spring_scale(Ph, right[j].x - m[j].x, right[j].y - m[j].y);
+    }
+#pragma unroll
+    for (int j = 0; j < P; ++j) {
+        if (j > 0) {
+            left[j] = m[j - 1];
+            shl[j] = sh[j - 1];
+        } else {
+            left[j].x = __shfl_up_sync(0xffffffffu, m[P - 1].x, 1);
+            left[j].y = __shfl_up_sync(0xffffffffu, m[P - 1].y, 1);
+            shl[j] = __shfl_up_sync(0xffffffffu, sh[P - 1], 1);
+        }
+    }
+}
+
+template <int Q, int K, int P, bool EXT>
+__device__ __forceinline__ void fused_steady(const Phys& Ph, FusedRing<K, P>& s, const FusedArgs& a,
+                                             int w, bool& bad) {
+    constexpr int Q0 = Q, Q1 = (Q + 2) % 3, Q2 = (Q + 1) % 3;  // this, the last, the one before
+    const int cols = Ph.cols;
+    float2 pv[P];
+#pragma unroll
+    for (int j = 0; j < P; ++j) {
+        const bool in = (a.in_grid >> j) & 1u;
+        s.row[0][Q0][j] = in ? a.cur[w * cols + a.x0 + j] : make_float2(0.0f, 0.0f);
+        pv[j] = in ? a.prev[(w - 1) * cols + a.x0 + j] : make_float2(0.0f, 0.0f);
+    }
+    bool hit = false;
+#pragma unroll
+    for (int t = 1; t <= K; ++t) {
+        const int r = w - t;
+        const float2(&um)[P] = s.row[t - 1][Q2];  // level t-1: rows r-1, r, r+1
+        const float2(&mm)[P] = s.row[t - 1][Q1];
+        const float2(&dm)[P] = s.row[t - 1][Q0];
+        const unsigned long long base =
+            EXT ? rng_base(Ph.seed, a.step0 + (unsigned long long)(t - 1)) : 0ull;
+        float2 left[P], right[P];
+        float shl[P], sh[P];
+        row_springs<P>(Ph, mm, left, right, shl, sh);
+#pragma unroll
+        for (int j = 0; j < P; ++j) {
+            const float2 m = mm[j];
+            const float2 dn = dm[j];
+            const float2 q = t == 1 ? pv[j] : s.row[t >= 2 ? t - 2 : 0][Q2][j];  // level t-2: row r
+            const float below = spring_scale(Ph, dn.x - m.x, dn.y - m.y);
+            const float2 d = displacement<false>(Ph, m, q);
+            float2 e = body<EXT>(Ph, a.gravity_step, a.external_gain, base, r * cols + a.x0 + j, d);
+            if ((a.has_left >> j) & 1u) pull(shl[j], left[j], m, e);
+            if ((a.has_right >> j) & 1u) pull(sh[j], right[j], m, e);
+            pull(s.carried[t][j], um[j], m, e);
+            pull(below, dn, m, e);
+            const float2 n = advance(m, d, e);
+            s.carried[t][j] = below;
+            if (t < K) {
+                s.row[t < K ? t : 0][Q0][j] = n;
+            } else if ((a.owned >> j) & 1u) {
+                const int gi = r * cols + a.x0 + j;
+                hit = hit || !finite2(n);
+                if (!bad) {
+                    a.out_cur[gi] = n;
+                    if (K > 1) a.out_prev[gi] = m;
+                }
+            }
+        }
+    }
+    if (hit) {
+        a.status[0] = a.op + 1;
+        a.status[1 + (K - 1)] = 1;
+        bad = true;
+    }
+}
+
+template <int Q, int K, int P, bool EXT, bool VEL>
+__device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s, const FusedArgs& a,
+                                              int w, bool& bad) {
+    constexpr int Q0 = Q, Q1 = (Q + 2) % 3, Q2 = (Q + 1) % 3;
+    const int rows = Ph.rows;
+    const int cols = Ph.cols;
+    float2 pv[P];
+#pragma unroll
+    for (int j = 0; j < P; ++j) {
+        const bool in = (a.in_grid >> j) & 1u;
+        float2 v = make_float2(0.0f, 0.0f);
+        float2 q = v;
+        if (in && w < min(rows, a.R1 + K)) v = a.cur[w * cols + a.x0 + j];
+        if (in && w >= 1 && w - 1 < rows) q = a.prev[(w - 1) * cols + a.x0 + j];
+        s.row[0][Q0][j] = v;
+        pv[j] = q;
+    }
+#pragma unroll
+    for (int t = 1; t <= K; ++t) {
+        const int r = w - t;
+        const int lo = max(0, a.R0 - (K - t));
+        const int hi = min(rows, a.R1 + (K - t));
+        const bool live = r >= lo && r < hi;
+        float2 out[P];
+        float below[P];
+        const float2(&mm)[P] = s.row[t - 1][Q1];
+        if (live) {
+            const float2(&um)[P] = s.row[t - 1][Q2];
+            const float2(&dm)[P] = s.row[t - 1][Q0];
+            const bool up = r > 0;
+            const bool down = r + 1 < rows;
+            const unsigned long long base =
+                EXT ? rng_base(Ph.seed, a.step0 + (unsigned long long)(t - 1)) : 0ull;
+            float2 left[P], right[P];
+            float shl[P], sh[P];
+            row_springs<P>(Ph, mm, left, right, shl, sh);
+            const bool carry = up && r - 1 >= lo;
+            const bool specials = a.sp.row_flags[r] != 0;
+#pragma unroll
+            for (int j = 0; j < P; ++j) {
+                const float2 m = mm[j];
+                const float2 u = um[j];
+                const float2 dn = dm[j];
+                const float2 q = t == 1 ? pv[j] : s.row[t >= 2 ? t - 2 : 0][Q2][j];
+                const float su =
+                    carry ? s.carried[t][j] : (up ? spring_scale(Ph, u.x - m.x, u.y - m.y) : 0.0f);
+                below[j] = down ? spring_scale(Ph, dn.x - m.x, dn.y - m.y) : 0.0f;
+                const float2 d = (VEL && t == 1) ? displacement<true>(Ph, m, q)
+                                                 : displacement<false>(Ph, m, q);
+                const int gi = r * cols + a.x0 + j;
+                float2 e = body<EXT>(Ph, a.gravity_step, a.external_gain, base, gi, d);
+                if ((a.has_left >> j) & 1u) pull(shl[j], left[j], m, e);
+                if ((a.has_right >> j) & 1u) pull(sh[j], right[j], m, e);
+                if (up) pull(su, u, m, e);
+                if (down) pull(below[j], dn, m, e);
+                unsigned char flags = 0;
+                if (specials && ((a.in_grid >> j) & 1u)) flags = a.sp.mask[gi];
+                if (flags & SOFTBODY_SPECIAL_FORCED) {
+                    const float2 f = lookup_force(a.sp.index, a.sp.force, a.sp.count, gi);
+                    e.x = __fmaf_rn(Ph.gain, f.x, e.x);
+                    e.y = __fmaf_rn(Ph.gain, f.y, e.y);
+                }
+                out[j] = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
+                if (((a.owned >> j) & 1u) && r >= a.R0 && r < a.R1 && !finite2(out[j])) {
+                    a.status[0] = a.op + 1;
+                    a.status[1 + (t - 1)] = 1;
+                    bad = true;
+                }
+            }
+        } else {
+#pragma unroll
+            for (int j = 0; j < P; ++j) {
+                out[j] = make_float2(0.0f, 0.0f);
+                below[j] = 0.0f;
+            }
+        }
+#pragma unroll
+        for (int j = 0; j < P; ++j) s.carried[t][j] = below[j];
+        if (t < K) {
+#pragma unroll
+            for (int j = 0; j < P; ++j) s.row[t < K ? t : 0][Q0][j] = out[j];
+        } else if (live && r >= a.R0 && r < a.R1 && !bad) {
+#pragma unroll
+            for (int j = 0; j < P; ++j) {
+                if ((a.owned >> j) & 1u) {
+                    const int gi = r * cols + a.x0 + j;
+                    a.out_cur[gi] = out[j];
+                    if (K > 1) a.out_prev[gi] = mm[j];
+                }
+            }
+        }
+    }
+}
+
+template <int Q, int K, int P, bool EXT, bool VEL>
+__device__ __forceinline__ void fused_row(const Phys& Ph, FusedRing<K, P>& s, const FusedArgs& a,
+                                          int w, int w_lo, int w_hi, bool& bad) {
+    if (!VEL && w >= w_lo && w < w_hi) {
+        fused_steady<Q, K, P, EXT>(Ph, s, a, w, bad);
+    } else {
+        fused_general<Q, K, P, EXT, VEL>(Ph, s, a, w, bad);
+    }
+}
+
 template <int K, int P, int WARPS, bool EXT, bool VEL>
 __global__ void __launch_bounds__(32 * WARPS)
-    stream_kernel(const Phys phys, float2* const* __restrict__ bufs, const float2* __restrict__ vel, int slot_prev, int slot_cur,
-                  int slot_out_prev, int slot_out_cur, const Specials sp,
-                  const Control* __restrict__ ctrl, int step_offset, int op, int* status,
-                  int seg_rows) {
-    constexpr int STRIP = 32 * P;
-    constexpr int OWNED = STRIP - 2 * K;
+    fused_kernel(const Phys phys, float2* const* __restrict__ bufs, const float2* __restrict__ vel,
+                 int slot_prev, int slot_cur, int slot_out_prev, int slot_out_cur,
+                 const Specials sp, const Control* __restrict__ ctrl, int step_offset, int op,
+                 int* status, int seg_rows) {
+    constexpr int OWNED = 32 * P - 2 * K;
     static_assert(OWNED > 0, "a strip must own some columns");
     static_assert(!VEL || K == 1, "explicit velocities feed a single step");
+    static_assert(P <= 32, "column bits are one word");
     const Phys& Ph = phys;
     const int rows = Ph.rows;
     const int cols = Ph.cols;
@@ -205,157 +431,123 @@ __global__ void __launch_bounds__(32 * WARPS)
     if (warp >= strips * segs) return;
     if (earlier_op_diverged(status, op)) return;
     const int strip = warp % strips;
-    const int R0 = (warp / strips) * seg_rows;
-    const int R1 = min(rows, R0 + seg_rows);
+    FusedArgs a;
+    a.R0 = (warp / strips) * seg_rows;
+    a.R1 = min(rows, a.R0 + seg_rows);
     const int owned_lo = strip * OWNED;
     const int owned_hi = min(cols, owned_lo + OWNED);
-    const int x0 = owned_lo - K + lane * P;
-
-    // The batch's logical slots name buffers through the control block, so a captured
-    // graph serves every rotation of the buffers.
-    const float2* __restrict__ prev = bufs[ctrl->perm[slot_prev]];
-    const float2* __restrict__ cur = bufs[ctrl->perm[slot_cur]];
-    float2* out_prev = bufs[ctrl->perm[slot_out_prev]];
-    float2* out_cur = bufs[ctrl->perm[slot_out_cur]];
-    const unsigned long long step0 = ctrl->step0 + (unsigned long long)step_offset;
-    const float gravity_step = ctrl->gravity_step;
-    const float external_gain = ctrl->external_gain;
-
-    bool in_grid[P], owned[P], has_left[P], has_right[P];
+    a.x0 = owned_lo - K + lane * P;
+    a.prev = VEL ? vel : bufs[ctrl->perm[slot_prev]];
+    a.cur = bufs[ctrl->perm[slot_cur]];
+    a.out_prev = bufs[ctrl->perm[slot_out_prev]];
+    a.out_cur = bufs[ctrl->perm[slot_out_cur]];
+    a.sp = sp;
+    a.step0 = ctrl->step0 + (unsigned long long)step_offset;
+    a.gravity_step = ctrl->gravity_step;
+    a.external_gain = ctrl->external_gain;
+    a.in_grid = a.owned = a.has_left = a.has_right = 0u;
 #pragma unroll
     for (int j = 0; j < P; ++j) {
-        const int col = x0 + j;
-        in_grid[j] = col >= 0 && col < cols;
-        owned[j] = col >= owned_lo && col < owned_hi;
-        has_left[j] = col > 0;
-        has_right[j] = col + 1 < cols;
+        const int col = a.x0 + j;
+        if (col >= 0 && col < cols) a.in_grid |= 1u << j;
+        if (col >= owned_lo && col < owned_hi) a.owned |= 1u << j;
+        if (col > 0) a.has_left |= 1u << j;
+        if (col + 1 < cols) a.has_right |= 1u << j;
     }
+    a.op = op;
+    a.status = status;
 
-    float2 win[K][3][P];      // level t: rows (w-t-2, w-t-1, w-t)
-    float carried[K + 1][P];  // level t: scales of the springs below its last row
-#pragma unroll
-    for (int t = 0; t < K; ++t)
-#pragma unroll
-        for (int r = 0; r < 3; ++r)
-#pragma unroll
-            for (int j = 0; j < P; ++j) win[t][r][j] = make_float2(0.0f, 0.0f);
+    // The steady state: every level's row live, inside the grid and with an upper and a
+    // lower neighbour, and no special point in the rows the segment reads.
+    const int w_begin = max(0, a.R0 - K);
+    const int w_end = min(rows, a.R1) + K;
+    bool special = false;
+    for (int r = w_begin + lane; r < min(rows, a.R1 + K); r += 32) special |= sp.row_flags[r] != 0;
+    special = __any_sync(0xffffffffu, special);
+    const int w_lo = special ? w_end : max(a.R0 + K + 1, K + 1);  // each level carries a spring
+    const int w_hi = min(rows, a.R1 + K);
 
-    // Rows of level t: the segment widened by K - t rows each side, clipped to the grid.
-    const int w_begin = max(0, R0 - K);
-    const int w_end = min(rows, R1) + K;  // last row of level K is R1 - 1, at w = R1 - 1 + K
+    FusedRing<K, P> s;
+#pragma unroll
+    for (int l = 0; l < K; ++l)
+#pragma unroll
+        for (int q = 0; q < 3; ++q)
+#pragma unroll
+            for (int j = 0; j < P; ++j) s.row[l][q][j] = make_float2(0.0f, 0.0f);
+#pragma unroll
+    for (int t = 0; t <= K; ++t)
+#pragma unroll
+        for (int j = 0; j < P; ++j) s.carried[t][j] = 0.0f;
+
     bool bad = false;
-
+    int w = w_begin;
 #pragma unroll 1
-    for (int w = w_begin; w < w_end; ++w) {
-        // Level 0 (this launch's input) and level -1 (its previous positions, for level 1).
-        float2 pv[P];
-#pragma unroll
-        for (int j = 0; j < P; ++j) {
-            float2 v = make_float2(0.0f, 0.0f);
-            float2 q = v;
-            if (in_grid[j] && w < min(rows, R1 + K)) v = cur[w * cols + x0 + j];
-            if (in_grid[j] && w >= 1 && w - 1 < rows) q = (VEL ? vel : prev)[(w - 1) * cols + x0 + j];
-            win[0][0][j] = win[0][1][j];
-            win[0][1][j] = win[0][2][j];
-            win[0][2][j] = v;
-            pv[j] = q;
-        }
-#pragma unroll
-        for (int t = 1; t <= K; ++t) {
-            const int r = w - t;
-            const int lo = max(0, R0 - (K - t));
-            const int hi = min(rows, R1 + (K - t));
-            const bool live = r >= lo && r < hi;
-            float2 out[P];
-            float below[P];
-            if (live) {
-                const bool up = r > 0;
-                const bool down = r + 1 < rows;
-                const unsigned long long base = EXT ? rng_base(Ph.seed, step0 + (unsigned long long)(t - 1)) : 0ull;
-                // Horizontal springs: each lane's own, and the next lane's first point.
-                float2 right[P], left[P];
-                float sh[P], shl[P];
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    const float2 m = win[t - 1][1][j];
-                    if (j + 1 < P) {
-                        right[j] = win[t - 1][1][j + 1];
-                    } else {
-                        right[j].x = __shfl_down_sync(0xffffffffu, win[t - 1][1][0].x, 1);
-                        right[j].y = __shfl_down_sync(0xffffffffu, win[t - 1][1][0].y, 1);
-                    }
-                    sh[j] = spring_scale(Ph, right[j].x - m.x, right[j].y - m.y);
-                }
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    if (j > 0) {
-                        left[j] = win[t - 1][1][j - 1];
-                        shl[j] = sh[j - 1];
-                    } else {
-                        left[j].x = __shfl_up_sync(0xffffffffu, win[t - 1][1][P - 1].x, 1);
-                        left[j].y = __shfl_up_sync(0xffffffffu, win[t - 1][1][P - 1].y, 1);
-                        shl[j] = __shfl_up_sync(0xffffffffu, sh[P - 1], 1);
-                    }
-                }
-                const bool carry = up && r - 1 >= lo;
-                const bool specials = sp.row_flags[r] != 0;
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    const float2 m = win[t - 1][1][j];
-                    const float2 u = win[t - 1][0][j];
-                    const float2 dn = win[t - 1][2][j];
-                    const float2 q = t >= 2 ? win[t >= 2 ? t - 2 : 0][0][j] : pv[j];
-                    const float su = carry ? carried[t][j] : (up ? spring_scale(Ph, u.x - m.x, u.y - m.y) : 0.0f);
-                    below[j] = down ? spring_scale(Ph, dn.x - m.x, dn.y - m.y) : 0.0f;
-                    const float2 d = (VEL && t == 1) ? displacement<true>(Ph, m, q) : displacement<false>(Ph, m, q);
-                    const int gi = r * cols + x0 + j;
-                    float2 e = body<EXT>(Ph, gravity_step, external_gain, base, gi, d);
-                    if (has_left[j]) pull(shl[j], left[j], m, e);
-                    if (has_right[j]) pull(sh[j], right[j], m, e);
-                    if (up) pull(su, u, m, e);
-                    if (down) pull(below[j], dn, m, e);
-                    unsigned char flags = 0;
-                    if (specials && in_grid[j]) flags = sp.mask[gi];
-                    if (flags & SOFTBODY_SPECIAL_FORCED) {
-                        const float2 f = lookup_force(sp.index, sp.force, sp.count, gi);
-                        e.x = __fmaf_rn(Ph.gain, f.x, e.x);
-                        e.y = __fmaf_rn(Ph.gain, f.y, e.y);
-                    }
-                    out[j] = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
-                    if (owned[j] && r >= R0 && r < R1 && !finite2(out[j])) {
-                        status[0] = op + 1;
-                        status[1 + (t - 1)] = 1;
-                        bad = true;
-                    }
-                }
-            } else {
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    out[j] = make_float2(0.0f, 0.0f);
-                    below[j] = 0.0f;
-                }
-            }
-#pragma unroll
-            for (int j = 0; j < P; ++j) carried[t][j] = below[j];
-            if (t < K) {
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    win[t][0][j] = win[t][1][j];
-                    win[t][1][j] = win[t][2][j];
-                    win[t][2][j] = out[j];
-                }
-            } else if (live && r >= R0 && r < R1 && !bad) {
-#pragma unroll
-                for (int j = 0; j < P; ++j) {
-                    if (owned[j]) {
-                        const int gi = r * cols + x0 + j;
-                        out_cur[gi] = out[j];
-                        if (K > 1) out_prev[gi] = win[K > 1 ? K - 1 : 0][1][j];
-                    }
-                }
-            }
-        }
+    while (true) {
+        fused_row<0, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        if (++w >= w_end) break;
+        fused_row<1, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        if (++w >= w_end) break;
+        fused_row<2, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        if (++w >= w_end) break;
     }
+}
+
+// --- the specification's design: one thread per mass, one step per launch ----------------------
+// Each point reads its neighbours and evaluates its four springs from its own side (the
+// same bits as sharing them: a spring's scale depends on its squared length only).
+// The arguments are fused_kernel's for one step (out_prev is the input's cur).
+template <bool EXT, bool VEL>
+__global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
+    point_kernel(const Phys phys, float2* const* __restrict__ bufs, const float2* __restrict__ vel,
+                 int slot_prev, int slot_cur, int slot_out_prev, int slot_out_cur,
+                 const Specials sp, const Control* __restrict__ ctrl, int step_offset, int op,
+                 int* status, int unused) {
+    const Phys& Ph = phys;
+    const int rows = Ph.rows;
+    const int cols = Ph.cols;
+    const int i = (int)blockIdx.x * SOFTBODY_POINT_BLOCK + (int)threadIdx.x;
+    if (i >= rows * cols) return;
+    if (earlier_op_diverged(status, op)) return;
+    const int r = i / cols;
+    const int c = i - r * cols;
+    const float2* __restrict__ cur = bufs[ctrl->perm[slot_cur]];
+    const float2* __restrict__ prev = VEL ? vel : bufs[ctrl->perm[slot_prev]];
+    float2* out = bufs[ctrl->perm[slot_out_cur]];
+    const unsigned long long step = ctrl->step0 + (unsigned long long)step_offset;
+    const float2 m = cur[i];
+    const float2 d = displacement<VEL>(Ph, m, prev[i]);
+    const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
+    float2 e = body<EXT>(Ph, ctrl->gravity_step, ctrl->external_gain, base, i, d);
+    if (c > 0) {
+        const float2 o = cur[i - 1];
+        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+    }
+    if (c + 1 < cols) {
+        const float2 o = cur[i + 1];
+        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+    }
+    if (r > 0) {
+        const float2 o = cur[i - cols];
+        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+    }
+    if (r + 1 < rows) {
+        const float2 o = cur[i + cols];
+        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+    }
+    unsigned char flags = 0;
+    if (sp.row_flags[r]) flags = sp.mask[i];
+    if (flags & SOFTBODY_SPECIAL_FORCED) {
+        const float2 f = lookup_force(sp.index, sp.force, sp.count, i);
+        e.x = __fmaf_rn(Ph.gain, f.x, e.x);
+        e.y = __fmaf_rn(Ph.gain, f.y, e.y);
+    }
+    const float2 n = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
+    if (!finite2(n)) {
+        status[0] = op + 1;
+        status[1] = 1;
+        return;  // the step is not committed: nothing it wrote is read
+    }
+    out[i] = n;
 }
 
 // --- all steps of a small grid in one launch ---------------------------------------------------

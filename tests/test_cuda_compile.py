@@ -65,7 +65,8 @@ def test_extended_module_compiles_without_errors_or_warnings(checker):
 def test_source_has_a_line_directive():
     text = cuda_loader.read_source()
     assert text.startswith(f'#line 1 "{cuda_loader.SOURCE_NAME}"\n')
-    assert "stream_kernel" in text and "resident_kernel" in text and "extended_kernel" in text
+    for kernel in ("point_kernel", "fused_kernel", "resident_kernel", "extended_kernel"):
+        assert kernel in text
 
 
 @pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
@@ -76,9 +77,10 @@ def test_exact_kernels_have_no_flush_to_zero_arithmetic(checker):
     found = checker.ftz_arithmetic("parity", "sm_90")
     if found is None:
         pytest.skip("nvdisasm is not installed (pip install nvidia-cuda-nvdisasm)")
-    stepping = {k: v for k, v in found.items() if "stream_kernel" in k or "resident_kernel" in k}
+    kinds = ("point_kernel", "fused_kernel", "resident_kernel")
+    stepping = {k: v for k, v in found.items() if any(kind in k for kind in kinds)}
     assert stepping and len(stepping) == sum(
-        1 for n in cuda_loader.kernel_names() if "stream" in n or "resident" in n
+        1 for n in cuda_loader.kernel_names() if any(kind in n for kind in kinds)
     )
     assert all(not v for v in stepping.values()), {k: v[:3] for k, v in stepping.items() if v}
     # The extended step's module, in the mode both CUDA backends load it in.

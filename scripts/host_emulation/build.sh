@@ -4,6 +4,7 @@
 # ${TMPDIR:-/tmp}/softbody-host-emulation): libemu-parity.so, libemu-fast.so.
 # g++ without contraction or fast maths, so parity mode does the contract's operations.
 # __shared__ declarations become per-block storage (emu_shared<T, line>()).
+# $EMU_KERNELS: more kernel instantiations, separated by ';' (e.g. shapes gpu_tune.py times).
 # $EMU_DEFS: more -D options, after the loader's (e.g. -DSOFTBODY_BARRIER_SPINS=0u: the
 # resident kernel's grid barrier times out, and the host takes the other path).
 set -euo pipefail
@@ -20,7 +21,9 @@ for mode in parity fast; do
 import sys
 from softbody.backends import cuda_loader as L
 mode, inc = sys.argv[1], sys.argv[2]
+import os
 names = list(L.kernel_names())
+names += [n.strip() for n in os.environ.get("EMU_KERNELS", "").split(";") if n.strip() and n.strip() not in names]
 if mode == L.EXTENDED_MODE:
     names += [n for n in L.extended_kernel_names() if n not in names]
 with open(inc, "w") as f:

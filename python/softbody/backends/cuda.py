@@ -9,9 +9,11 @@ rows that hold any, and a short sorted list of them with their forces.
 ``step(n)`` takes one of three paths:
 
 * small grids with ``steps_per_pass=None``: the resident kernel runs all n steps in one
-  launch (one block per tile, a grid-wide barrier every ``RESIDENT_DEPTH`` steps);
-* otherwise: CUDA graphs of ``stream_kernel`` launches, each advancing the grid
-  ``steps_per_pass`` steps, captured once per plan and replayed. A graph holds a power
+  launch (one block per tile, a grid-wide barrier every ``depth`` steps of its shape);
+* otherwise: CUDA graphs of launches, each advancing the grid ``steps_per_pass`` steps:
+  ``point_kernel`` for one step (the specification's design, each mass on its own
+  CUDA thread), ``fused_kernel`` for more (strips of the grid, steps fused in
+  registers), captured once per plan and replayed. A graph holds a power
   of two of steps (at most ``CHUNK_STEPS``; n is cut into the largest that fit), and
   the first step after set_state (velocity mode) is a graph of one step, so an engine
   ever captures at most 11 graphs per random-force variant and 2 of that first step,
@@ -54,11 +56,9 @@ RESIDENT_CHUNK = 1 << 16
 #: Captured graphs kept per engine (least recently used dropped first): room for every
 #: length of graph_steps in each of the four variants.
 GRAPH_CACHE_SIZE = 48
-#: Steps per launch of the multi-launch path when steps_per_pass is None.
-DEFAULT_STEPS_PER_PASS = {"parity": 8, "fast": 8}
 #: Status words: graphs: [0] = op+1 of the op that diverged, [1 + t] = its step t;
 #: resident: [0] = diverged, [1] = first diverging step, [2] = barrier timed out.
-STATUS_WORDS = 1 + max(cuda_loader.STREAM_SHAPES)
+STATUS_WORDS = 1 + max(cuda_loader.STEPS_PER_PASS)
 _NO_STEP = np.iinfo(np.int32).max
 #: The index of the special list's unused entries (after every point: it stays sorted).
 _NO_POINT = np.iinfo(np.int32).max
@@ -258,12 +258,9 @@ class CudaEngine:
             else resident_shape(cfg.rows, cfg.cols, int(props["multiProcessorCount"]))
         )
         self._resident = shape
+        self._graph_depth = steps_per_pass or cuda_loader.default_depth(cfg.rows, cfg.cols, mode)
         self._steps_per_pass = (
-            1
-            if self._extended
-            else cuda_loader.RESIDENT_DEPTH
-            if shape is not None
-            else steps_per_pass or DEFAULT_STEPS_PER_PASS[mode]
+            1 if self._extended else shape.depth if shape is not None else self._graph_depth
         )
         self._graphs: OrderedDict[tuple, object] = OrderedDict()
         self.graph_captures = 0  # how many graphs this engine has captured (for benchmarks)
@@ -342,6 +339,18 @@ class CudaEngine:
     def resident(self) -> bool:
         """True when step(n) runs all its steps in one launch (small grids)."""
         return self._resident is not None
+
+    @property
+    def kernel(self) -> str:
+        """What runs the steps: "extended" (terms beyond the specification), "resident"
+        (every step of a call in one launch), "per-mass" (the specification's design:
+        one CUDA thread per mass, one launch per step) or "fused" (several steps per
+        launch over strips of the grid)."""
+        if self._extended:
+            return "extended"
+        if self._resident is not None:
+            return "resident"
+        return "per-mass" if self._steps_per_pass == 1 else "fused"
 
     @property
     def stream(self):
@@ -534,16 +543,11 @@ class CudaEngine:
                     # own, so velocity-mode graphs have one length only.
                     alone = self._resident is not None or self._velocity_mode
                     m = 1 if alone else graph_steps(n - done)
-                    completed = self._advance_graph(m, step0, consts, ext, self._graph_depth())
+                    completed = self._advance_graph(m, step0, consts, ext, self._graph_depth)
                 done += completed
                 if completed < m:
                     break
         return done
-
-    def _graph_depth(self) -> int:
-        return (
-            self._steps_per_pass if self._resident is None else DEFAULT_STEPS_PER_PASS[self._mode]
-        )
 
     def _constants(self, gravity: bool, ext: float) -> dict[str, float]:
         """The step's float32 constants, from the native module (the one place)."""
@@ -606,13 +610,19 @@ class CudaEngine:
         stream.begin_capture()
         try:
             for j, op in enumerate(ops):
-                shape = cuda_loader.STREAM_SHAPES[op.steps]
-                owned = 32 * shape.points_per_lane - 2 * op.steps
-                warps = -(-cols // owned) * -(-rows // shape.segment_rows)
-                kernel = self._kernels[("stream", op.steps, ext, op.kind == "vstep")]
+                if op.steps == 1:  # one thread per mass
+                    kernel = self._kernels[("point", ext, op.kind == "vstep")]
+                    block = cuda_loader.POINT_BLOCK
+                    launch = ((-(-rows * cols // block), 1, 1), (block, 1, 1))
+                else:  # a warp per strip and segment
+                    f = cuda_loader.fused_launch(rows, cols, op.steps)
+                    owned = 32 * f.points_per_lane - 2 * op.steps
+                    warps = -(-cols // owned) * -(-rows // f.segment_rows)
+                    kernel = self._kernels[("fused", op.steps, f.points_per_lane, ext)]
+                    launch = ((-(-warps // f.warps), 1, 1), (32 * f.warps, 1, 1))
+                seg = 0 if op.steps == 1 else f.segment_rows
                 kernel(
-                    (-(-warps // shape.warps), 1, 1),
-                    (32 * shape.warps, 1, 1),
+                    *launch,
                     (
                         self._phys,
                         self._buf_table,
@@ -626,7 +636,7 @@ class CudaEngine:
                         np.int32(op.offset),
                         np.int32(j),
                         self._status,
-                        np.int32(shape.segment_rows),
+                        np.int32(seg),
                     ),
                 )
         except BaseException:
@@ -678,7 +688,7 @@ class CudaEngine:
             # A block never reached the barrier (the card is shared?): the input is
             # intact, so take the multi-launch path from here on.
             self._resident = None
-            self._steps_per_pass = DEFAULT_STEPS_PER_PASS[self._mode]
+            self._steps_per_pass = self._graph_depth
             done = 0  # all m steps (fewer only on divergence), a graph at a time
             while done < m:
                 chunk = graph_steps(m - done)
@@ -692,7 +702,7 @@ class CudaEngine:
         if int(status[0]):
             bad = int(status[1])
             return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
-        last_pass = (m + cuda_loader.RESIDENT_DEPTH - 1) // cuda_loader.RESIDENT_DEPTH - 1
+        last_pass = (m + shape.depth - 1) // shape.depth - 1
         self._prev, self._cur = a if last_pass % 2 == 0 else b
         return m
 
@@ -784,11 +794,11 @@ class CudaEngine:
             "velocity": get(cuda_loader.VELOCITY_KERNEL),
             "control": get(cuda_loader.CONTROL_KERNEL),
         }
-        for k in cuda_loader.STREAM_SHAPES:
-            for ext in (False, True):
-                kernels[("stream", k, ext, False)] = get(cuda_loader.stream_name(k, ext, False))
-                if k == 1:
-                    kernels[("stream", 1, ext, True)] = get(cuda_loader.stream_name(1, ext, True))
+        for ext in (False, True):
+            for vel in (False, True):
+                kernels[("point", ext, vel)] = get(cuda_loader.point_name(ext, vel))
+            for k, p in cuda_loader.FUSED_SHAPES:
+                kernels[("fused", k, p, ext)] = get(cuda_loader.fused_name(k, p, ext))
         for shape in cuda_loader.RESIDENT_SHAPES:
             for ext in (False, True):
                 if shape == self._resident:
@@ -796,13 +806,12 @@ class CudaEngine:
         return kernels
 
     def __repr__(self) -> str:
-        path = (
-            "extended step, one launch per step, exact"
-            if self._extended
-            else "resident"
-            if self.resident
-            else f"graphs of {self._steps_per_pass}-step launches"
-        )
+        path = {
+            "extended": "extended step, one launch per step, exact",
+            "resident": f"resident, {self._steps_per_pass} steps per pass",
+            "per-mass": "one thread per mass, one launch per step",
+            "fused": f"graphs of {self._steps_per_pass}-step launches",
+        }[self.kernel]
         return (
             f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, {path}, "
             f"device={self._device.id} {self._device_name})"

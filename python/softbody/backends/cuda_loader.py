@@ -30,6 +30,8 @@ SPECIAL_PINNED = 1
 SPECIAL_FORCED = 2
 #: Threads per block of the velocity read-out.
 VELOCITY_BLOCK = 256
+#: Threads per block of the one-thread-per-mass step (point_kernel).
+POINT_BLOCK = 256
 #: Threads per block of the extended step (one thread per point).
 EXTENDED_BLOCK = 256
 #: Most circles the extended step takes (rust/extras.rs MAX_CIRCLES, config.MAX_CIRCLES).
@@ -45,9 +47,11 @@ BARRIER_SPINS = 1 << 21
 
 
 @dataclass(frozen=True)
-class StreamShape:
-    """stream_kernel's launch: P columns per lane, WARPS per block, rows per warp."""
+class FusedLaunch:
+    """A launch of fused_kernel: k steps, P columns per lane, WARPS per block and the rows
+    each warp sweeps."""
 
+    k: int
     points_per_lane: int
     warps: int
     segment_rows: int
@@ -55,31 +59,57 @@ class StreamShape:
 
 @dataclass(frozen=True)
 class ResidentShape:
-    """resident_kernel's tile (interior tx x ty points) and threads per block."""
+    """resident_kernel's steps per pass, tile (interior tx x ty points) and threads per
+    block."""
 
+    depth: int
     tx: int
     ty: int
     threads: int
 
 
-#: Steps per launch of stream_kernel -> its shape. Measured on an H100
-#: (docs/gpu-design.md, benches/results/).
-STREAM_SHAPES: dict[int, StreamShape] = {
-    1: StreamShape(2, 4, 64),
-    2: StreamShape(2, 4, 64),
-    4: StreamShape(2, 4, 128),
-    8: StreamShape(2, 4, 128),
-}
+# The tables below come from scripts/gpu_tune.py's sweep on an H100 (its JSON is in
+# benches/results/, the choice explained in docs/gpu-design.md).
+
+#: fused_kernel's instantiations: (steps per launch, columns per lane) -> warps per block.
+#: One step per launch is point_kernel: the specification's design, one thread per mass.
+FUSED_SHAPES: dict[tuple[int, int], int] = {(2, 1): 4, (4, 1): 4, (4, 2): 4, (6, 2): 4, (8, 2): 4}
 #: steps_per_pass values the CUDA engine accepts.
-STEPS_PER_PASS: tuple[int, ...] = tuple(sorted(STREAM_SHAPES))
-#: Steps per pass of the resident kernel, and its tiles, smallest first: a grid runs
-#: resident with the first tile that needs no more blocks than the card has
-#: multiprocessors.
-RESIDENT_DEPTH = 8
+STEPS_PER_PASS: tuple[int, ...] = (1, *sorted({k for k, _ in FUSED_SHAPES}))
+#: Up to this many points a 4-step launch gives each lane one column (more strips, so
+#: more warps for a small grid); above it two.
+ONE_COLUMN_POINTS = 1 << 20
+#: Up to this many points each warp sweeps SHORT_SEGMENT rows (enough warps to fill
+#: the card), above it LONG_SEGMENT (less of its work is halo).
+SHORT_SEGMENT_POINTS = 1 << 22
+SHORT_SEGMENT, LONG_SEGMENT = 32, 128
+#: steps_per_pass when none is asked for and the grid is not resident, per mode:
+#: (most points, steps per launch), first fit.
+DEFAULT_DEPTH: dict[str, tuple[tuple[int, int], ...]] = {
+    "parity": ((1 << 62, 4),),
+    "fast": ((1 << 24, 4), (1 << 62, 6)),
+}
+#: The resident kernel's shapes, in order of preference: a grid runs resident with the
+#: first whose tiles need no more blocks than the card has multiprocessors.
 RESIDENT_SHAPES: tuple[ResidentShape, ...] = (
-    ResidentShape(16, 16, 256),
-    ResidentShape(32, 16, 512),
+    ResidentShape(8, 8, 8, 576),
+    ResidentShape(8, 32, 16, 768),
+    ResidentShape(4, 64, 32, 960),
 )
+
+
+def fused_launch(rows: int, cols: int, k: int) -> FusedLaunch:
+    """How fused_kernel runs k steps per launch on a rows x cols grid."""
+    points = rows * cols
+    p = 1 if k == 2 or (k == 4 and points <= ONE_COLUMN_POINTS) else 2
+    seg = SHORT_SEGMENT if points <= SHORT_SEGMENT_POINTS else LONG_SEGMENT
+    return FusedLaunch(k, p, FUSED_SHAPES[(k, p)], seg)
+
+
+def default_depth(rows: int, cols: int, mode: str) -> int:
+    """The steps per launch the engine takes for a rows x cols grid by default."""
+    return next(k for most, k in DEFAULT_DEPTH[mode] if rows * cols <= most)
+
 
 #: NVRTC options per mode (nvrtc_options adds the target).
 #: parity: no implicit fused multiply-add, IEEE operations, denormals kept: the exact
@@ -90,6 +120,7 @@ _DEFINES = (
     f"-DSOFTBODY_SPECIAL_FORCED={SPECIAL_FORCED}",
     f"-DSOFTBODY_VELOCITY_BLOCK={VELOCITY_BLOCK}",
     f"-DSOFTBODY_BARRIER_SPINS={BARRIER_SPINS}u",
+    f"-DSOFTBODY_POINT_BLOCK={POINT_BLOCK}",
     f"-DSOFTBODY_EXTENDED_BLOCK={EXTENDED_BLOCK}",
     f"-DSOFTBODY_MAX_CIRCLES={MAX_CIRCLES}",
     f"-DSOFTBODY_EXT_SHEAR={EXT_SHEAR}",
@@ -113,16 +144,20 @@ COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
 _BOOL = ("false", "true")
 
 
-def stream_name(k: int, ext: bool, vel: bool) -> str:
-    s = STREAM_SHAPES[k]
-    return (
-        f"softbody::stream_kernel<{k}, {s.points_per_lane}, {s.warps}, {_BOOL[ext]}, {_BOOL[vel]}>"
-    )
+def point_name(ext: bool, vel: bool) -> str:
+    """point_kernel: one thread per mass, one step per launch."""
+    return f"softbody::point_kernel<{_BOOL[ext]}, {_BOOL[vel]}>"
+
+
+def fused_name(k: int, points_per_lane: int, ext: bool) -> str:
+    """fused_kernel: k steps per launch, points_per_lane columns per lane."""
+    warps = FUSED_SHAPES[(k, points_per_lane)]
+    return f"softbody::fused_kernel<{k}, {points_per_lane}, {warps}, {_BOOL[ext]}, false>"
 
 
 def resident_name(shape: ResidentShape, ext: bool) -> str:
     return (
-        f"softbody::resident_kernel<{RESIDENT_DEPTH}, {shape.tx}, {shape.ty}, "
+        f"softbody::resident_kernel<{shape.depth}, {shape.tx}, {shape.ty}, "
         f"{shape.threads}, {_BOOL[ext]}>"
     )
 
@@ -134,10 +169,10 @@ CONTROL_KERNEL = "softbody::set_control"
 def kernel_names() -> tuple[str, ...]:
     """Every kernel instantiation the engine may launch (the same list in both modes)."""
     names = [VELOCITY_KERNEL, CONTROL_KERNEL]
-    for k, ext in itertools.product(sorted(STREAM_SHAPES), (False, True)):
-        names.append(stream_name(k, ext, False))
-        if k == 1:
-            names.append(stream_name(k, ext, True))
+    for ext, vel in itertools.product((False, True), (False, True)):
+        names.append(point_name(ext, vel))
+    for (k, p), ext in itertools.product(sorted(FUSED_SHAPES), (False, True)):
+        names.append(fused_name(k, p, ext))
     for shape, ext in itertools.product(RESIDENT_SHAPES, (False, True)):
         names.append(resident_name(shape, ext))
     return tuple(names)

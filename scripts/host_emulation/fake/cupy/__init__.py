@@ -99,6 +99,10 @@ def empty(shape, dtype=float):
     return ndarray(numpy.full(shape, fill, dtype))
 
 
+def full(shape, value, dtype=float):
+    return ndarray(numpy.full(shape, value, dtype))
+
+
 def ones(shape, dtype=float):
     return ndarray(numpy.ones(shape, dtype))
 
@@ -199,6 +203,8 @@ def _arg_bytes(a):
 
 class _Kernel:
     kernel = None
+    num_regs = 0  # what CuPy's RawKernel reports (nothing to report here)
+    local_size_bytes = 0
 
     def __init__(self, name, mode):
         self.name = name
@@ -212,7 +218,8 @@ class _Kernel:
     def __call__(self, grid, block, args):
         _check_args(self.name, grid, block, args)
         smoke = os.environ.get("SOFTBODY_HOST_SMOKE")
-        if smoke and ("stream_kernel" in self.name or "resident_kernel" in self.name):
+        stepping = ("point_kernel", "fused_kernel", "resident_kernel")
+        if smoke and any(k in self.name for k in stepping):
             return  # smoke mode: the host code runs, these kernels do nothing
         assert len(args) == len(self.sizes), (self.name, len(args), self.sizes)
         packed = [_arg_bytes(a) for a in args]
