@@ -193,7 +193,7 @@ __device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
 // The work has two paths. An iteration whose K rows are all live, inside the grid and
 // free of special points (most of them) runs fused_steady: no branch and no per-level
 // test; a lane's edge columns are predicates; one finiteness test per point of the
-// last level. The others (a segment's first 2K rows, the grid's edges, segments with
+// last level. The others (a segment's first 2K rows, the grid's edges, rows with
 // pinned or pushed points) run fused_general, which tests everything.
 //
 // Divergence: status[0] = op + 1 of a diverging launch, status[1 + t] = 1 for its step
@@ -401,10 +401,15 @@ __device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s
     }
 }
 
+// Iteration w computes rows w-K .. w-1; `recent` has bit i set when row w-1-i holds
+// special points (pinned or pushed), so the steady path needs recent == 0.
 template <int Q, int K, int P, bool EXT, bool VEL>
 __device__ __forceinline__ void fused_row(const Phys& Ph, FusedRing<K, P>& s, const FusedArgs& a,
-                                          int w, int w_lo, int w_hi, bool& bad) {
-    if (!VEL && w >= w_lo && w < w_hi) {
+                                          int w, int w_lo, int w_hi, unsigned& recent, bool& bad) {
+    const int newest = w - 1;
+    const bool flagged = newest >= 0 && newest < Ph.rows && a.sp.row_flags[newest] != 0;
+    recent = ((recent << 1) | (flagged ? 1u : 0u)) & ((1u << K) - 1u);
+    if (!VEL && w >= w_lo && w < w_hi && recent == 0u) {
         fused_steady<Q, K, P, EXT>(Ph, s, a, w, bad);
     } else {
         fused_general<Q, K, P, EXT, VEL>(Ph, s, a, w, bad);
@@ -458,14 +463,12 @@ __global__ void __launch_bounds__(32 * WARPS)
     a.status = status;
 
     // The steady state: every level's row live, inside the grid and with an upper and a
-    // lower neighbour, and no special point in the rows the segment reads.
+    // lower neighbour (and, fused_row checks, none with special points).
     const int w_begin = max(0, a.R0 - K);
     const int w_end = min(rows, a.R1) + K;
-    bool special = false;
-    for (int r = w_begin + lane; r < min(rows, a.R1 + K); r += 32) special |= sp.row_flags[r] != 0;
-    special = __any_sync(0xffffffffu, special);
-    const int w_lo = special ? w_end : max(a.R0 + K + 1, K + 1);  // each level carries a spring
+    const int w_lo = max(a.R0 + K + 1, K + 1);  // each level carries a spring from above
     const int w_hi = min(rows, a.R1 + K);
+    unsigned recent = 0u;
 
     FusedRing<K, P> s;
 #pragma unroll
@@ -483,11 +486,11 @@ __global__ void __launch_bounds__(32 * WARPS)
     int w = w_begin;
 #pragma unroll 1
     while (true) {
-        fused_row<0, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        fused_row<0, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, recent, bad);
         if (++w >= w_end) break;
-        fused_row<1, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        fused_row<1, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, recent, bad);
         if (++w >= w_end) break;
-        fused_row<2, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, bad);
+        fused_row<2, K, P, EXT, VEL>(Ph, s, a, w, w_lo, w_hi, recent, bad);
         if (++w >= w_end) break;
     }
 }

@@ -4,8 +4,7 @@ one-thread-per-mass kernel, to choose the tables in softbody/backends/cuda_loade
 
 Families:
   point     point_kernel, one thread per mass, one step per launch (the reference)
-  stream    stream_kernel<K, P, WARPS>: K steps per launch, a warp per strip
-  fused     fused_kernel<K, P, WARPS>: the same strips, a steady state without tests
+  fused     fused_kernel<K, P, WARPS>: K steps per launch, a warp per strip
   resident  resident_kernel<K, TX, TY, THREADS>: every step of a call in one launch
 
 Each shape runs a fixed number of steps from a perturbed grid and must give the point
@@ -255,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048, 4096, 8192])
     p.add_argument("--modes", nargs="+", default=["parity", "fast"])
-    p.add_argument("--families", nargs="+", default=["point", "stream", "fused"])
+    p.add_argument("--families", nargs="+", default=["point", "fused"])
     p.add_argument("--ks", type=int, nargs="+", default=[2, 4, 6])
     p.add_argument("--ps", type=int, nargs="+", default=[1, 2])
     p.add_argument("--warps", type=int, nargs="+", default=[4])

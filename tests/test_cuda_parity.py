@@ -5,8 +5,9 @@ with the reason, where CuPy or a CUDA device is missing; the plan and layout tes
 the end need neither and run everywhere.
 
 The bit-exact engines compared with the CPU in each run: the default (``steps_per_pass
-=None``: one launch for all steps on small grids, graphs of 8-step launches otherwise)
-and every explicit ``steps_per_pass`` (graphs of K-step launches).
+=None``: one launch for all steps on small grids, graphs of the default depth's launches
+otherwise) and every explicit ``steps_per_pass`` (graphs of K-step launches; 1 is one
+thread per mass).
 """
 
 from __future__ import annotations
@@ -399,3 +400,34 @@ def test_resident_path_takes_grids_that_fit_the_card():
     assert cuda.resident_shape(64, 64, 132) == cuda_loader.RESIDENT_SHAPES[0]
     assert cuda.resident_shape(256, 256, 132) is not None
     assert cuda.resident_shape(1024, 1024, 132) is None
+
+
+def test_every_depth_has_a_launch_at_every_size():
+    # steps_per_pass=1 is point_kernel; every other depth has a fused_kernel shape for
+    # the column count the grid's size picks, and the defaults are allowed depths.
+    names = cuda_loader.kernel_names()
+    for ext in (False, True):
+        for vel in (False, True):
+            assert cuda_loader.point_name(ext, vel) in names
+    for k in cuda_loader.STEPS_PER_PASS[1:]:
+        for rows, cols in ((1, 1), (37, 53), (1024, 1024), (1024, 1025), (4096, 4096)):
+            f = cuda_loader.fused_launch(rows, cols, k)
+            assert f.k == k and 32 * f.points_per_lane - 2 * k > 0
+            assert cuda_loader.fused_name(k, f.points_per_lane, False) in names
+            assert f.segment_rows > 0
+    for mode in cuda_loader.MODES:
+        for n in (64, 1024, 8192, 1 << 16):
+            assert cuda_loader.default_depth(n, n, mode) in cuda_loader.STEPS_PER_PASS
+    assert cuda_loader.STEPS_PER_PASS[0] == 1
+
+
+@pytest.mark.gpu
+@needs_cuda
+def test_engines_name_the_kernel_that_runs():
+    cfg = softbody.Config(rows=40, cols=40)
+    assert softbody.Simulation(cfg, backend="cuda").engine.kernel == "resident"
+    per_mass = softbody.Simulation(cfg, backend="cuda", steps_per_pass=1)
+    assert per_mass.engine.kernel == "per-mass" and "one thread per mass" in repr(per_mass.engine)
+    assert softbody.Simulation(cfg, backend="cuda", steps_per_pass=4).engine.kernel == "fused"
+    extended = softbody.Simulation(cfg.replace(shear_coeff=1.0), backend="cuda")
+    assert extended.engine.kernel == "extended"

@@ -106,7 +106,8 @@ class Simulation:
     tolerance of a float64 reference).
 
     ``steps_per_pass`` is the engine's blocking depth: how many steps one pass over the
-    grid's memory (CPU) or one kernel launch (CUDA) advances. ``None`` lets the engine
+    grid's memory (CPU) or one kernel launch (CUDA) advances; on CUDA, 1 is the
+    specification's design, each mass on its own thread. ``None`` lets the engine
     choose; ``softbody.steps_per_pass_options(backend)`` lists the allowed values. It
     changes speed, never results.
 
