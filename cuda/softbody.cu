@@ -557,9 +557,9 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 // One block per tile of TX x TY points (at most one block per multiprocessor, so every
 // block is resident and the grid-wide barrier below cannot wait for a block that never
 // starts). A pass loads the tile with a halo of K points into shared memory and
-// registers, advances it up to K steps there (two block barriers per step), writes the
-// tile's interior to the next buffer pair, and meets every other block at the grid
-// barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
+// registers, advances it up to K steps there (one block barrier per step: the tile is
+// double-buffered), writes the tile's interior to the next buffer pair, and meets every
+// other block at the grid barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
 // status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
 // status[2] = 1 when the grid barrier timed out (the host then takes the other path).
 // ([[maybe_unused]]: the extended step's module compiles this file without this kernel.)
@@ -612,7 +612,7 @@ __global__ void __launch_bounds__(NT)
     constexpr int H = TY + 2 * K;
     constexpr int R = W * H;
     constexpr int PER = (R + NT - 1) / NT;
-    __shared__ float2 tile[R];
+    __shared__ float2 tile[2 * R];  // step t reads half t % 2 and writes the other
     const Phys& Ph = phys;
     const int rows = Ph.rows;
     const int cols = Ph.cols;
@@ -662,12 +662,15 @@ __global__ void __launch_bounds__(NT)
                     info[e] = f;
                 }
                 tile[s] = p[e];
+                tile[R + s] = p[e];
             }
         }
         __syncthreads();
 
 #pragma unroll 1
         for (int t = 0; t < steps; ++t) {
+            const float2* __restrict__ now = tile + (t & 1) * R;
+            float2* next = tile + ((t + 1) & 1) * R;
             const unsigned long long step = c.step0 + (unsigned long long)(pass * K + t);
             const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
             bool bad = false;
@@ -683,19 +686,19 @@ __global__ void __launch_bounds__(NT)
                     const float2 d = displacement<false>(Ph, m, q[e]);
                     float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
                     if (f & E_LEFT) {
-                        const float2 o = tile[s - 1];
+                        const float2 o = now[s - 1];
                         pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
                     }
                     if (f & E_RIGHT) {
-                        const float2 o = tile[s + 1];
+                        const float2 o = now[s + 1];
                         pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
                     }
                     if (f & E_UP) {
-                        const float2 o = tile[s - W];
+                        const float2 o = now[s - W];
                         pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
                     }
                     if (f & E_DOWN) {
-                        const float2 o = tile[s + W];
+                        const float2 o = now[s + W];
                         pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
                     }
                     if (f & E_FORCED) {
@@ -711,13 +714,14 @@ __global__ void __launch_bounds__(NT)
                 status[0] = 1;
                 atomicMin(status + 1, (int)min(pass * K + t, (long long)0x7fffffff));
             }
-            __syncthreads();  // every neighbour read of step t is done
+            // The other half: the step before read it, and every thread has passed the
+            // barrier after that step, so one barrier per step suffices.
 #pragma unroll
             for (int e = 0; e < PER; ++e) {
                 if (info[e] & E_ACTIVE) {
                     q[e] = p[e];
                     p[e] = np[e];
-                    tile[(int)threadIdx.x + e * NT] = p[e];
+                    next[(int)threadIdx.x + e * NT] = p[e];
                 }
             }
             __syncthreads();  // step t's positions are visible to step t+1

@@ -14,6 +14,8 @@ median of repeats. Prints one line per shape and writes JSON to --out.
 
     python scripts/gpu_tune.py --sizes 1024 4096 --families fused --ks 4 6 --out tune.json
     python scripts/gpu_tune.py --sizes 64 256 --families resident --resident 8:8:8:576
+    git show HEAD~1:cuda/softbody.cu > /tmp/old.cu
+    python scripts/gpu_tune.py --sizes 64 --families resident --baseline /tmp/old.cu
 """
 
 from __future__ import annotations
@@ -267,6 +269,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget-s", type=float, default=1e9, help="stop after this long")
     p.add_argument("--out", default=None)
     p.add_argument("--list", action="store_true", help="print the kernel names, ';'-separated")
+    p.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="another softbody.cu (an earlier commit's): its kernels of --baseline-families "
+        "are timed beside this checkout's in the same run",
+    )
+    p.add_argument("--baseline-families", nargs="+", default=["resident"])
     args = p.parse_args(argv)
     t_start = time.perf_counter()
     shapes = shapes_for(args)
@@ -299,26 +309,42 @@ def main(argv: list[str] | None = None) -> int:
         )
         module = cp.RawModule(path=str(path))
         kern = {n: module.get_function(lowered[n]) for n in names}
+        kerns = {"checkout": kern}
+        if args.baseline is not None:
+            base = [n for n in names if any(f"::{f}_kernel<" in n for f in args.baseline_families)]
+            text = f'#line 1 "baseline.cu"\n{args.baseline.read_text(encoding="utf-8")}'
+            bpath, blow = nvrtc.cached_module(api, text, "baseline.cu", options, tuple(base))
+            bmod = cp.RawModule(path=str(bpath))
+            kerns["baseline"] = {n: bmod.get_function(blow[n]) for n in base}
         took = time.perf_counter() - t0
         print(f"{mode}: {len(names)} kernels compiled in {took:.1f} s", flush=True)
         for n in args.sizes:
             g = Grid(cp, kern, n, stream, int(props["multiProcessorCount"]))
+            g.kern = kern
             ref = g.run(("point",), CHECK_STEPS)
             moved = float(np.max(np.abs(ref.astype(np.float64) - g.cur0)))
             assert moved > 1e-4, f"the reference did not move ({moved})"
-            for shape in shapes:
+            runs = [
+                (shape, label)
+                for shape in shapes
+                for label in kerns
+                if kernel_name(shape) in kerns[label]
+            ]
+            for shape, label in runs:
                 if time.perf_counter() - t_start > args.budget_s:
                     print("budget spent: stopping", flush=True)
                     break
                 if shape[0] == "resident" and g.blocks(shape) is None:
                     continue
+                g.kern = kerns[label]
                 got = g.run(shape, CHECK_STEPS)
                 same = bool(np.array_equal(got.view(np.uint32), ref.view(np.uint32)))
                 diff = float(np.max(np.abs(got.astype(np.float64) - ref)))
                 work, times = g.time(shape, args.repeat_s, args.repeats, args.resident_steps)
                 t = float(np.median(times))
-                kf = kern[kernel_name(shape)]
+                kf = g.kern[kernel_name(shape)]
                 rec = {
+                    "source": label,
                     "device": device,
                     "mode": mode,
                     "size": n,
@@ -335,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
                 }
                 results.append(rec)
                 print(
-                    f"{mode:6} {n:5} {shape[0]:8} {str(shape[1:]):20} regs={kf.num_regs:3} "
+                    f"{mode:6} {n:5} {shape[0]:8} {label[:4]} {str(shape[1:]):20} regs={kf.num_regs:3} "
                     f"local={kf.local_size_bytes:3}: {work / t / 1e9:7.1f} G "
                     f"{rec['us_per_step']:8.3f} us/step same={same} diff={diff:.1e}",
                     flush=True,
@@ -346,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     save()
     best: dict = {}
     for r in results:
-        key = (r["mode"], r["size"], r["family"])
+        key = (r["mode"], r["size"], f"{r['family']} {r['source']}")
         if key not in best or r["point_steps_per_s"] > best[key]["point_steps_per_s"]:
             best[key] = r
     for (mode, n, fam), r in sorted(best.items()):
