@@ -16,21 +16,13 @@ import numpy as np
 def main() -> int:
     import cupy as cp
     import softbody
+    from softbody.bench.hardware import device_copy_bandwidth
 
     out = {"device": cp.cuda.runtime.getDeviceProperties(0)["name"].decode(), "records": []}
-    x = cp.empty(1 << 28, dtype=cp.uint8)
-    y = cp.empty_like(x)
-    cp.copyto(y, x)
-    s, e = cp.cuda.Event(), cp.cuda.Event()
-    s.record()
-    for _ in range(10):
-        cp.copyto(y, x)
-    e.record()
-    e.synchronize()
-    gbps = 2 * x.nbytes * 10 / (cp.cuda.get_elapsed_time(s, e) / 1e3) / 1e9
+    gbps = device_copy_bandwidth()["gbps"]
     out["device_copy_gbps"] = gbps
     print(f"device copy: {gbps:.0f} GB/s", flush=True)
-    del x, y
+    s, e = cp.cuda.Event(), cp.cuda.Event()
     sizes = [int(a) for a in sys.argv[1:]] or [1024, 4096, 8192]
     for backend in ("cuda", "cuda-fast"):
         for n in sizes:

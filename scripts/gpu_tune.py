@@ -238,20 +238,6 @@ class Grid:
         return work, times
 
 
-def copy_bandwidth(cp) -> float:
-    """Device-to-device copy, GB/s (bytes read plus written)."""
-    x = cp.empty(1 << 28, dtype=cp.uint8)
-    y = cp.empty_like(x)
-    cp.copyto(y, x)
-    e0, e1 = cp.cuda.Event(), cp.cuda.Event()
-    e0.record()
-    for _ in range(10):
-        cp.copyto(y, x)
-    e1.record()
-    e1.synchronize()
-    return 2 * x.nbytes * 10 / (cp.cuda.get_elapsed_time(e0, e1) / 1e3) / 1e9
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048, 4096, 8192])
@@ -293,7 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     capability = int(cp.cuda.Device().compute_capability)
     api = nvrtc.CupyNvrtc()
     target = cuda_loader.target_for(capability, tuple(api.supported_archs()))
-    copy_gbps = copy_bandwidth(cp)
+    from softbody.bench.hardware import device_copy_bandwidth
+
+    copy_gbps = device_copy_bandwidth()["gbps"]
     print(f"{device}: device copy {copy_gbps:.0f} GB/s", flush=True)
 
     def save() -> None:
