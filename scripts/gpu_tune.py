@@ -66,9 +66,9 @@ def shapes_for(args) -> list[tuple]:
 class Grid:
     """One mode's kernels on one n x n grid: perturbed state, buffers, launches."""
 
-    def __init__(self, cp, kern, n: int, stream, multiprocessors: int) -> None:
+    def __init__(self, cp, kern, n: int, stream, multiprocessors: int, pin: str = "none") -> None:
         from softbody import _core
-        from softbody.backends import cuda
+        from softbody.backends import cuda, cuda_loader
 
         self.cp, self.kern, self.n, self.stream = cp, kern, n, stream
         self.multiprocessors = multiprocessors
@@ -85,8 +85,14 @@ class Grid:
         self.prev0 = self.cur0 + rng.normal(0, 0.01, base.shape).astype(np.float32)
         self.bufs = [cp.empty((n, n, 2), dtype=cp.float32) for _ in range(6)]
         self.table = cp.asarray(np.array([b.data.ptr for b in self.bufs], dtype=np.uint64))
-        self.mask = cp.zeros((n, n), dtype=cp.uint8)
-        self.row_flags = cp.zeros(n, dtype=cp.uint8)
+        # Pinned points as the engine marks them: a mask bit, and the row's flag.
+        mask = np.zeros((n, n), dtype=np.uint8)
+        if pin == "corners":
+            mask[0, 0] = mask[0, n - 1] = cuda_loader.SPECIAL_PINNED
+        elif pin == "top":
+            mask[0, :] = cuda_loader.SPECIAL_PINNED
+        self.mask = cp.asarray(mask)
+        self.row_flags = cp.asarray((mask != 0).any(axis=1).astype(np.uint8))
         self.idx = cp.full(16, np.iinfo(np.int32).max, dtype=cp.int32)
         self.force = cp.zeros((16, 2), dtype=cp.float32)
         self.spec = np.zeros(1, dtype=cuda.SPECIALS_DTYPE)
@@ -263,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         "are timed beside this checkout's in the same run",
     )
     p.add_argument("--baseline-families", nargs="+", default=["resident"])
+    p.add_argument("--pin", choices=("none", "corners", "top"), default="none")
     args = p.parse_args(argv)
     t_start = time.perf_counter()
     shapes = shapes_for(args)
@@ -307,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         took = time.perf_counter() - t0
         print(f"{mode}: {len(names)} kernels compiled in {took:.1f} s", flush=True)
         for n in args.sizes:
-            g = Grid(cp, kern, n, stream, int(props["multiProcessorCount"]))
+            g = Grid(cp, kern, n, stream, int(props["multiProcessorCount"]), args.pin)
             g.kern = kern
             ref = g.run(("point",), CHECK_STEPS)
             moved = float(np.max(np.abs(ref.astype(np.float64) - g.cur0)))
@@ -333,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
                 kf = g.kern[kernel_name(shape)]
                 rec = {
                     "source": label,
+                    "pin": args.pin,
                     "device": device,
                     "mode": mode,
                     "size": n,
