@@ -130,6 +130,11 @@ __device__ __forceinline__ void pull(float s, float2 q, float2 p, float2& e) {
     e.y = __fmaf_rn(s, q.y - p.y, e.y);
 }
 
+// The spring from p to q evaluated at p, and its pull on p (rust/step.rs spring_from).
+__device__ __forceinline__ void spring_from(const Phys& P, float2 q, float2 p, float2& e) {
+    pull(spring_scale(P, q.x - p.x, q.y - p.y), q, p, e);
+}
+
 // Damper, gravity and random force, from the last displacement d.
 template <bool EXT>
 __device__ __forceinline__ float2 body(const Phys& P, float gravity_step, float ext_gain,
@@ -523,19 +528,19 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
     float2 e = body<EXT>(Ph, ctrl->gravity_step, ctrl->external_gain, base, i, d);
     if (c > 0) {
         const float2 o = cur[i - 1];
-        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+        spring_from(Ph, o, m, e);
     }
     if (c + 1 < cols) {
         const float2 o = cur[i + 1];
-        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+        spring_from(Ph, o, m, e);
     }
     if (r > 0) {
         const float2 o = cur[i - cols];
-        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+        spring_from(Ph, o, m, e);
     }
     if (r + 1 < rows) {
         const float2 o = cur[i + cols];
-        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, e);
+        spring_from(Ph, o, m, e);
     }
     unsigned char flags = 0;
     if (sp.row_flags[r]) flags = sp.mask[i];
@@ -559,7 +564,8 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 // starts). A pass loads the tile with a halo of K points into shared memory and
 // registers, advances it up to K steps there (one block barrier per step: the tile is
 // double-buffered), writes the tile's interior to the next buffer pair, and meets every
-// other block at the grid barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
+// other block at the grid barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and
+// writes (p even ? A : B).
 // status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
 // status[2] = 1 when the grid barrier timed out (the host then takes the other path).
 // ([[maybe_unused]]: the extended step's module compiles this file without this kernel.)
@@ -687,19 +693,19 @@ __global__ void __launch_bounds__(NT)
                     float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
                     if (f & E_LEFT) {
                         const float2 o = now[s - 1];
-                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                        spring_from(Ph, o, m, acc);
                     }
                     if (f & E_RIGHT) {
                         const float2 o = now[s + 1];
-                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                        spring_from(Ph, o, m, acc);
                     }
                     if (f & E_UP) {
                         const float2 o = now[s - W];
-                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                        spring_from(Ph, o, m, acc);
                     }
                     if (f & E_DOWN) {
                         const float2 o = now[s + W];
-                        pull(spring_scale(Ph, o.x - m.x, o.y - m.y), o, m, acc);
+                        spring_from(Ph, o, m, acc);
                     }
                     if (f & E_FORCED) {
                         const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);

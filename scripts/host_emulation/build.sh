@@ -18,10 +18,9 @@ sed -E 's/__shared__ ([A-Za-z_0-9]+) ([A-Za-z_0-9]+)(\[[^]]*\])?;/auto\& \2 = em
 for mode in parity fast; do
     mkdir -p "$build/$mode"
     defs=$(cd "$repo" && "$py" - "$mode" "$build/$mode/kernels.inc" <<'PY'
-import sys
+import os, sys
 from softbody.backends import cuda_loader as L
 mode, inc = sys.argv[1], sys.argv[2]
-import os
 names = list(L.kernel_names())
 names += [n.strip() for n in os.environ.get("EMU_KERNELS", "").split(";") if n.strip() and n.strip() not in names]
 if mode == L.EXTENDED_MODE:

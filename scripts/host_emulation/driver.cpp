@@ -232,20 +232,6 @@ float emu_shfl(unsigned mask, float v, int delta, int up) {
     return (src < 0 || src >= 32) ? v : w.buf[phase][src];
 }
 
-int emu_any(unsigned mask, int predicate) {
-    if (mask != 0xffffffffu) fail("a vote with a partial mask");
-    Fiber& f = fibers[cur];
-    Warp& w = warps[f.warp];
-    if (w.bar.expected != 32) fail("a vote in a warp some of whose lanes exited");
-    const int phase = f.phase;
-    w.buf[phase][f.lane] = predicate ? 1.0f : 0.0f;
-    arrive(w.bar);
-    f.phase ^= 1;
-    for (int l = 0; l < 32; ++l)
-        if (w.buf[phase][l] != 0.0f) return 1;
-    return 0;
-}
-
 void emu_syncthreads() { arrive(blocks[fibers[cur].block]); }
 
 void emu_yield() {

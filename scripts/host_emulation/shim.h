@@ -33,13 +33,11 @@ struct uint3_ { unsigned int x, y, z; };
 extern uint3_ threadIdx, blockIdx, gridDim, blockDim;
 // The scheduler's side (driver.cpp).
 float emu_shfl(unsigned mask, float v, int src_lane_delta, int up);
-int emu_any(unsigned mask, int predicate);
 void emu_syncthreads();
 void emu_yield();
 void* emu_shared_block(const void* key, unsigned size);  // this block's copy of a variable
 inline float __shfl_down_sync(unsigned m, float v, int d) { return emu_shfl(m, v, d, 0); }
 inline float __shfl_up_sync(unsigned m, float v, int d) { return emu_shfl(m, v, d, 1); }
-inline int __any_sync(unsigned m, int p) { return emu_any(m, p); }
 inline void __syncthreads() { emu_syncthreads(); }
 inline void __threadfence() {}
 inline void __nanosleep(unsigned) { emu_yield(); }

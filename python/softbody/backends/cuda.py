@@ -614,13 +614,14 @@ class CudaEngine:
                     kernel = self._kernels[("point", ext, op.kind == "vstep")]
                     block = cuda_loader.POINT_BLOCK
                     launch = ((-(-rows * cols // block), 1, 1), (block, 1, 1))
+                    seg = 0  # (unused)
                 else:  # a warp per strip and segment
                     f = cuda_loader.fused_launch(rows, cols, op.steps)
                     owned = 32 * f.points_per_lane - 2 * op.steps
-                    warps = -(-cols // owned) * -(-rows // f.segment_rows)
+                    seg = f.segment_rows
+                    warps = -(-cols // owned) * -(-rows // seg)
                     kernel = self._kernels[("fused", op.steps, f.points_per_lane, ext)]
                     launch = ((-(-warps // f.warps), 1, 1), (32 * f.warps, 1, 1))
-                seg = 0 if op.steps == 1 else f.segment_rows
                 kernel(
                     *launch,
                     (
