@@ -562,10 +562,10 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 // One block per tile of TX x TY points (at most one block per multiprocessor, so every
 // block is resident and the grid-wide barrier below cannot wait for a block that never
 // starts). A pass loads the tile with a halo of K points into shared memory and
-// registers, advances it up to K steps there (one block barrier per step: the tile is
-// double-buffered), writes the tile's interior to the next buffer pair, and meets every
-// other block at the grid barrier. Pass p reads pair (p == 0 ? in : p odd ? A : B) and
-// writes (p even ? A : B).
+// registers, advances it up to K steps there (two block barriers per step: a tile
+// double-buffered to need one took more registers and ran slower), writes the tile's
+// interior to the next buffer pair, and meets every other block at the grid barrier.
+// Pass p reads pair (p == 0 ? in : p odd ? A : B) and writes (p even ? A : B).
 // status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
 // status[2] = 1 when the grid barrier timed out (the host then takes the other path).
 // ([[maybe_unused]]: the extended step's module compiles this file without this kernel.)
@@ -618,7 +618,7 @@ __global__ void __launch_bounds__(NT)
     constexpr int H = TY + 2 * K;
     constexpr int R = W * H;
     constexpr int PER = (R + NT - 1) / NT;
-    __shared__ float2 tile[2 * R];  // step t reads half t % 2 and writes the other
+    __shared__ float2 tile[R];
     const Phys& Ph = phys;
     const int rows = Ph.rows;
     const int cols = Ph.cols;
@@ -668,15 +668,12 @@ __global__ void __launch_bounds__(NT)
                     info[e] = f;
                 }
                 tile[s] = p[e];
-                tile[R + s] = p[e];
             }
         }
         __syncthreads();
 
 #pragma unroll 1
         for (int t = 0; t < steps; ++t) {
-            const float2* __restrict__ now = tile + (t & 1) * R;
-            float2* next = tile + ((t + 1) & 1) * R;
             const unsigned long long step = c.step0 + (unsigned long long)(pass * K + t);
             const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
             bool bad = false;
@@ -692,19 +689,19 @@ __global__ void __launch_bounds__(NT)
                     const float2 d = displacement<false>(Ph, m, q[e]);
                     float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
                     if (f & E_LEFT) {
-                        const float2 o = now[s - 1];
+                        const float2 o = tile[s - 1];
                         spring_from(Ph, o, m, acc);
                     }
                     if (f & E_RIGHT) {
-                        const float2 o = now[s + 1];
+                        const float2 o = tile[s + 1];
                         spring_from(Ph, o, m, acc);
                     }
                     if (f & E_UP) {
-                        const float2 o = now[s - W];
+                        const float2 o = tile[s - W];
                         spring_from(Ph, o, m, acc);
                     }
                     if (f & E_DOWN) {
-                        const float2 o = now[s + W];
+                        const float2 o = tile[s + W];
                         spring_from(Ph, o, m, acc);
                     }
                     if (f & E_FORCED) {
@@ -720,14 +717,13 @@ __global__ void __launch_bounds__(NT)
                 status[0] = 1;
                 atomicMin(status + 1, (int)min(pass * K + t, (long long)0x7fffffff));
             }
-            // The other half: the step before read it, and every thread has passed the
-            // barrier after that step, so one barrier per step suffices.
+            __syncthreads();  // every neighbour read of step t is done
 #pragma unroll
             for (int e = 0; e < PER; ++e) {
                 if (info[e] & E_ACTIVE) {
                     q[e] = p[e];
                     p[e] = np[e];
-                    next[(int)threadIdx.x + e * NT] = p[e];
+                    tile[(int)threadIdx.x + e * NT] = p[e];
                 }
             }
             __syncthreads();  // step t's positions are visible to step t+1
@@ -754,6 +750,179 @@ __global__ void __launch_bounds__(NT)
         __syncthreads();
         if (stop) return;
     }
+}
+
+// --- all steps of a tiny grid in one thread-block cluster ---------------------------------------
+// Compute capability 9.0 and later: the CB blocks of one cluster (the whole launch) split
+// the rows into bands of ceil(rows / CB). A block keeps its band and one halo row above
+// and below in shared memory, double-buffered, one thread per point (PER points per
+// thread), and writes its edge rows of each step straight into its neighbours' halo rows
+// (distributed shared memory). One cluster barrier per step, done by the hardware, and no
+// halo recomputed: the grid barrier's atomics and the tiles' halos were what a 64^2 grid
+// spent its time on. Needs band * cols <= NT * PER and cols <= MAXC (the host checks).
+// status[0] = 1 when a step diverged, status[1] = the first such step; every block then
+// stops after that step's barrier and the host replays up to it. The state after the
+// last step goes to (a_prev, a_cur).
+#if defined(SOFTBODY_EMULATED) || (defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900)
+#define SOFTBODY_CLUSTERS 1
+#else
+#define SOFTBODY_CLUSTERS 0
+#endif
+
+#if SOFTBODY_CLUSTERS && !defined(SOFTBODY_EMULATED)
+__device__ __forceinline__ unsigned int cluster_rank() {
+    unsigned int r;
+    asm volatile("mov.u32 %0, %%cluster_ctarank;" : "=r"(r));
+    return r;
+}
+// Arrive and wait: release this thread's writes (shared, distributed shared, global) to
+// the cluster, acquire everyone's.
+__device__ __forceinline__ void cluster_sync() {
+    asm volatile("barrier.cluster.arrive.release.aligned;\n\tbarrier.cluster.wait.acquire.aligned;"
+                 ::: "memory");
+}
+// The same shared variable in block `rank` of the cluster, as a generic pointer.
+template <class T>
+__device__ __forceinline__ T* cluster_map(T* p, unsigned int rank) {
+    unsigned long long out;
+    asm volatile("mapa.u64 %0, %1, %2;" : "=l"(out) : "l"(p), "r"(rank));
+    return reinterpret_cast<T*>(out);
+}
+#define SOFTBODY_CLUSTER_DIMS(cb) __cluster_dims__(cb, 1, 1)
+#else
+#define SOFTBODY_CLUSTER_DIMS(cb)
+#endif
+
+template <int CB, int NT, int PER, int MAXC, bool EXT>
+__global__ void SOFTBODY_CLUSTER_DIMS(CB) __launch_bounds__(NT)
+    cluster_kernel(const Phys phys, const float2* in_prev, const float2* in_cur, float2* a_prev,
+                   float2* a_cur, const Specials sp, const Control* __restrict__ ctrl,
+                   long long n_steps, int* status) {
+#if SOFTBODY_CLUSTERS
+    constexpr int S = NT * PER + 2 * MAXC;  // a half: the band and its two halo rows
+    __shared__ float2 tile[2 * S];          // step t reads half t % 2 and writes the other
+    __shared__ int bad_step;                // the first diverged step any block saw
+    const Phys& Ph = phys;
+    const int rows = Ph.rows;
+    const int cols = Ph.cols;
+    const int rank = (int)cluster_rank();
+    const int band = (rows + CB - 1) / CB;
+    const int r0 = min(rows, rank * band);
+    const int mine = min(rows, r0 + band) - r0;  // this block's rows (0 for spare blocks)
+    const int own = mine * cols;
+    const bool up_block = mine > 0 && r0 > 0;             // a band above (always full)
+    const bool down_block = mine > 0 && r0 + mine < rows;  // a band below
+    const Control c = *ctrl;
+    if (threadIdx.x == 0) bad_step = 0x7fffffff;
+
+    float2 p[PER];
+    float2 q[PER];  // previous position
+    unsigned int info[PER];
+#pragma unroll
+    for (int e = 0; e < PER; ++e) {
+        const int s = (int)threadIdx.x + e * NT;
+        info[e] = 0u;
+        p[e] = make_float2(0.0f, 0.0f);
+        q[e] = p[e];
+        if (s < own) {
+            const int gi = r0 * cols + s;
+            const int x = s % cols;
+            const int y = r0 + s / cols;
+            p[e] = in_cur[gi];
+            q[e] = in_prev[gi];
+            unsigned int f = E_ACTIVE;
+            const unsigned char m = sp.mask[gi];
+            if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
+            if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
+            if (x > 0) f |= E_LEFT;
+            if (x + 1 < cols) f |= E_RIGHT;
+            if (y > 0) f |= E_UP;
+            if (y + 1 < rows) f |= E_DOWN;
+            info[e] = f;
+            tile[cols + s] = p[e];
+        }
+    }
+    for (int x = (int)threadIdx.x; x < cols; x += NT) {
+        if (up_block) tile[x] = in_cur[(r0 - 1) * cols + x];
+        if (down_block) tile[(mine + 1) * cols + x] = in_cur[(r0 + mine) * cols + x];
+    }
+    // Every block has started and set bad_step before any block writes into another.
+    cluster_sync();
+
+#pragma unroll 1
+    for (long long t = 0; t < n_steps; ++t) {
+        const float2* __restrict__ now = tile + (t & 1) * S;
+        float2* next = tile + ((t + 1) & 1) * S;
+        float2* above = up_block ? cluster_map(next, (unsigned int)(rank - 1)) : next;
+        float2* below = down_block ? cluster_map(next, (unsigned int)(rank + 1)) : next;
+        const unsigned long long step = c.step0 + (unsigned long long)t;
+        const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
+        bool bad = false;
+#pragma unroll
+        for (int e = 0; e < PER; ++e) {
+            const unsigned int f = info[e];
+            if (f & E_ACTIVE) {
+                const int s = (int)threadIdx.x + e * NT;
+                const int li = cols + s;
+                const float2 m = p[e];
+                float2 n = m;
+                if (!(f & E_PINNED)) {
+                    const int gi = r0 * cols + s;
+                    const float2 d = displacement<false>(Ph, m, q[e]);
+                    float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
+                    if (f & E_LEFT) {
+                        const float2 o = now[li - 1];
+                        spring_from(Ph, o, m, acc);
+                    }
+                    if (f & E_RIGHT) {
+                        const float2 o = now[li + 1];
+                        spring_from(Ph, o, m, acc);
+                    }
+                    if (f & E_UP) {
+                        const float2 o = now[li - cols];
+                        spring_from(Ph, o, m, acc);
+                    }
+                    if (f & E_DOWN) {
+                        const float2 o = now[li + cols];
+                        spring_from(Ph, o, m, acc);
+                    }
+                    if (f & E_FORCED) {
+                        const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);
+                        acc.x = __fmaf_rn(Ph.gain, u.x, acc.x);
+                        acc.y = __fmaf_rn(Ph.gain, u.y, acc.y);
+                    }
+                    n = advance(m, d, acc);
+                }
+                if (!finite2(n)) bad = true;
+                q[e] = m;
+                p[e] = n;
+                next[li] = n;
+                // The band above is full, so its lower halo row is its row band + 1.
+                if (up_block && s < cols) above[(band + 1) * cols + s] = n;
+                if (down_block && s >= own - cols) below[s - (own - cols)] = n;
+            }
+        }
+        if (bad) {
+            status[0] = 1;
+            atomicMin(status + 1, (int)min(t, (long long)0x7fffffff));
+            for (int b = 0; b < CB; ++b) atomicMin(cluster_map(&bad_step, (unsigned int)b), (int)t);
+        }
+        // The other half: the step before read it, and every thread of the cluster has
+        // passed the barrier after that step, so one barrier per step suffices.
+        cluster_sync();
+        if (bad_step <= t) return;  // the host replays the steps before it
+    }
+#pragma unroll
+    for (int e = 0; e < PER; ++e) {
+        if (info[e] & E_ACTIVE) {
+            const int gi = r0 * cols + (int)threadIdx.x + e * NT;
+            a_prev[gi] = q[e];
+            a_cur[gi] = p[e];
+        }
+    }
+#else
+    __trap();  // the host launches this only on compute capability 9.0 and later
+#endif
 }
 
 // --- reading the velocity ----------------------------------------------------------------------

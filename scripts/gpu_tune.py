@@ -6,10 +6,12 @@ Families:
   point     point_kernel, one thread per mass, one step per launch (the reference)
   fused     fused_kernel<K, P, WARPS>: K steps per launch, a warp per strip
   resident  resident_kernel<K, TX, TY, THREADS>: every step of a call in one launch
+  cluster   cluster_kernel<BLOCKS, THREADS, PER, MAXC>: every step in one thread-block
+            cluster (compute capability 9.0+); BLOCKS > 8 asks for a non-portable size
 
 Each shape runs a fixed number of steps from a perturbed grid and must give the point
 kernel's bits (both modes: they share the arithmetic of a point); then a CUDA graph of
-its launches (resident: one launch of --resident-steps steps) is timed with CUDA events,
+its launches (resident, cluster: one launch of --resident-steps steps) is timed with CUDA events,
 median of repeats. Prints one line per shape and writes JSON to --out.
 
     python scripts/gpu_tune.py --sizes 1024 4096 --families fused --ks 4 6 --out tune.json
@@ -32,6 +34,8 @@ import numpy as np
 sys.path.append(str(Path(__file__).resolve().parents[1] / "python"))
 
 CHECK_STEPS = 24  # a multiple of every K below
+ONE_LAUNCH = ("resident", "cluster")  # families that run every step in one launch
+NON_PORTABLE_CLUSTER = 14  # CU_FUNC_ATTRIBUTE_NON_PORTABLE_CLUSTER_SIZE_ALLOWED
 
 
 def kernel_name(shape: tuple) -> str:
@@ -41,18 +45,24 @@ def kernel_name(shape: tuple) -> str:
     if fam == "resident":
         k, tx, ty, nt = shape[1:]
         return f"softbody::resident_kernel<{k}, {tx}, {ty}, {nt}, false>"
+    if fam == "cluster":
+        cb, nt, per, maxc = shape[1:]
+        return f"softbody::cluster_kernel<{cb}, {nt}, {per}, {maxc}, false>"
     k, p, warps = shape[1:4]
     return f"softbody::{fam}_kernel<{k}, {p}, {warps}, false, false>"
 
 
 def shapes_for(args) -> list[tuple]:
-    """("point",), (family, K, P, WARPS, segment rows) or ("resident", K, TX, TY, THREADS)."""
+    """("point",), (family, K, P, WARPS, segment rows), ("resident", K, TX, TY, THREADS)
+    or ("cluster", BLOCKS, THREADS, PER, MAXC)."""
     out: list[tuple] = []
     for fam in args.families:
         if fam == "point":
             out.append(("point",))
         elif fam == "resident":
             out += [("resident", *(int(v) for v in s.split(":"))) for s in args.resident]
+        elif fam == "cluster":
+            out += [("cluster", *(int(v) for v in s.split(":"))) for s in args.cluster]
         else:
             for k, p, w, seg in itertools.product(args.ks, args.ps, args.warps, args.segments):
                 if 32 * p - 2 * k >= 8 and CHECK_STEPS % k == 0:
@@ -110,7 +120,13 @@ class Grid:
         self.ctrl.set(v.view(np.uint8), stream=self.stream)
 
     def blocks(self, shape) -> int | None:
-        """Resident: its block count, or None when it needs more than one per SM."""
+        """Resident: its block count, or None when it needs more than one per SM;
+        cluster: its block count, or None when the grid does not fit."""
+        if shape[0] == "cluster":
+            from softbody.backends import cuda_loader
+
+            fits = cuda_loader.ClusterShape(*shape[1:]).fits(self.n, self.n)
+            return shape[1] if fits else None
         k, tx, ty, _ = shape[1:]
         count = -(-self.n // tx) * -(-self.n // ty)
         return count if count <= self.multiprocessors else None
@@ -120,6 +136,20 @@ class Grid:
         from softbody.backends import cuda_loader
 
         n = self.n
+        if shape[0] == "cluster":
+            b = self.bufs
+            args = (
+                self.phys,
+                b[0],
+                b[1],
+                b[2],
+                b[3],
+                self.spec,
+                self.ctrl,
+                np.int64(n_steps),
+                self.status,
+            )
+            return (shape[1], 1, 1), (shape[2], 1, 1), args
         if shape[0] == "resident":
             b = self.bufs
             args = (
@@ -159,7 +189,7 @@ class Grid:
         return grid, block, args
 
     def steps_of(self, shape) -> int:
-        return 1 if shape[0] == "point" else shape[1] if shape[0] != "resident" else 0
+        return 1 if shape[0] == "point" else 0 if shape[0] in ONE_LAUNCH else shape[1]
 
     def reset_status(self) -> None:
         with self.stream:
@@ -172,12 +202,14 @@ class Grid:
         name = kernel_name(shape)
         self.bufs[0].set(self.prev0, stream=self.stream)
         self.bufs[1].set(self.cur0, stream=self.stream)
-        if shape[0] == "resident":
+        if shape[0] in ONE_LAUNCH:
             self.set_ctrl((0, 1, 2, 3))
             self.reset_status()
             grid, block, args = self.launch(shape, n_steps=steps)
             with self.stream:
                 self.kern[name](grid, block, args)
+            if shape[0] == "cluster":
+                return self.bufs[3].get(stream=self.stream)
             last_pass = -(-steps // shape[1]) - 1
             return self.bufs[3 if last_pass % 2 == 0 else 5].get(stream=self.stream)
         k = self.steps_of(shape)
@@ -199,7 +231,7 @@ class Grid:
         self.bufs[1].set(self.cur0, stream=stream)
         self.set_ctrl((0, 1, 2, 3))
         e0, e1 = cp.cuda.Event(), cp.cuda.Event()
-        if shape[0] == "resident":
+        if shape[0] in ONE_LAUNCH:
             grid, block, args = self.launch(shape, n_steps=resident_steps)
 
             def go():
@@ -254,7 +286,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warps", type=int, nargs="+", default=[4])
     p.add_argument("--segments", type=int, nargs="+", default=[32, 64, 128, 256])
     p.add_argument("--shapes", nargs="*", default=[], help="more: family:K:P:WARPS:SEG")
-    p.add_argument("--resident", nargs="+", default=["8:16:16:256"], help="K:TX:TY:THREADS")
+    from softbody.backends import cuda_loader
+
+    p.add_argument(
+        "--resident",
+        nargs="+",
+        default=[f"{s.depth}:{s.tx}:{s.ty}:{s.threads}" for s in cuda_loader.RESIDENT_SHAPES],
+        help="K:TX:TY:THREADS",
+    )
+    p.add_argument(
+        "--cluster",
+        nargs="+",
+        default=[
+            f"{s.blocks}:{s.threads}:{s.per_thread}:{s.max_cols}"
+            for s in cuda_loader.CLUSTER_SHAPES
+        ],
+        help="BLOCKS:THREADS:PER:MAXC",
+    )
     p.add_argument("--resident-steps", type=int, default=2000, help="steps per resident launch")
     p.add_argument("--repeat-s", type=float, default=0.02, help="seconds per timed repeat")
     p.add_argument("--repeats", type=int, default=5)
@@ -329,15 +377,21 @@ def main(argv: list[str] | None = None) -> int:
                 if time.perf_counter() - t_start > args.budget_s:
                     print("budget spent: stopping", flush=True)
                     break
-                if shape[0] == "resident" and g.blocks(shape) is None:
+                if shape[0] in ONE_LAUNCH and g.blocks(shape) is None:
                     continue
                 g.kern = kerns[label]
-                got = g.run(shape, CHECK_STEPS)
+                kf = g.kern[kernel_name(shape)]
+                try:
+                    if shape[0] == "cluster" and shape[1] > 8:  # a non-portable size
+                        cp.cuda.driver.funcSetAttribute(kf.kernel.ptr, NON_PORTABLE_CLUSTER, 1)
+                    got = g.run(shape, CHECK_STEPS)
+                except Exception as exc:  # a shape the card cannot launch: say so, go on
+                    print(f"{mode:6} {n:5} {shape}: {exc}", flush=True)
+                    continue
                 same = bool(np.array_equal(got.view(np.uint32), ref.view(np.uint32)))
                 diff = float(np.max(np.abs(got.astype(np.float64) - ref)))
                 work, times = g.time(shape, args.repeat_s, args.repeats, args.resident_steps)
                 t = float(np.median(times))
-                kf = g.kern[kernel_name(shape)]
                 rec = {
                     "source": label,
                     "pin": args.pin,

@@ -12,6 +12,7 @@ thread per mass).
 
 from __future__ import annotations
 
+import itertools
 import re
 import time
 
@@ -400,6 +401,63 @@ def test_resident_path_takes_grids_that_fit_the_card():
     assert cuda.resident_shape(64, 64, 132) == cuda_loader.RESIDENT_SHAPES[0]
     assert cuda.resident_shape(256, 256, 132) is not None
     assert cuda.resident_shape(1024, 1024, 132) is None
+    # Cards with thread-block clusters run the smallest grids in one cluster; a card
+    # that refuses non-portable sizes gets a cluster of at most 8 blocks, or tiles.
+    cap = cuda_loader.CLUSTER_CAPABILITY
+    one = cuda.resident_shape(64, 64, 132, cap)
+    assert isinstance(one, cuda_loader.ClusterShape) and one.fits(64, 64)
+    portable = cuda.resident_shape(64, 64, 132, cap, cuda_loader.PORTABLE_CLUSTER)
+    assert isinstance(portable, cuda_loader.ClusterShape)
+    assert portable.blocks <= cuda_loader.PORTABLE_CLUSTER
+    assert cuda.resident_shape(128, 128, 132, cap, cuda_loader.PORTABLE_CLUSTER) in (
+        cuda_loader.RESIDENT_SHAPES
+    )
+    assert cuda.resident_shape(256, 256, 132, cap) in cuda_loader.RESIDENT_SHAPES
+    for shape in cuda_loader.CLUSTER_SHAPES:  # a band of one row, then too wide or too long
+        width = min(shape.max_cols, shape.threads * shape.per_thread)
+        assert shape.fits(shape.blocks, width)
+        assert not shape.fits(1, shape.max_cols + 1)
+        assert not shape.fits(shape.blocks * (shape.threads * shape.per_thread + 1), 1)
+
+
+def _one_shape(monkeypatch, shape) -> None:
+    """Every engine made after this runs small grids with ``shape`` (the kernel tables
+    stay, so the compiled module is the same)."""
+    monkeypatch.setattr(cuda, "resident_shape", lambda *args, **kwargs: shape)
+
+
+RESIDENT_VARIANTS = [*cuda_loader.CLUSTER_SHAPES, *cuda_loader.RESIDENT_SHAPES]
+
+
+@pytest.mark.gpu
+@needs_cuda
+@pytest.mark.parametrize("shape", RESIDENT_VARIANTS, ids=str)
+def test_every_resident_shape_matches_the_cpu(monkeypatch, shape):
+    # Each cluster shape and each tile the engine may pick, on grids with a ragged last
+    # band or tile, pins, a user force, gravity off and the random force; then divergence.
+    rows, cols = (61, 47) if shape != cuda_loader.CLUSTER_SHAPES[1] else (120, 100)
+    if isinstance(shape, cuda_loader.ClusterShape):
+        assert shape.fits(rows, cols)
+    _one_shape(monkeypatch, shape)
+    cfg = softbody.Config(rows=rows, cols=cols, pin="top", external_magnitude=0.003, seed=5)
+    cpu = softbody.Simulation(cfg, backend="cpu")
+    gpu = softbody.Simulation(cfg, backend="cuda")
+    assert gpu.engine.resident and gpu.engine._resident == shape
+    for sim in (cpu, gpu):
+        sim.step(333)
+        sim.apply_force(rows - 2, cols // 2, 0.04, 0.02)
+        sim.gravity_enabled = False
+        sim.step(201)
+    compare(cpu, {"resident": gpu}, f"{shape} after 534 steps")
+    bad = cfg.replace(spring_coeff=2000.0, dt=0.1)
+    cpu, gpu = (softbody.Simulation(bad, backend=b) for b in ("cpu", "cuda"))
+    steps = []
+    for sim in (cpu, gpu):
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(1000)
+        steps.append(info.value.step)
+    assert steps[0] == steps[1] > 2, steps
+    compare(cpu, {"resident": gpu}, f"{shape} after divergence")
 
 
 def test_every_depth_has_a_launch_at_every_size():
@@ -410,8 +468,9 @@ def test_every_depth_has_a_launch_at_every_size():
         for vel in (False, True):
             assert cuda_loader.point_name(ext, vel) in names
     for k in cuda_loader.STEPS_PER_PASS[1:]:
-        for rows, cols in ((1, 1), (37, 53), (1024, 1024), (1024, 1025), (4096, 4096)):
-            f = cuda_loader.fused_launch(rows, cols, k)
+        sizes = ((1, 1), (37, 53), (1024, 1024), (1024, 1025), (4096, 4096))
+        for (rows, cols), mode in itertools.product(sizes, cuda_loader.MODES):
+            f = cuda_loader.fused_launch(rows, cols, k, mode)
             assert f.k == k and 32 * f.points_per_lane - 2 * k > 0
             assert cuda_loader.fused_name(k, f.points_per_lane, False) in names
             assert f.segment_rows > 0
@@ -425,7 +484,10 @@ def test_every_depth_has_a_launch_at_every_size():
 @needs_cuda
 def test_engines_name_the_kernel_that_runs():
     cfg = softbody.Config(rows=40, cols=40)
-    assert softbody.Simulation(cfg, backend="cuda").engine.kernel == "resident"
+    resident = softbody.Simulation(cfg, backend="cuda").engine
+    assert resident.kernel == "resident"
+    if int(resident._device.compute_capability) >= cuda_loader.CLUSTER_CAPABILITY:
+        assert "one cluster of" in repr(resident)
     per_mass = softbody.Simulation(cfg, backend="cuda", steps_per_pass=1)
     assert per_mass.engine.kernel == "per-mass" and "one thread per mass" in repr(per_mass.engine)
     assert softbody.Simulation(cfg, backend="cuda", steps_per_pass=4).engine.kernel == "fused"

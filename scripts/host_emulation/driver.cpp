@@ -73,8 +73,13 @@ std::vector<char*> stacks;  // reused between launches
 std::vector<Fiber> fibers;
 std::vector<Warp> warps;
 std::vector<Barrier> blocks;
+Barrier cluster;  // every thread of the launch
 std::deque<int> runq;
-std::map<std::pair<const void*, unsigned>, std::unique_ptr<std::max_align_t[]>> shared;
+struct Slot {
+    std::unique_ptr<std::max_align_t[]> mem;
+    unsigned size = 0;
+};
+std::map<std::pair<const void*, unsigned>, Slot> shared;  // (variable, block)
 const std::function<void()>* body = nullptr;
 void* sched_sp = nullptr;
 volatile int cur = -1;  // the fiber running
@@ -120,6 +125,7 @@ extern "C" [[noreturn]] void emu_trampoline() {
     f.done = true;
     drop(warps[f.warp].bar);
     drop(blocks[f.block]);
+    drop(cluster);
     to_scheduler();
     fail("a finished thread was resumed");
 }
@@ -159,6 +165,8 @@ void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
     }
     for (size_t i = 0; i < n; ++i) ++warps[fibers[i].warp].bar.expected;
     for (auto& b : blocks) b.expected = (int)block.x;
+    cluster = Barrier{};
+    cluster.expected = (int)n;
     // $EMU_SCHEDULE_SEED: run the runnable threads in a pseudo-random order instead of
     // first come first served (a kernel whose result depends on the order is racy).
     static const char* seed_text = std::getenv("EMU_SCHEDULE_SEED");
@@ -239,14 +247,30 @@ void emu_yield() {
     to_scheduler();
 }
 
-void* emu_shared_block(const void* key, unsigned size) {
-    auto& slot = shared[{key, blockIdx.x}];
-    if (!slot) {
+static void* shared_of(const void* key, unsigned size, unsigned block) {
+    Slot& slot = shared[{key, block}];
+    if (!slot.mem) {
         const size_t words = (size + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t);
-        slot.reset(new std::max_align_t[words]);
-        std::memset(slot.get(), 0xff, words * sizeof(std::max_align_t));  // NaN: unset
+        slot.mem.reset(new std::max_align_t[words]);
+        slot.size = size;
+        std::memset(slot.mem.get(), 0xff, words * sizeof(std::max_align_t));  // NaN: unset
     }
-    return slot.get();
+    return slot.mem.get();
+}
+
+void* emu_shared_block(const void* key, unsigned size) { return shared_of(key, size, blockIdx.x); }
+
+void emu_cluster_sync() { arrive(cluster); }
+
+void* emu_cluster_map(const void* p, unsigned rank) {
+    if (rank >= gridDim.x) fail("a cluster rank past the launch");
+    const char* c = static_cast<const char*>(p);
+    for (auto& [k, slot] : shared) {
+        const char* base = reinterpret_cast<const char*>(slot.mem.get());
+        if (k.second == blockIdx.x && c >= base && c < base + slot.size)
+            return static_cast<char*>(shared_of(k.first, slot.size, rank)) + (c - base);
+    }
+    fail("cluster_map of an address outside this block's shared memory");
 }
 
 // --- what fake/cupy calls -------------------------------------------------------------------

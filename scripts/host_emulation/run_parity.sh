@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The CUDA engine's stream and resident kernels without a GPU (build.sh, fake/cupy):
+# The CUDA engine's fused, resident and cluster kernels without a GPU (build.sh, fake/cupy):
 # tests/test_cuda_parity.py's GPU tests against the CPU engine, bit for bit, on the
 # small grids (every CUDA thread is a fiber on one core: the big grids take too long),
 # without the Ctrl-C tests (they time a real GPU); then fuzz_parity.py (random call
@@ -21,6 +21,9 @@ cd "$repo"
 export SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
+# A card that refuses clusters of more than 8 blocks: the engine takes a portable shape.
+EMU_PORTABLE_CLUSTERS=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
+    -k "parity_with_cpu and 37x53 or name_the_kernel"
 # Graph captures depend on the host code alone: the recapture test in smoke mode.
 SOFTBODY_HOST_SMOKE=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py -k recaptures
 python "$here/fuzz_parity.py"

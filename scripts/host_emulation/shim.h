@@ -7,7 +7,8 @@
 // __syncthreads waits for every thread of the block that has not exited, __shared__
 // variables exist once per block (build.sh rewrites their declarations into
 // emu_shared<>() calls), every block of a launch runs concurrently (the resident
-// kernel's grid barrier spins in __nanosleep, which lets the others run), and atomics
+// kernel's grid barrier spins in __nanosleep, which lets the others run; a launch is one
+// thread-block cluster, its barrier a barrier of every thread), and atomics
 // are plain read-modify-writes (nothing runs between a fiber's yields). Races between
 // threads, memory ordering and timing are not emulated.
 #include <cmath>
@@ -36,6 +37,15 @@ float emu_shfl(unsigned mask, float v, int src_lane_delta, int up);
 void emu_syncthreads();
 void emu_yield();
 void* emu_shared_block(const void* key, unsigned size);  // this block's copy of a variable
+void emu_cluster_sync();
+void* emu_cluster_map(const void* p, unsigned rank);  // block rank's copy of *p's variable
+#define SOFTBODY_EMULATED 1
+inline unsigned int cluster_rank() { return blockIdx.x; }
+inline void cluster_sync() { emu_cluster_sync(); }
+template <class T> inline T* cluster_map(T* p, unsigned rank) {
+    return static_cast<T*>(emu_cluster_map(p, rank));
+}
+inline void __trap() { __builtin_trap(); }
 inline float __shfl_down_sync(unsigned m, float v, int d) { return emu_shfl(m, v, d, 0); }
 inline float __shfl_up_sync(unsigned m, float v, int d) { return emu_shfl(m, v, d, 1); }
 inline void __syncthreads() { emu_syncthreads(); }

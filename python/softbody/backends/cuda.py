@@ -51,6 +51,9 @@ from . import cuda_loader
 INSTALL_HINT = "pip install 'softbody[cuda]' (CUDA 12 drivers) or 'softbody[cuda13]' (CUDA 13)"
 #: Most steps one captured graph holds; the host reads the status word once per graph.
 CHUNK_STEPS = 1024
+#: CU_FUNC_ATTRIBUTE_NON_PORTABLE_CLUSTER_SIZE_ALLOWED: a kernel may launch clusters
+#: larger than cuda_loader.PORTABLE_CLUSTER.
+NON_PORTABLE_CLUSTER_ATTRIBUTE = 14
 #: Most steps one resident launch runs (the host checks for divergence in between).
 RESIDENT_CHUNK = 1 << 16
 #: Captured graphs kept per engine (least recently used dropped first): room for every
@@ -211,8 +214,20 @@ def first_divergence(ops: tuple[Op, ...], status: np.ndarray) -> tuple[int, int]
     return j, int(hits[0]) if hits.size else 0
 
 
-def resident_shape(rows: int, cols: int, multiprocessors: int) -> cuda_loader.ResidentShape | None:
-    """The first resident tile that covers the grid with at most one block per SM."""
+def resident_shape(
+    rows: int,
+    cols: int,
+    multiprocessors: int,
+    capability: int = 0,
+    max_cluster: int = 1 << 30,
+) -> cuda_loader.ResidentShape | cuda_loader.ClusterShape | None:
+    """The first cluster shape of at most ``max_cluster`` blocks that holds the grid
+    (where the card has clusters), else the first resident tile that covers it with at
+    most one block per SM."""
+    if capability >= cuda_loader.CLUSTER_CAPABILITY:
+        for cluster in cuda_loader.CLUSTER_SHAPES:
+            if cluster.blocks <= max_cluster and cluster.fits(rows, cols):
+                return cluster
     for shape in cuda_loader.RESIDENT_SHAPES:
         if -(-rows // shape.ty) * -(-cols // shape.tx) <= multiprocessors:
             return shape
@@ -255,7 +270,12 @@ class CudaEngine:
         shape = (
             None
             if steps_per_pass is not None or self._extended
-            else resident_shape(cfg.rows, cfg.cols, int(props["multiProcessorCount"]))
+            else resident_shape(
+                cfg.rows,
+                cfg.cols,
+                int(props["multiProcessorCount"]),
+                int(self._device.compute_capability),
+            )
         )
         self._resident = shape
         self._graph_depth = steps_per_pass or cuda_loader.default_depth(cfg.rows, cfg.cols, mode)
@@ -616,7 +636,7 @@ class CudaEngine:
                     launch = ((-(-rows * cols // block), 1, 1), (block, 1, 1))
                     seg = 0  # (unused)
                 else:  # a warp per strip and segment
-                    f = cuda_loader.fused_launch(rows, cols, op.steps)
+                    f = cuda_loader.fused_launch(rows, cols, op.steps, self._mode)
                     owned = 32 * f.points_per_lane - 2 * op.steps
                     seg = f.segment_rows
                     warps = -(-cols // owned) * -(-rows // seg)
@@ -663,8 +683,39 @@ class CudaEngine:
         self._set_control(step0, consts, (self._prev, self._cur, free[0], free[1]))
         self._status.fill(0)
         self._status[1:2].fill(_NO_STEP)
-        self._barrier.fill(0)
         bufs = self._bufs
+        if isinstance(shape, cuda_loader.ClusterShape):
+            try:
+                self._kernels[("resident", ext)](
+                    (shape.blocks, 1, 1),
+                    (shape.threads, 1, 1),
+                    (
+                        self._phys,
+                        bufs[self._prev],
+                        bufs[self._cur],
+                        bufs[a[0]],
+                        bufs[a[1]],
+                        self._specials,
+                        self._ctrl,
+                        np.int64(m),
+                        self._status,
+                    ),
+                )
+            except self._cp.cuda.driver.CUDADriverError:
+                if shape.blocks <= cuda_loader.PORTABLE_CLUSTER:
+                    raise
+                # The card cannot schedule the cluster (nothing ran): a portable shape.
+                self._portable_clusters_only()
+                module = cuda_loader.load_module(self._mode, self._device.id)
+                self._kernels.update(self._resident_kernels(module))
+                return self._advance_resident(m, step0, consts, ext)
+            status = self._read_status()
+            if int(status[0]):
+                bad = int(status[1])
+                return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
+            self._prev, self._cur = a
+            return m
+        self._barrier.fill(0)
         blocks = -(-cols // shape.tx) * -(-rows // shape.ty)
         self._kernels[("resident", ext)](
             (blocks, 1, 1),
@@ -800,16 +851,58 @@ class CudaEngine:
                 kernels[("point", ext, vel)] = get(cuda_loader.point_name(ext, vel))
             for k, p in cuda_loader.FUSED_SHAPES:
                 kernels[("fused", k, p, ext)] = get(cuda_loader.fused_name(k, p, ext))
-        for shape in cuda_loader.RESIDENT_SHAPES:
-            for ext in (False, True):
-                if shape == self._resident:
-                    kernels[("resident", ext)] = get(cuda_loader.resident_name(shape, ext))
+        kernels.update(self._resident_kernels(module))
         return kernels
+
+    def _resident_kernels(self, module) -> dict:
+        """The resident shape's two kernels; a cluster larger than the portable size is
+        allowed it, or, where the card refuses, the engine takes a portable shape."""
+        shape = self._resident
+        if shape is None:
+            return {}
+        if not isinstance(shape, cuda_loader.ClusterShape):
+            return {
+                ("resident", ext): module.get_function(cuda_loader.resident_name(shape, ext))
+                for ext in (False, True)
+            }
+        kernels = {
+            ("resident", ext): module.get_function(cuda_loader.cluster_name(shape, ext))
+            for ext in (False, True)
+        }
+        if shape.blocks > cuda_loader.PORTABLE_CLUSTER:
+            try:
+                for k in kernels.values():
+                    self._cp.cuda.driver.funcSetAttribute(
+                        k.kernel.ptr, NON_PORTABLE_CLUSTER_ATTRIBUTE, 1
+                    )
+            except self._cp.cuda.driver.CUDADriverError:
+                self._portable_clusters_only()
+                return self._resident_kernels(module)
+        return kernels
+
+    def _portable_clusters_only(self) -> None:
+        """The card refused a non-portable cluster: the next shape that needs none."""
+        rows, cols = self._shape[:2]
+        props = self._cp.cuda.runtime.getDeviceProperties(self._device.id)
+        self._resident = resident_shape(
+            rows,
+            cols,
+            int(props["multiProcessorCount"]),
+            int(self._device.compute_capability),
+            cuda_loader.PORTABLE_CLUSTER,
+        )
+        # A grid a cluster holds fits the card's tiles too, so one of them is taken.
+        assert self._resident is not None
+        self._steps_per_pass = self._resident.depth
 
     def __repr__(self) -> str:
         path = {
             "extended": "extended step, one launch per step, exact",
-            "resident": f"resident, {self._steps_per_pass} steps per pass",
+            "resident": (
+                f"resident, one cluster of {self._resident.blocks} blocks"
+                if isinstance(self._resident, cuda_loader.ClusterShape)
+                else f"resident, {self._steps_per_pass} steps per pass"
+            ),
             "per-mass": "one thread per mass, one launch per step",
             "fused": f"graphs of {self._steps_per_pass}-step launches",
         }[self.kernel]

@@ -68,7 +68,23 @@ class ResidentShape:
     threads: int
 
 
-# The tables below come from scripts/gpu_tune.py's sweep on an H100 (its JSON is in
+@dataclass(frozen=True)
+class ClusterShape:
+    """cluster_kernel's blocks (one cluster), threads per block, points per thread and
+    widest grid. One step per barrier."""
+
+    blocks: int
+    threads: int
+    per_thread: int
+    max_cols: int
+    depth: int = 1
+
+    def fits(self, rows: int, cols: int) -> bool:
+        band = -(-rows // self.blocks)
+        return cols <= self.max_cols and band * cols <= self.threads * self.per_thread
+
+
+# The tables below are chosen from scripts/gpu_tune.py's sweeps (their JSON is in
 # benches/results/, the choice explained in docs/gpu-design.md).
 
 #: fused_kernel's instantiations: (steps per launch, columns per lane) -> warps per block.
@@ -76,18 +92,22 @@ class ResidentShape:
 FUSED_SHAPES: dict[tuple[int, int], int] = {(2, 1): 4, (4, 1): 4, (4, 2): 4, (6, 2): 4, (8, 2): 4}
 #: steps_per_pass values the CUDA engine accepts.
 STEPS_PER_PASS: tuple[int, ...] = (1, *sorted({k for k, _ in FUSED_SHAPES}))
-#: Up to this many points a 4-step launch gives each lane one column (more strips, so
-#: more warps for a small grid); above it two.
-ONE_COLUMN_POINTS = 1 << 20
-#: Up to this many points each warp sweeps SHORT_SEGMENT rows (enough warps to fill
-#: the card), above it LONG_SEGMENT (less of its work is halo).
-SHORT_SEGMENT_POINTS = 1 << 22
-SHORT_SEGMENT, LONG_SEGMENT = 32, 128
+#: Up to this many points a 4-step launch gives each lane one column, per mode (more
+#: strips, so more warps for a small grid; exact arithmetic keeps more values live, and
+#: two columns a lane then cost more than they save at every size); above it two.
+ONE_COLUMN_POINTS = {"parity": 1 << 62, "fast": 1 << 20}
+#: Rows each warp sweeps, per mode: (most points, segment rows), first fit. Short
+#: segments give a small grid enough warps to fill the card; long ones spend less of a
+#: big grid's work on the halo.
+SEGMENT_ROWS: dict[str, tuple[tuple[int, int], ...]] = {
+    "parity": ((1 << 20, 32), (1 << 24, 64), (1 << 62, 128)),
+    "fast": ((1 << 22, 32), (1 << 62, 128)),
+}
 #: steps_per_pass when none is asked for and the grid is not resident, per mode:
 #: (most points, steps per launch), first fit.
 DEFAULT_DEPTH: dict[str, tuple[tuple[int, int], ...]] = {
     "parity": ((1 << 62, 4),),
-    "fast": ((1 << 24, 4), (1 << 62, 6)),
+    "fast": ((1 << 62, 4),),
 }
 #: The resident kernel's shapes, in order of preference: a grid runs resident with the
 #: first whose tiles need no more blocks than the card has multiprocessors.
@@ -98,11 +118,26 @@ RESIDENT_SHAPES: tuple[ResidentShape, ...] = (
 )
 
 
-def fused_launch(rows: int, cols: int, k: int) -> FusedLaunch:
+#: The cluster kernel's shapes (compute capability 9.0 and later), in order of
+#: preference: a grid runs in one cluster with the first that holds it, else resident.
+#: Clusters of more than PORTABLE_CLUSTER blocks are "non-portable": a card may refuse
+#: them, and the engine then takes the next shape that is portable.
+CLUSTER_SHAPES: tuple[ClusterShape, ...] = (
+    ClusterShape(16, 256, 1, 128),
+    ClusterShape(16, 1024, 1, 256),
+    ClusterShape(8, 512, 1, 128),
+)
+#: The oldest compute capability with thread-block clusters.
+CLUSTER_CAPABILITY = 90
+#: The cluster size every such card launches.
+PORTABLE_CLUSTER = 8
+
+
+def fused_launch(rows: int, cols: int, k: int, mode: str = "parity") -> FusedLaunch:
     """How fused_kernel runs k steps per launch on a rows x cols grid."""
     points = rows * cols
-    p = 1 if k == 2 or (k == 4 and points <= ONE_COLUMN_POINTS) else 2
-    seg = SHORT_SEGMENT if points <= SHORT_SEGMENT_POINTS else LONG_SEGMENT
+    p = 1 if k == 2 or (k == 4 and points <= ONE_COLUMN_POINTS[mode]) else 2
+    seg = next(rows_ for most, rows_ in SEGMENT_ROWS[mode] if points <= most)
     return FusedLaunch(k, p, FUSED_SHAPES[(k, p)], seg)
 
 
@@ -162,6 +197,13 @@ def resident_name(shape: ResidentShape, ext: bool) -> str:
     )
 
 
+def cluster_name(shape: ClusterShape, ext: bool) -> str:
+    return (
+        f"softbody::cluster_kernel<{shape.blocks}, {shape.threads}, {shape.per_thread}, "
+        f"{shape.max_cols}, {_BOOL[ext]}>"
+    )
+
+
 VELOCITY_KERNEL = "softbody::velocity_kernel"
 CONTROL_KERNEL = "softbody::set_control"
 
@@ -175,6 +217,8 @@ def kernel_names() -> tuple[str, ...]:
         names.append(fused_name(k, p, ext))
     for shape, ext in itertools.product(RESIDENT_SHAPES, (False, True)):
         names.append(resident_name(shape, ext))
+    for shape, ext in itertools.product(CLUSTER_SHAPES, (False, True)):
+        names.append(cluster_name(shape, ext))
     return tuple(names)
 
 

@@ -201,8 +201,18 @@ def _arg_bytes(a):
     raise TypeError(f"kernel argument of type {type(a).__name__}: pass NumPy scalars")
 
 
+class CUDADriverError(RuntimeError):
+    pass
+
+
+def _func_set_attribute(ptr, attribute, value):
+    # $EMU_PORTABLE_CLUSTERS=1: a card that refuses clusters of more than 8 blocks.
+    if attribute == 14 and os.environ.get("EMU_PORTABLE_CLUSTERS"):
+        raise CUDADriverError("CUDA_ERROR_NOT_SUPPORTED: non-portable cluster size")
+
+
 class _Kernel:
-    kernel = None
+    kernel = types.SimpleNamespace(ptr=0)  # the CUfunction (nothing to point at here)
     num_regs = 0  # what CuPy's RawKernel reports (nothing to report here)
     local_size_bytes = 0
 
@@ -218,7 +228,7 @@ class _Kernel:
     def __call__(self, grid, block, args):
         _check_args(self.name, grid, block, args)
         smoke = os.environ.get("SOFTBODY_HOST_SMOKE")
-        stepping = ("point_kernel", "fused_kernel", "resident_kernel")
+        stepping = ("point_kernel", "fused_kernel", "resident_kernel", "cluster_kernel")
         if smoke and any(k in self.name for k in stepping):
             return  # smoke mode: the host code runs, these kernels do nothing
         assert len(args) == len(self.sizes), (self.name, len(args), self.sizes)
@@ -297,4 +307,7 @@ cuda = types.SimpleNamespace(
         driverGetVersion=lambda: 12090,
     ),
     nvrtc=types.SimpleNamespace(getVersion=lambda: (12, 9)),
+    driver=types.SimpleNamespace(
+        CUDADriverError=CUDADriverError, funcSetAttribute=_func_set_attribute
+    ),
 )
