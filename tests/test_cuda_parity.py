@@ -413,6 +413,12 @@ def test_resident_path_takes_grids_that_fit_the_card():
         cuda_loader.RESIDENT_SHAPES
     )
     assert cuda.resident_shape(256, 256, 132, cap) in cuda_loader.RESIDENT_SHAPES
+    # Where a cluster and tiles both fit, the engine times both (resident_shapes gives
+    # the two); big grids have neither.
+    both = cuda.resident_shapes(64, 64, 132, cap)
+    assert [type(s) for s in both] == [cuda_loader.ClusterShape, cuda_loader.ResidentShape]
+    assert cuda.resident_shapes(64, 64, 132) == [cuda_loader.RESIDENT_SHAPES[0]]
+    assert cuda.resident_shapes(1024, 1024, 132, cap) == []
     for shape in cuda_loader.CLUSTER_SHAPES:  # a band of one row, then too wide or too long
         width = min(shape.max_cols, shape.threads * shape.per_thread)
         assert shape.fits(shape.blocks, width)
@@ -423,7 +429,7 @@ def test_resident_path_takes_grids_that_fit_the_card():
 def _one_shape(monkeypatch, shape) -> None:
     """Every engine made after this runs small grids with ``shape`` (the kernel tables
     stay, so the compiled module is the same)."""
-    monkeypatch.setattr(cuda, "resident_shape", lambda *args, **kwargs: shape)
+    monkeypatch.setattr(cuda, "resident_shapes", lambda *args, **kwargs: [shape])
 
 
 RESIDENT_VARIANTS = [*cuda_loader.CLUSTER_SHAPES, *cuda_loader.RESIDENT_SHAPES]
@@ -486,8 +492,17 @@ def test_engines_name_the_kernel_that_runs():
     cfg = softbody.Config(rows=40, cols=40)
     resident = softbody.Simulation(cfg, backend="cuda").engine
     assert resident.kernel == "resident"
-    if int(resident._device.compute_capability) >= cuda_loader.CLUSTER_CAPABILITY:
-        assert "one cluster of" in repr(resident)
+    # Where a cluster and tiles both fit (and the card takes the cluster's size), the
+    # engine timed both and took the faster.
+    capability = int(resident._device.compute_capability)
+    candidates = cuda.resident_shapes(40, 40, resident._multiprocessors, capability)
+    assert resident._resident in candidates
+    times = resident.resident_times
+    assert len(times) in (0, 2) and set(times) <= set(candidates)
+    if times:
+        assert resident._resident == min(times, key=times.__getitem__)
+    cluster = isinstance(resident._resident, cuda_loader.ClusterShape)
+    assert ("one cluster of" in repr(resident)) == cluster
     per_mass = softbody.Simulation(cfg, backend="cuda", steps_per_pass=1)
     assert per_mass.engine.kernel == "per-mass" and "one thread per mass" in repr(per_mass.engine)
     assert softbody.Simulation(cfg, backend="cuda", steps_per_pass=4).engine.kernel == "fused"

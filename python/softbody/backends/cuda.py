@@ -214,24 +214,50 @@ def first_divergence(ops: tuple[Op, ...], status: np.ndarray) -> tuple[int, int]
     return j, int(hits[0]) if hits.size else 0
 
 
+ResidentKind = cuda_loader.ResidentShape | cuda_loader.ClusterShape
+
+
+def resident_shapes(
+    rows: int,
+    cols: int,
+    multiprocessors: int,
+    capability: int = 0,
+    max_cluster: int = 1 << 30,
+) -> list[ResidentKind]:
+    """The one-launch shapes a grid may run with: the first cluster shape of at most
+    ``max_cluster`` blocks that holds it (where the card has clusters), and the first
+    resident tile that covers it with at most one block per SM. Empty for big grids."""
+    out: list[ResidentKind] = []
+    if capability >= cuda_loader.CLUSTER_CAPABILITY:
+        fit = [
+            c for c in cuda_loader.CLUSTER_SHAPES if c.blocks <= max_cluster and c.fits(rows, cols)
+        ]
+        out += fit[:1]
+    tiles = [
+        t
+        for t in cuda_loader.RESIDENT_SHAPES
+        if -(-rows // t.ty) * -(-cols // t.tx) <= multiprocessors
+    ]
+    return out + tiles[:1]
+
+
 def resident_shape(
     rows: int,
     cols: int,
     multiprocessors: int,
     capability: int = 0,
     max_cluster: int = 1 << 30,
-) -> cuda_loader.ResidentShape | cuda_loader.ClusterShape | None:
-    """The first cluster shape of at most ``max_cluster`` blocks that holds the grid
-    (where the card has clusters), else the first resident tile that covers it with at
-    most one block per SM."""
-    if capability >= cuda_loader.CLUSTER_CAPABILITY:
-        for cluster in cuda_loader.CLUSTER_SHAPES:
-            if cluster.blocks <= max_cluster and cluster.fits(rows, cols):
-                return cluster
-    for shape in cuda_loader.RESIDENT_SHAPES:
-        if -(-rows // shape.ty) * -(-cols // shape.tx) <= multiprocessors:
-            return shape
-    return None
+) -> ResidentKind | None:
+    """The first of resident_shapes(), or None."""
+    shapes = resident_shapes(rows, cols, multiprocessors, capability, max_cluster)
+    return shapes[0] if shapes else None
+
+
+#: Seconds of CHOICE_STEPS steps of each one-launch shape a (device, grid, mode) could
+#: take, where it had two to choose from.
+_RESIDENT_TIMES: dict[tuple, dict[ResidentKind, float]] = {}
+#: Steps of the launch that times each candidate shape.
+CHOICE_STEPS = 32
 
 
 # --- the engine -------------------------------------------------------------------------------
@@ -267,17 +293,21 @@ class CudaEngine:
         props = cupy.cuda.runtime.getDeviceProperties(self._device.id)
         name = props["name"]
         self._device_name = name.decode() if isinstance(name, bytes) else str(name)
-        shape = (
-            None
+        self._multiprocessors = int(props["multiProcessorCount"])
+        candidates = (
+            []
             if steps_per_pass is not None or self._extended
-            else resident_shape(
+            else resident_shapes(
                 cfg.rows,
                 cfg.cols,
-                int(props["multiProcessorCount"]),
+                self._multiprocessors,
                 int(self._device.compute_capability),
             )
         )
-        self._resident = shape
+        shape = candidates[0] if candidates else None
+        self._resident: ResidentKind | None = shape
+        #: Seconds the candidate one-launch shapes took when timed (empty: not timed).
+        self.resident_times: dict[ResidentKind, float] = {}
         self._graph_depth = steps_per_pass or cuda_loader.default_depth(cfg.rows, cfg.cols, mode)
         self._steps_per_pass = (
             1 if self._extended else shape.depth if shape is not None else self._graph_depth
@@ -335,6 +365,8 @@ class CudaEngine:
         self._rebuild_specials()
         self.set_state(positions, velocities)
         self.set_pinned(pinned)
+        if candidates:
+            self._take_resident(candidates)
 
     # --- what it is -------------------------------------------------------------------
     @property
@@ -681,33 +713,22 @@ class CudaEngine:
         free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
         a, b = (free[0], free[1]), (free[2], free[3])
         self._set_control(step0, consts, (self._prev, self._cur, free[0], free[1]))
-        self._status.fill(0)
-        self._status[1:2].fill(_NO_STEP)
-        bufs = self._bufs
         if isinstance(shape, cuda_loader.ClusterShape):
             try:
-                self._kernels[("resident", ext)](
-                    (shape.blocks, 1, 1),
-                    (shape.threads, 1, 1),
-                    (
-                        self._phys,
-                        bufs[self._prev],
-                        bufs[self._cur],
-                        bufs[a[0]],
-                        bufs[a[1]],
-                        self._specials,
-                        self._ctrl,
-                        np.int64(m),
-                        self._status,
-                    ),
-                )
+                self._launch_resident(m, ext)
             except self._cp.cuda.driver.CUDADriverError:
                 if shape.blocks <= cuda_loader.PORTABLE_CLUSTER:
                     raise
                 # The card cannot schedule the cluster (nothing ran): a portable shape.
-                self._portable_clusters_only()
-                module = cuda_loader.load_module(self._mode, self._device.id)
-                self._kernels.update(self._resident_kernels(module))
+                self._take_resident(
+                    resident_shapes(
+                        rows,
+                        cols,
+                        self._multiprocessors,
+                        int(self._device.compute_capability),
+                        cuda_loader.PORTABLE_CLUSTER,
+                    )
+                )
                 return self._advance_resident(m, step0, consts, ext)
             status = self._read_status()
             if int(status[0]):
@@ -715,26 +736,7 @@ class CudaEngine:
                 return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
             self._prev, self._cur = a
             return m
-        self._barrier.fill(0)
-        blocks = -(-cols // shape.tx) * -(-rows // shape.ty)
-        self._kernels[("resident", ext)](
-            (blocks, 1, 1),
-            (shape.threads, 1, 1),
-            (
-                self._phys,
-                bufs[self._prev],
-                bufs[self._cur],
-                bufs[a[0]],
-                bufs[a[1]],
-                bufs[b[0]],
-                bufs[b[1]],
-                self._specials,
-                self._ctrl,
-                np.int64(m),
-                self._status,
-                self._barrier,
-            ),
-        )
+        self._launch_resident(m, ext)
         status = self._read_status()
         if int(status[2]):
             # A block never reached the barrier (the card is shared?): the input is
@@ -757,6 +759,41 @@ class CudaEngine:
         last_pass = (m + shape.depth - 1) // shape.depth - 1
         self._prev, self._cur = a if last_pass % 2 == 0 else b
         return m
+
+    def _launch_resident(self, m: int, ext: bool) -> None:
+        """One launch of the resident shape for m steps, from (prev, cur) into the free
+        buffers: the cluster kernel writes the first free pair, the tiles ping-pong
+        between the first and the second; the status words are reset first."""
+        shape = self._resident
+        assert shape is not None
+        rows, cols = self._shape[:2]
+        bufs = self._bufs
+        free = [b for b in range(len(bufs)) if b not in (self._prev, self._cur)]
+        self._status.fill(0)
+        self._status[1:2].fill(_NO_STEP)
+        inputs = (self._phys, bufs[self._prev], bufs[self._cur], bufs[free[0]], bufs[free[1]])
+        if isinstance(shape, cuda_loader.ClusterShape):
+            self._kernels[("resident", ext)](
+                (shape.blocks, 1, 1),
+                (shape.threads, 1, 1),
+                (*inputs, self._specials, self._ctrl, np.int64(m), self._status),
+            )
+            return
+        self._barrier.fill(0)
+        self._kernels[("resident", ext)](
+            (-(-cols // shape.tx) * -(-rows // shape.ty), 1, 1),
+            (shape.threads, 1, 1),
+            (
+                *inputs,
+                bufs[free[2]],
+                bufs[free[3]],
+                self._specials,
+                self._ctrl,
+                np.int64(m),
+                self._status,
+                self._barrier,
+            ),
+        )
 
     # --- the extended step ----------------------------------------------------------------
     def _step_extended(
@@ -851,49 +888,76 @@ class CudaEngine:
                 kernels[("point", ext, vel)] = get(cuda_loader.point_name(ext, vel))
             for k, p in cuda_loader.FUSED_SHAPES:
                 kernels[("fused", k, p, ext)] = get(cuda_loader.fused_name(k, p, ext))
-        kernels.update(self._resident_kernels(module))
         return kernels
 
-    def _resident_kernels(self, module) -> dict:
-        """The resident shape's two kernels; a cluster larger than the portable size is
-        allowed it, or, where the card refuses, the engine takes a portable shape."""
-        shape = self._resident
-        if shape is None:
-            return {}
-        if not isinstance(shape, cuda_loader.ClusterShape):
-            return {
-                ("resident", ext): module.get_function(cuda_loader.resident_name(shape, ext))
-                for ext in (False, True)
-            }
-        kernels = {
-            ("resident", ext): module.get_function(cuda_loader.cluster_name(shape, ext))
+    def _resident_kernels(self, shape: ResidentKind) -> dict | None:
+        """A one-launch shape's two kernels (random force off, on); None where the card
+        refuses the cluster size (more blocks than the portable size)."""
+        module = cuda_loader.load_module(self._mode, self._device.id)
+        names = [
+            cuda_loader.cluster_name(shape, ext)
+            if isinstance(shape, cuda_loader.ClusterShape)
+            else cuda_loader.resident_name(shape, ext)
             for ext in (False, True)
+        ]
+        kernels = {
+            ("resident", ext): module.get_function(n)
+            for ext, n in zip((False, True), names, strict=True)
         }
-        if shape.blocks > cuda_loader.PORTABLE_CLUSTER:
+        if (
+            isinstance(shape, cuda_loader.ClusterShape)
+            and shape.blocks > cuda_loader.PORTABLE_CLUSTER
+        ):
             try:
                 for k in kernels.values():
                     self._cp.cuda.driver.funcSetAttribute(
                         k.kernel.ptr, NON_PORTABLE_CLUSTER_ATTRIBUTE, 1
                     )
             except self._cp.cuda.driver.CUDADriverError:
-                self._portable_clusters_only()
-                return self._resident_kernels(module)
+                return None
         return kernels
 
-    def _portable_clusters_only(self) -> None:
-        """The card refused a non-portable cluster: the next shape that needs none."""
+    def _take_resident(self, candidates: list[ResidentKind]) -> None:
+        """Runs small grids with the fastest of ``candidates`` on this card: where there
+        are two (a cluster and tiles), each is timed once per device, grid and mode for
+        CHOICE_STEPS steps from the current state (all of them give the same bits; which
+        is faster differs between cards of one architecture)."""
+        usable = dict((s, k) for s in candidates if (k := self._resident_kernels(s)) is not None)
         rows, cols = self._shape[:2]
-        props = self._cp.cuda.runtime.getDeviceProperties(self._device.id)
-        self._resident = resident_shape(
-            rows,
-            cols,
-            int(props["multiProcessorCount"]),
-            int(self._device.compute_capability),
-            cuda_loader.PORTABLE_CLUSTER,
-        )
-        # A grid a cluster holds fits the card's tiles too, so one of them is taken.
-        assert self._resident is not None
-        self._steps_per_pass = self._resident.depth
+        key = (self._device.id, self._device_name, rows, cols, self._mode, tuple(usable))
+        times = _RESIDENT_TIMES.get(key, {})
+        if len(usable) > 1 and not times:
+            for shape, kernels in usable.items():
+                self._kernels.update(kernels)
+                self._resident = shape
+                try:
+                    times[shape] = self._time_resident(CHOICE_STEPS)
+                except self._cp.cuda.driver.CUDADriverError:
+                    continue  # the card cannot schedule it
+            _RESIDENT_TIMES[key] = times
+        self.resident_times = dict(times)
+        ranked = sorted(times, key=times.__getitem__) + list(usable)
+        best = ranked[0] if ranked else None
+        self._resident = best
+        self._kernels.update(usable[best] if best is not None else {})
+        self._steps_per_pass = best.depth if best is not None else self._graph_depth
+
+    def _time_resident(self, m: int) -> float:
+        """Seconds of one launch of m steps of the current resident shape from the
+        current state, after a one-step warm-up; the state is left as it was."""
+        cp = self._cp
+        consts = self._constants(True, 0.0)
+        free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
+        start, end = cp.cuda.Event(), cp.cuda.Event()
+        with self._device, self._stream:
+            self._set_control(0, consts, (self._prev, self._cur, free[0], free[1]))
+            self._launch_resident(1, False)
+            start.record(self._stream)
+            self._launch_resident(m, False)
+            end.record(self._stream)
+            end.synchronize()
+            self._status.fill(0)
+        return cp.cuda.get_elapsed_time(start, end)
 
     def __repr__(self) -> str:
         path = {
