@@ -253,11 +253,14 @@ def resident_shape(
     return shapes[0] if shapes else None
 
 
-#: Seconds of CHOICE_STEPS steps of each one-launch shape a (device, grid, mode) could
-#: take, where it had two to choose from.
+#: Seconds per step of each one-launch shape a (device, grid, mode) could take, where it
+#: had two to choose from.
 _RESIDENT_TIMES: dict[tuple, dict[ResidentKind, float]] = {}
-#: Steps of the launch that times each candidate shape.
-CHOICE_STEPS = 32
+#: How long each timed launch of a candidate shape lasts (about), and how many rounds
+#: time every candidate in turn (the best round counts: the card's clock may still be
+#: rising during the first).
+CHOICE_SECONDS = 5e-4
+CHOICE_ROUNDS = 3
 
 
 # --- the engine -------------------------------------------------------------------------------
@@ -306,7 +309,7 @@ class CudaEngine:
         )
         shape = candidates[0] if candidates else None
         self._resident: ResidentKind | None = shape
-        #: Seconds the candidate one-launch shapes took when timed (empty: not timed).
+        #: Seconds per step the candidate one-launch shapes took (empty: not timed).
         self.resident_times: dict[ResidentKind, float] = {}
         self._graph_depth = steps_per_pass or cuda_loader.default_depth(cfg.rows, cfg.cols, mode)
         self._steps_per_pass = (
@@ -919,21 +922,27 @@ class CudaEngine:
 
     def _take_resident(self, candidates: list[ResidentKind]) -> None:
         """Runs small grids with the fastest of ``candidates`` on this card: where there
-        are two (a cluster and tiles), each is timed once per device, grid and mode for
-        CHOICE_STEPS steps from the current state (all of them give the same bits; which
-        is faster differs between cards of one architecture)."""
+        are two (a cluster and tiles), both are timed once per device, grid and mode from
+        the current state, in turns, for CHOICE_ROUNDS rounds of launches of about
+        CHOICE_SECONDS (all of them give the same bits; which is faster differs between
+        cards of one architecture)."""
         usable = dict((s, k) for s in candidates if (k := self._resident_kernels(s)) is not None)
         rows, cols = self._shape[:2]
         key = (self._device.id, self._device_name, rows, cols, self._mode, tuple(usable))
         times = _RESIDENT_TIMES.get(key, {})
         if len(usable) > 1 and not times:
-            for shape, kernels in usable.items():
-                self._kernels.update(kernels)
-                self._resident = shape
-                try:
-                    times[shape] = self._time_resident(CHOICE_STEPS)
-                except self._cp.cuda.driver.CUDADriverError:
-                    continue  # the card cannot schedule it
+            steps = 8  # the first round's length, then enough for CHOICE_SECONDS
+            for _ in range(CHOICE_ROUNDS + 1):
+                for shape, kernels in usable.items():
+                    self._kernels.update(kernels)
+                    self._resident = shape
+                    try:
+                        t = self._time_resident(steps) / steps
+                    except self._cp.cuda.driver.CUDADriverError:
+                        continue  # the card cannot schedule it
+                    times[shape] = min(t, times.get(shape, t))
+                if times:
+                    steps = int(min(1024, max(8, CHOICE_SECONDS / min(times.values()))))
             _RESIDENT_TIMES[key] = times
         self.resident_times = dict(times)
         ranked = sorted(times, key=times.__getitem__) + list(usable)
@@ -944,7 +953,8 @@ class CudaEngine:
 
     def _time_resident(self, m: int) -> float:
         """Seconds of one launch of m steps of the current resident shape from the
-        current state, after a one-step warm-up; the state is left as it was."""
+        current state (CUDA events), after a one-step warm-up; the state is left as it
+        was."""
         cp = self._cp
         consts = self._constants(True, 0.0)
         free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
@@ -957,7 +967,7 @@ class CudaEngine:
             end.record(self._stream)
             end.synchronize()
             self._status.fill(0)
-        return cp.cuda.get_elapsed_time(start, end)
+        return cp.cuda.get_elapsed_time(start, end) / 1e3  # ms
 
     def __repr__(self) -> str:
         path = {
