@@ -51,11 +51,11 @@ namespace softbody {
 struct Phys {
     unsigned long long seed;
     int rows, cols;
-    float dt;             // v -> displacement for the first step after a state was set
-    float gain;           // dt^2 / (2 m): user force (N) -> displacement
-    float spring_gain;    // spring_coeff * gain
+    float dt;           // v -> displacement for the first step after a state was set
+    float gain;         // dt^2 / (2 m): user force (N) -> displacement
+    float spring_gain;  // spring_coeff * gain
     float rest_length;
-    float neg_damp_gain;  // -damping_coeff * dt / (2 m)
+    float neg_damp_gain;         // -damping_coeff * dt / (2 m)
     float neg_spring_gain_rest;  // -spring_coeff * rest_length * gain
 };
 static_assert(sizeof(Phys) == 40, "Phys must match the host's dtype");
@@ -70,7 +70,7 @@ struct Control {
 };
 static_assert(sizeof(Control) == 32, "Control must match the host's dtype");
 
-// --- counter-based random force (DESIGN.md) -------------------------------------------------
+// --- counter-based random force (docs/step-contract.md) -------------------------------------
 constexpr unsigned long long RNG_GOLDEN = 0x9E3779B97F4A7C15ull;
 constexpr unsigned long long RNG_STEP_MUL = 0xD1B54A32D192ED03ull;
 constexpr unsigned long long RNG_INDEX_MUL = 0x8CB92BA72F3D8DD7ull;
@@ -160,8 +160,8 @@ __device__ __forceinline__ float2 advance(float2 p, float2 d, float2 e) {
 
 // The user force on point i: binary search of the sorted special list (rare points).
 __device__ __forceinline__ float2 lookup_force(const int* __restrict__ spec_index,
-                                               const float2* __restrict__ spec_force,
-                                               int count, int i) {
+                                               const float2* __restrict__ spec_force, int count,
+                                               int i) {
     int lo = 0;
     int hi = count;
     while (lo < hi) {
@@ -313,8 +313,8 @@ __device__ __forceinline__ void fused_steady(const Phys& Ph, FusedRing<K, P>& s,
 }
 
 template <int Q, int K, int P, bool EXT, bool VEL>
-__device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s, const FusedArgs& a,
-                                              int w, bool& bad) {
+__device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s,
+                                              const FusedArgs& a, int w, bool& bad) {
     constexpr int Q0 = Q, Q1 = (Q + 2) % 3, Q2 = (Q + 1) % 3;
     const int rows = Ph.rows;
     const int cols = Ph.cols;
@@ -359,8 +359,8 @@ __device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s
                 const float su =
                     carry ? s.carried[t][j] : (up ? spring_scale(Ph, u.x - m.x, u.y - m.y) : 0.0f);
                 below[j] = down ? spring_scale(Ph, dn.x - m.x, dn.y - m.y) : 0.0f;
-                const float2 d = (VEL && t == 1) ? displacement<true>(Ph, m, q)
-                                                 : displacement<false>(Ph, m, q);
+                const float2 d =
+                    (VEL && t == 1) ? displacement<true>(Ph, m, q) : displacement<false>(Ph, m, q);
                 const int gi = r * cols + a.x0 + j;
                 float2 e = body<EXT>(Ph, a.gravity_step, a.external_gain, base, gi, d);
                 if ((a.has_left >> j) & 1u) pull(shl[j], left[j], m, e);
@@ -569,7 +569,8 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 // status[0] = 1 when a step diverged, status[1] = the first such step (atomicMin),
 // status[2] = 1 when the grid barrier timed out (the host then takes the other path).
 // ([[maybe_unused]]: the extended step's module compiles this file without this kernel.)
-[[maybe_unused]] constexpr unsigned int E_ACTIVE = 1u;    // inside the grid and not on the tile's outer ring
+// E_ACTIVE: inside the grid and not on the tile's outer ring.
+[[maybe_unused]] constexpr unsigned int E_ACTIVE = 1u;
 [[maybe_unused]] constexpr unsigned int E_INTERIOR = 2u;  // owned: checked and written back
 [[maybe_unused]] constexpr unsigned int E_PINNED = 4u;
 [[maybe_unused]] constexpr unsigned int E_FORCED = 8u;
@@ -577,6 +578,28 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 [[maybe_unused]] constexpr unsigned int E_RIGHT = 32u;
 [[maybe_unused]] constexpr unsigned int E_UP = 64u;
 [[maybe_unused]] constexpr unsigned int E_DOWN = 128u;
+
+// One point's step from positions in shared memory: point s of a layout `width` points
+// wide (neighbours at s +- 1 and s +- width, where its flags f say they exist), grid
+// index gi, position m, previous position q. The operations of point_kernel's step.
+template <bool EXT>
+__device__ __forceinline__ float2 shared_step(const Phys& Ph, const Control& c, const Specials& sp,
+                                              unsigned long long base,
+                                              const float2* __restrict__ tile, int s, int width,
+                                              int gi, unsigned int f, float2 m, float2 q) {
+    const float2 d = displacement<false>(Ph, m, q);
+    float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
+    if (f & E_LEFT) spring_from(Ph, tile[s - 1], m, acc);
+    if (f & E_RIGHT) spring_from(Ph, tile[s + 1], m, acc);
+    if (f & E_UP) spring_from(Ph, tile[s - width], m, acc);
+    if (f & E_DOWN) spring_from(Ph, tile[s + width], m, acc);
+    if (f & E_FORCED) {
+        const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);
+        acc.x = __fmaf_rn(Ph.gain, u.x, acc.x);
+        acc.y = __fmaf_rn(Ph.gain, u.y, acc.y);
+    }
+    return advance(m, d, acc);
+}
 
 // Every block arrives, the last one releases them; false when the wait timed out.
 __device__ bool grid_barrier(unsigned int* bar, unsigned int blocks) {
@@ -685,31 +708,7 @@ __global__ void __launch_bounds__(NT)
                 if ((f & E_ACTIVE) && !(f & E_PINNED)) {
                     const int s = (int)threadIdx.x + e * NT;
                     const int gi = (y0 + s / W) * cols + (x0 + s % W);
-                    const float2 m = p[e];
-                    const float2 d = displacement<false>(Ph, m, q[e]);
-                    float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
-                    if (f & E_LEFT) {
-                        const float2 o = tile[s - 1];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_RIGHT) {
-                        const float2 o = tile[s + 1];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_UP) {
-                        const float2 o = tile[s - W];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_DOWN) {
-                        const float2 o = tile[s + W];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_FORCED) {
-                        const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);
-                        acc.x = __fmaf_rn(Ph.gain, u.x, acc.x);
-                        acc.y = __fmaf_rn(Ph.gain, u.y, acc.y);
-                    }
-                    np[e] = advance(m, d, acc);
+                    np[e] = shared_step<EXT>(Ph, c, sp, base, tile, s, W, gi, f, p[e], q[e]);
                 }
                 if ((f & E_INTERIOR) && !finite2(np[e])) bad = true;
             }
@@ -778,8 +777,10 @@ __device__ __forceinline__ unsigned int cluster_rank() {
 // Arrive and wait: release this thread's writes (shared, distributed shared, global) to
 // the cluster, acquire everyone's.
 __device__ __forceinline__ void cluster_sync() {
-    asm volatile("barrier.cluster.arrive.release.aligned;\n\tbarrier.cluster.wait.acquire.aligned;"
-                 ::: "memory");
+    asm volatile(
+        "barrier.cluster.arrive.release.aligned;\n\t"
+        "barrier.cluster.wait.acquire.aligned;" ::
+            : "memory");
 }
 // The same shared variable in block `rank` of the cluster, as a generic pointer.
 template <class T>
@@ -810,7 +811,7 @@ __global__ void SOFTBODY_CLUSTER_DIMS(CB) __launch_bounds__(NT)
     const int r0 = min(rows, rank * band);
     const int mine = min(rows, r0 + band) - r0;  // this block's rows (0 for spare blocks)
     const int own = mine * cols;
-    const bool up_block = mine > 0 && r0 > 0;             // a band above (always full)
+    const bool up_block = mine > 0 && r0 > 0;              // a band above (always full)
     const bool down_block = mine > 0 && r0 + mine < rows;  // a band below
     const Control c = *ctrl;
     if (threadIdx.x == 0) bad_step = 0x7fffffff;
@@ -868,30 +869,7 @@ __global__ void SOFTBODY_CLUSTER_DIMS(CB) __launch_bounds__(NT)
                 float2 n = m;
                 if (!(f & E_PINNED)) {
                     const int gi = r0 * cols + s;
-                    const float2 d = displacement<false>(Ph, m, q[e]);
-                    float2 acc = body<EXT>(Ph, c.gravity_step, c.external_gain, base, gi, d);
-                    if (f & E_LEFT) {
-                        const float2 o = now[li - 1];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_RIGHT) {
-                        const float2 o = now[li + 1];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_UP) {
-                        const float2 o = now[li - cols];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_DOWN) {
-                        const float2 o = now[li + cols];
-                        spring_from(Ph, o, m, acc);
-                    }
-                    if (f & E_FORCED) {
-                        const float2 u = lookup_force(sp.index, sp.force, sp.count, gi);
-                        acc.x = __fmaf_rn(Ph.gain, u.x, acc.x);
-                        acc.y = __fmaf_rn(Ph.gain, u.y, acc.y);
-                    }
-                    n = advance(m, d, acc);
+                    n = shared_step<EXT>(Ph, c, sp, base, now, li, cols, gi, f, m, q[e]);
                 }
                 if (!finite2(n)) bad = true;
                 q[e] = m;
@@ -948,8 +926,8 @@ __global__ void __launch_bounds__(SOFTBODY_VELOCITY_BLOCK)
 #if !defined(SOFTBODY_EXTENDED_BLOCK) || !defined(SOFTBODY_MAX_CIRCLES)
 #error "the loader passes the extended step's block size and circle count as -D options"
 #endif
-#if !defined(SOFTBODY_EXT_SHEAR) || !defined(SOFTBODY_EXT_BEND) || \
-    !defined(SOFTBODY_EXT_TEAR) || !defined(SOFTBODY_EXT_OBSTACLES)
+#if !defined(SOFTBODY_EXT_SHEAR) || !defined(SOFTBODY_EXT_BEND) || !defined(SOFTBODY_EXT_TEAR) || \
+    !defined(SOFTBODY_EXT_OBSTACLES)
 #error "the loader passes the extended step's feature bits as -D options"
 #endif
 
@@ -1104,7 +1082,8 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
         const float g = X.shear_gain;
         const float ngr = X.neg_shear_gain_rest;
         if (r > 0 && c > 0)
-            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, B_DOWN_RIGHT), g, ngr);
+            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, B_DOWN_RIGHT), g,
+                       ngr);
         if (r > 0 && c + 1 < cols)
             ext_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, B_DOWN_LEFT), g, ngr);
         if (r + 1 < rows && c > 0)

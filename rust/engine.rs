@@ -35,14 +35,13 @@ pub struct StepControls {
 pub const MAX_DEPTH: usize = 32;
 /// Working memory a band may use per pass: three quarters of a 2 MiB L2 cache.
 const BAND_CACHE_BYTES: usize = 3 << 19;
-/// Point-steps one pass may take per thread (about 0.1 s at 0.6 G point-steps/s), so
-/// that Ctrl-C, answered between passes, waits little.
+/// Point-steps one pass may take per thread (about a tenth of a second at the rate of
+/// one core), so that Ctrl-C, answered between passes, waits little.
 const PASS_POINT_STEPS_PER_THREAD: usize = 1 << 26;
 /// Fewest rows a band owns, so that its halo stays a small share of its work.
 const MIN_BAND_ROWS: usize = 16;
 /// Fewest points a band owns: below this a second band costs more (its halo, waking a
-/// worker every pass) than it saves (64x64 runs 0.49 G point-steps/s on one thread of the
-/// 2-core machine, 0.34 G on two).
+/// worker every pass) than it saves (docs/performance.md: 64x64 on one thread and two).
 const MIN_BAND_POINTS: usize = 1 << 13;
 
 pub struct Engine {
@@ -558,8 +557,8 @@ pub fn simd_level() -> &'static str {
 
 /// The deepest blocking whose working set (about three rows of positions and one of
 /// spring scales per level) fits `BAND_CACHE_BYTES`, and whose pass stays short. Deeper
-/// is faster while it fits (2-core Xeon, 1024^2, 2 threads: K=8 0.95, K=16 1.10, K=32
-/// 1.18 G point-steps/s): the grid's memory is then read and written once per K steps.
+/// is faster while it fits (the depth sweeps in docs/performance.md): the grid's memory
+/// is then read and written once per K steps.
 fn auto_depth(cols: usize, points: usize, threads: usize) -> usize {
     let per_level = cols * (3 * 8 + 4);
     let by_cache = (BAND_CACHE_BYTES / per_level.max(1)).saturating_sub(1);

@@ -26,7 +26,7 @@ fn current_thread() -> ThreadIdent {
     unsafe { pyo3::ffi::PyThread_get_thread_ident() }
 }
 
-/// How often a waiting thread looks for Ctrl-C (issue 11 asks for an answer in 0.2 s).
+/// How often a waiting thread looks for Ctrl-C (it must be answered within 0.2 s).
 const SIGNAL_POLL: Duration = Duration::from_millis(10);
 
 #[derive(Default)]

@@ -1,4 +1,5 @@
-//! The counter-based random external force (DESIGN.md), identical on CPU and GPU.
+//! The counter-based random external force (docs/step-contract.md), identical on CPU
+//! and GPU.
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
 const STEP_MUL: u64 = 0xD1B5_4A32_D192_ED03;

@@ -136,30 +136,14 @@ class Grid:
         from softbody.backends import cuda_loader
 
         n = self.n
-        if shape[0] == "cluster":
-            b = self.bufs
-            args = (
-                self.phys,
-                b[0],
-                b[1],
-                b[2],
-                b[3],
-                self.spec,
-                self.ctrl,
-                np.int64(n_steps),
-                self.status,
-            )
+        b = self.bufs
+        if shape[0] == "cluster":  # (in, A) of the resident kernel's (in, A, B)
+            args = (self.phys, *b[:4], self.spec, self.ctrl, np.int64(n_steps), self.status)
             return (shape[1], 1, 1), (shape[2], 1, 1), args
         if shape[0] == "resident":
-            b = self.bufs
             args = (
                 self.phys,
-                b[0],
-                b[1],
-                b[2],
-                b[3],
-                b[4],
-                b[5],
+                *b[:6],
                 self.spec,
                 self.ctrl,
                 np.int64(n_steps),

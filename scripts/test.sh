@@ -15,6 +15,7 @@ cargo clippy --release --all-targets -- -D warnings
 cargo clippy --release --features python -- -D warnings
 ruff check python tests benches scripts
 ruff format --check python tests benches scripts
+clang-format --dry-run --Werror cuda/*.cu scripts/host_emulation/*.h scripts/host_emulation/*.cpp
 python -m mypy.stubtest softbody._core
 
 echo "== cargo test"

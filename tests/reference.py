@@ -12,7 +12,7 @@ M64 = (1 << 64) - 1
 
 
 def draws(seed: int, step: int, points: int) -> np.ndarray:
-    """The (points, 2) uniform draws in [-1, 1) of DESIGN.md's SplitMix64 stream."""
+    """The (points, 2) uniform draws in [-1, 1) of the contract's SplitMix64 stream (docs/step-contract.md)."""
     with np.errstate(over="ignore"):
         idx = np.arange(2 * points, dtype=np.uint64)
         z = (

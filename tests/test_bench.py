@@ -452,7 +452,7 @@ def test_baseline_agrees_with_the_cpu_engine(cfg):
 
 
 def test_baseline_random_force_is_the_specified_splitmix():
-    """u(seed, step, index, comp) against DESIGN.md's formula in Python integers."""
+    """u(seed, step, index, comp) against docs/step-contract.md's formula in Python integers."""
     mask, seed, step = (1 << 64) - 1, 12345, 7
 
     def u(index: int, comp: int) -> float:

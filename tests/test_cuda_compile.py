@@ -72,8 +72,8 @@ def test_source_has_a_line_directive():
 @pytest.mark.skipif(REASON is not None, reason=f"NVRTC unavailable: {REASON}")
 def test_exact_kernels_have_no_flush_to_zero_arithmetic(checker):
     # The exact engine keeps subnormal results like the CPU: in its stepping kernels no
-    # add, multiply or fused multiply-add may be an .FTZ instruction. (v1's IEEE
-    # division and square root came as library sequences with FTZ multiplies inside.)
+    # add, multiply or fused multiply-add may be an .FTZ instruction (IEEE division and
+    # square root, which the contract avoids, come as library sequences with FTZ inside).
     found = checker.ftz_arithmetic("parity", "sm_90")
     if found is None:
         pytest.skip("nvdisasm is not installed (pip install nvidia-cuda-nvdisasm)")
@@ -122,7 +122,7 @@ TINY = 'extern "C" __global__ void scale(float* a, float b) { a[0] = a[0] * b + 
 def test_exact_compile_keeps_subnormals_where_cupys_would_flush():
     # The engine's compile of a multiply-add in the exact mode gives IEEE mul/add
     # without .ftz; the same options with CuPy's appended -ftz=true give .ftz: the
-    # cause of v1's 1e-36 m CPU/CUDA differences.
+    # flush would make CPU and CUDA differ by about 1e-36 m.
     from softbody.backends import nvrtc
 
     api = nvrtc.BindingsNvrtc()

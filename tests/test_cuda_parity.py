@@ -265,7 +265,7 @@ def grabbed_run(steps: int = 60, **options):
 @pytest.mark.parametrize("options", [{}, {"steps_per_pass": 1}, {"steps_per_pass": 8}])
 def test_changing_a_force_every_step_stays_bit_exact_even_near_zero(options):
     # Coordinates of about 1e-36 m (x started at 0) take subnormal intermediate values;
-    # the v1 contract's IEEE division and square root differed there on the GPU.
+    # IEEE division and square root (not in the contract) differed there on the GPU.
     cpu, gpu, captures = grabbed_run(**options)
     assert gpu.engine.graph_captures == captures  # no new graph after the first few steps
     tiny = (np.abs(cpu.positions) < 1e-30) & (cpu.positions != 0)

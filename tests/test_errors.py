@@ -1,4 +1,4 @@
-"""Errors in one place (issue 8): every error softbody raises on purpose is a SoftbodyError,
+"""Errors in one place: every error softbody raises on purpose is a SoftbodyError,
 the native module's included, and the command line follows one exit status rule."""
 
 from __future__ import annotations

@@ -370,7 +370,7 @@ def test_trace_command_runs_without_qt(tmp_path):
     assert "wrote" in done.stdout and out.exists()
 
 
-# --- issue 13: the curtain scene --------------------------------------------------------
+# --- the curtain scene --------------------------------------------------------------------
 CURTAIN_SECONDS = 10.0  # the length of docs/video/curtain-tear-cpu-2c.mp4
 
 

@@ -1,4 +1,4 @@
-"""Issue 11, items 1-8: bad input, faults, threads, Ctrl-C and memory, one test (or more) each.
+"""Reliability: bad input, faults, threads, Ctrl-C and memory, one test (or more) each.
 
 Fault injection runs in child processes where it changes process-wide state (resource
 limits, mount namespaces), so the test process itself is never limited.

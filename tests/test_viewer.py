@@ -112,7 +112,7 @@ def test_no_display_is_a_clear_error(monkeypatch):
         check_environment()
 
 
-# --- item 9 of issue 11: options that used to misbehave -------------------------
+# --- options that used to misbehave ------------------------------------------------
 @needs_cpu
 def test_an_unstable_grab_stiffness_is_refused_with_its_range(capsys):
     sim = Simulation(Config(rows=4, cols=4), backend="cpu")
@@ -951,7 +951,7 @@ def test_every_viewer_error_is_a_softbody_error():
         assert issubclass(cls, SoftbodyError), cls
 
 
-# --- issue 13: shear and bend springs, tearing, wind, obstacles ----------------------
+# --- shear and bend springs, tearing, wind, obstacles ---------------------------------
 def test_the_command_line_takes_circles_and_the_wind_velocity():
     args = _parser().parse_args(
         "view --circles 1 -2 3 --circles 4 5 0.5 --wind-velocity 2 -1 --wind-drag 0.02 "
@@ -1138,7 +1138,7 @@ def test_shear_and_bend_index_lists_and_torn_springs_left_out():
     assert len(family_indices(rows, cols, FAMILY["down"], broken=broken)) == 2 * 3 * 5
 
 
-# --- issue 13 in the window -------------------------------------------------------------
+# --- the cloth terms in the window ------------------------------------------------------
 def _drawn(win):
     win.sync_scene()
     frame = frame_of(win)

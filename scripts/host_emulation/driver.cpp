@@ -97,7 +97,9 @@ void switch_to(void** save, void* to) {
     asm volatile("" ::: "memory");
 }
 
-void to_scheduler() { switch_to(&fibers[cur].sp, sched_sp); }
+void to_scheduler() {
+    switch_to(&fibers[cur].sp, sched_sp);
+}
 
 void release(Barrier& b) {
     b.arrived = 0;
@@ -135,8 +137,7 @@ struct Dims {
 };
 
 void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
-    if (grid.y != 1 || grid.z != 1 || block.y != 1 || block.z != 1 || block.x == 0 ||
-        grid.x == 0)
+    if (grid.y != 1 || grid.z != 1 || block.y != 1 || block.z != 1 || block.x == 0 || grid.x == 0)
         fail("only 1-D launches are emulated");
     const size_t n = (size_t)grid.x * block.x;
     const unsigned wpb = (block.x + 31) / 32;  // warps per block
@@ -155,8 +156,8 @@ void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
         f.warp = (int)(f.bid.x * wpb + f.tid.x / 32);
         f.lane = (int)(f.tid.x % 32);
         f.block = (int)f.bid.x;
-        auto* top = reinterpret_cast<uint64_t*>(
-            (reinterpret_cast<uintptr_t>(stacks[i]) + STACK) & ~uintptr_t(15));
+        auto* top = reinterpret_cast<uint64_t*>((reinterpret_cast<uintptr_t>(stacks[i]) + STACK) &
+                                                ~uintptr_t(15));
         top[-1] = 0;  // the trampoline's return address: it never returns
         top[-2] = reinterpret_cast<uint64_t>(&emu_trampoline);
         for (int r = 3; r <= 8; ++r) top[-r] = 0;  // rbp rbx r12 r13 r14 r15
@@ -185,8 +186,8 @@ void run_grid(Dims grid, Dims block, const std::function<void()>& fn) {
         if (fibers[cur].done) ++finished;
     }
     if (finished != n) {
-        std::fprintf(stderr, "host emulation: deadlock, %zu of %zu threads finished\n",
-                     finished, n);
+        std::fprintf(stderr, "host emulation: deadlock, %zu of %zu threads finished\n", finished,
+                     n);
         std::abort();
     }
     cur = -1;
@@ -215,8 +216,8 @@ struct Entry {
     std::vector<int> sizes;
 };
 
-#define E(name, ...)                                                                        \
-    {name, Entry{[](Dims g, Dims b, void** a) { launch(&__VA_ARGS__, g, b, a); },          \
+#define E(name, ...)                                                              \
+    {name, Entry{[](Dims g, Dims b, void** a) { launch(&__VA_ARGS__, g, b, a); }, \
                  arg_sizes(&__VA_ARGS__)}},
 const std::map<std::string, Entry> kernels = {
 #include "kernels.inc"
@@ -240,7 +241,9 @@ float emu_shfl(unsigned mask, float v, int delta, int up) {
     return (src < 0 || src >= 32) ? v : w.buf[phase][src];
 }
 
-void emu_syncthreads() { arrive(blocks[fibers[cur].block]); }
+void emu_syncthreads() {
+    arrive(blocks[fibers[cur].block]);
+}
 
 void emu_yield() {
     runq.push_back((int)cur);
@@ -258,9 +261,13 @@ static void* shared_of(const void* key, unsigned size, unsigned block) {
     return slot.mem.get();
 }
 
-void* emu_shared_block(const void* key, unsigned size) { return shared_of(key, size, blockIdx.x); }
+void* emu_shared_block(const void* key, unsigned size) {
+    return shared_of(key, size, blockIdx.x);
+}
 
-void emu_cluster_sync() { arrive(cluster); }
+void emu_cluster_sync() {
+    arrive(cluster);
+}
 
 void* emu_cluster_map(const void* p, unsigned rank) {
     if (rank >= gridDim.x) fail("a cluster rank past the launch");
@@ -275,7 +282,8 @@ void* emu_cluster_map(const void* p, unsigned rank) {
 
 // --- what fake/cupy calls -------------------------------------------------------------------
 // The kernel's argument sizes (at most max of them); -1 when this library lacks it.
-extern "C" __attribute__((visibility("default"))) int emu_arg_sizes(const char* name, int* out, int max) {
+extern "C" __attribute__((visibility("default"))) int emu_arg_sizes(const char* name, int* out,
+                                                                    int max) {
     auto it = kernels.find(name);
     if (it == kernels.end()) return -1;
     const auto& s = it->second.sizes;
@@ -284,8 +292,10 @@ extern "C" __attribute__((visibility("default"))) int emu_arg_sizes(const char* 
 }
 
 // Runs one launch; args[i] points at the bytes of argument i (as cuLaunchKernel's).
-extern "C" __attribute__((visibility("default"))) int emu_launch(const char* name, unsigned gx, unsigned gy, unsigned gz,
-                          unsigned bx, unsigned by, unsigned bz, void** args) {
+extern "C" __attribute__((visibility("default"))) int emu_launch(const char* name, unsigned gx,
+                                                                 unsigned gy, unsigned gz,
+                                                                 unsigned bx, unsigned by,
+                                                                 unsigned bz, void** args) {
     auto it = kernels.find(name);
     if (it == kernels.end()) return -1;
     it->second.run(Dims{gx, gy, gz}, Dims{bx, by, bz}, args);

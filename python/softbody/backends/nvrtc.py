@@ -4,7 +4,7 @@ loader gives, into a cubin that CuPy then loads (``cupy.RawModule(path=...)``).
 Not through ``cupy.RawModule(code=...)``: CuPy appends ``-ftz=true`` to every NVRTC
 compile (``_compile_with_cache_cuda`` in cupy/cuda/compiler.py, CuPy issue #9576) and
 NVRTC keeps the last value, so the exact mode's ``-ftz=false`` was overridden and
-subnormal results were flushed to zero: the v1 engine's 1e-36 m parity differences.
+subnormal results were flushed to zero (CPU and GPU then differed by about 1e-36 m).
 
 The same calls through two bindings: CuPy's own (``cupy_backends.cuda.libs.nvrtc``, what
 the engine uses) and NVIDIA's ``cuda-bindings`` (``cuda.bindings.nvrtc``, what CI's

@@ -11,7 +11,8 @@ from .. import _core, grid
 from ..config import Config, native_params
 from ..errors import SimulationDiverged, StateError
 
-# DESIGN.md's counter-based random force (SplitMix64), in wrapping uint64 arithmetic.
+# The contract's counter-based random force (docs/step-contract.md, SplitMix64), in
+# wrapping uint64 arithmetic.
 GOLDEN, STEP_MUL, INDEX_MUL = 0x9E3779B97F4A7C15, 0xD1B54A32D192ED03, 0x8CB92BA72F3D8DD7
 MIX1, MIX2, U64 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB), (1 << 64) - 1
 

@@ -16,7 +16,7 @@ from ..errors import ConfigError
 SCHEMA = "softbody-bench/1"
 KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion", "terms")
 RESULTS_DIR = Path("benches/results")
-BYTES_PER_POINT_STEP = 24  # read prev + cur, write next: 3 x float2 (DESIGN.md "Measuring")
+BYTES_PER_POINT_STEP = 24  # read prev + cur, write next: 3 x float2 (docs/performance.md)
 
 CSV_FIELDS = (
     "label kind backend rows cols points threads steps_per_pass steps_per_pass_asked mode terms "
