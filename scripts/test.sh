@@ -15,7 +15,7 @@ cargo clippy --release --all-targets -- -D warnings
 cargo clippy --release --features python -- -D warnings
 ruff check python tests benches scripts
 ruff format --check python tests benches scripts
-clang-format --dry-run --Werror cuda/*.cu scripts/host_emulation/*.h scripts/host_emulation/*.cpp
+clang-format --dry-run --Werror cuda/*.cu tests/host_emulation/*.h tests/host_emulation/*.cpp
 python -m mypy.stubtest softbody._core
 
 echo "== cargo test"
@@ -28,8 +28,8 @@ fi
 
 echo "== CUDA kernels on the host (g++ emulation), bit for bit against the CPU engine"
 if command -v g++ >/dev/null; then
-    scripts/host_emulation/run.sh
-    scripts/host_emulation/run_parity.sh
+    tests/host_emulation/run.sh
+    tests/host_emulation/run_parity.sh
 else
     echo "skipped: no g++"
 fi

@@ -7,7 +7,7 @@
 # EMU_SCHEDULE_SEED=N: threads run in a pseudo-random order (an order-dependent result
 # is a race). EMU_BARRIER_TIMEOUT=1: the resident kernel's grid barrier gives up at once
 # (SOFTBODY_BARRIER_SPINS=0), so each resident engine falls back to the graph path.
-#   scripts/host_emulation/run_parity.sh [pytest args]
+#   tests/host_emulation/run_parity.sh [pytest args]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"

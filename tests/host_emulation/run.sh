@@ -6,7 +6,7 @@
 # This checks the kernel's arithmetic and the host's buffer rotation, torn bits and
 # divergence handling; not the CUDA compiler, not races. (run_parity.sh: the stream and
 # resident kernels, tests/test_cuda_parity.py.)
-#   scripts/host_emulation/run.sh [pytest args]
+#   tests/host_emulation/run.sh [pytest args]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"

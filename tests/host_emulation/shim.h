@@ -1,4 +1,4 @@
-// Host stand-ins for the CUDA built-ins cuda/softbody.cu uses (scripts/host_emulation/).
+// Host stand-ins for the CUDA built-ins cuda/softbody.cu uses (tests/host_emulation/).
 //
 // Every CUDA thread of a launch is a fiber (its own stack, switched by a few lines of
 // x86-64 assembly in driver.cpp) on one OS thread, scheduled cooperatively: a thread

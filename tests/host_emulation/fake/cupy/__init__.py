@@ -1,10 +1,10 @@
-"""A NumPy stand-in for the part of CuPy that the CUDA engine uses (scripts/host_emulation/):
+"""A NumPy stand-in for the part of CuPy that the CUDA engine uses (tests/host_emulation/):
 arrays in host memory, and the kernels of cuda/softbody.cu compiled for the host
 (build.sh; $SOFTBODY_HOST_EMULATION names the folder of libemu-parity.so and
 libemu-fast.so). A launch hands the library the bytes of each argument (as
 cuLaunchKernel does); a stream being captured records its launches, arguments copied
 by value then, and the graph replays them, the kernels reading memory as they run.
-SOFTBODY_HOST_SMOKE=1: the stream and resident kernels do nothing. Not CuPy."""
+SOFTBODY_HOST_SMOKE=1: the stepping kernels do nothing. Not CuPy."""
 
 import ctypes
 import os
@@ -13,7 +13,14 @@ import types
 
 import numpy
 
-_DIR = os.environ["SOFTBODY_HOST_EMULATION"]
+# Only run.sh and run_parity.sh put this folder on the path, and they name the build: a
+# process that finds it otherwise refuses it rather than stand in for a real CuPy.
+_DIR = os.environ.get("SOFTBODY_HOST_EMULATION")
+if not _DIR:
+    raise ImportError(
+        "this is the host emulation's stand-in for CuPy (tests/host_emulation/), not CuPy: "
+        "it runs only under run.sh or run_parity.sh, which set $SOFTBODY_HOST_EMULATION"
+    )
 _LIBS: dict = {}
 
 
