@@ -154,6 +154,28 @@ def test_a_diverged_step_and_a_missing_backend_are_softbody_errors():
         assert isinstance(info.value, SoftbodyError)
 
 
+def _divergence(cfg: softbody.Config) -> str:
+    sim = softbody.Simulation(cfg)
+    pos = sim.positions
+    pos[cfg.rows // 2, cfg.cols // 2, 0] += 0.3
+    sim.set_state(pos)
+    with pytest.raises(softbody.SimulationDiverged) as info:
+        sim.step(5000)
+    return str(info.value)
+
+
+def test_a_divergence_says_which_term_to_change_and_which_way():
+    # The explicit step diverges once K dt^2/(2m) + c dt/m reaches 4: stiffness and
+    # damping both push it there, so the advice names the term that does and says to
+    # lower it (raising the damping would make it worse).
+    stiff = _divergence(softbody.Config(rows=6, cols=6, spring_coeff=1e9, dt=1.0, pin="none"))
+    assert "lower spring_coeff or dt, or raise mass" in stiff
+    assert "damping_coeff" not in stiff
+    damped = _divergence(softbody.Config(rows=6, cols=6, damping_coeff=5.0, pin="none"))
+    assert "damping_coeff·dt/mass" in damped and "lower damping_coeff or dt" in damped
+    assert "raise" not in damped.split("lower")[0]
+
+
 # Files other engineers own raise their own errors; see their issues.
 _NOT_CHECKED_HERE = ("viewer", "bench", "backends/cuda.py", "backends/cuda_loader.py")
 _BUILTIN_ERRORS = {

@@ -376,7 +376,7 @@ CURTAIN_SECONDS = 10.0  # the length of docs/video/curtain-tear-cpu-2c.mp4
 
 @needs_cpu
 def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
-    from softbody.viewer import limits
+    from softbody import stability
     from softbody.viewer.controller import Controller
     from softbody.viewer.pacing import video_steps
     from softbody.viewer.scenario import Scenario
@@ -385,9 +385,9 @@ def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
     cfg = scene_config("curtain", {})
     assert cfg.shear_coeff > 0 and cfg.bend_coeff > 0 and cfg.tear_strain is not None
     assert cfg.pin == "top" and len(cfg.circles) == 1 and cfg.floor is not None
-    assert limits.stability_warning(cfg) is None
+    assert stability.stability_warning(cfg) is None
     ctl = Controller(softbody.Simulation(cfg, backend="cpu"))
-    assert limits.spring_term(cfg, ctl.grab_stiffness) + limits.damping_term(cfg) < 2.0
+    assert stability.spring_term(cfg, ctl.grab_stiffness) + stability.damping_term(cfg) < 2.0
     fps, frames = 30.0, round(CURTAIN_SECONDS * 30)
     script = Scenario("curtain", ctl, frames)
     captions, before_release = [], None
@@ -421,12 +421,12 @@ def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
 
 @needs_cpu
 def test_the_curtain_scene_follows_the_grid_it_is_given():
-    from softbody.viewer import limits
+    from softbody import stability
     from softbody.viewer.scenes import scene_config
 
     small, tall = scene_config("curtain", {}), scene_config("curtain", {"rows": 128})
     assert tall.spring_coeff == 4 * small.spring_coeff and tall.dt == small.dt / 2
-    assert limits.spring_term(tall) == pytest.approx(limits.spring_term(small))
+    assert stability.spring_term(tall) == pytest.approx(stability.spring_term(small))
     (x, y, r), width = tall.circles[0], (tall.cols - 1) * tall.spacing
     assert x == pytest.approx(width / 2) and y + r < -(tall.rows - 1) * tall.spacing
     given = scene_config("curtain", {"tear_strain": 0.6, "circles": ((1.0, -50.0, 2.0),)})

@@ -14,9 +14,17 @@ import time
 import numpy as np
 import pytest
 import softbody
-from softbody import PIN_MODES, Config, ConfigError, Simulation, SoftbodyError, grid
+from softbody import (
+    PIN_MODES,
+    Config,
+    ConfigError,
+    Simulation,
+    SoftbodyError,
+    grid,
+    machine,
+    stability,
+)
 from softbody.viewer import cli as viewer_cli
-from softbody.viewer import limits
 from softbody.viewer.colours import (
     BACKGROUND,
     NEUTRAL_COLOUR,
@@ -140,15 +148,15 @@ def test_a_frame_that_fails_stops_once_instead_of_raising_every_frame():
 
 def test_stability_condition_and_advice_name_the_right_direction():
     over_damped = Config(damping_coeff=5.0)
-    advice = limits.divergence_advice(over_damped)
+    advice = stability.divergence_advice(over_damped)
     assert "damping_coeff·dt/mass = 5 " in advice
     assert "lower damping_coeff or dt, or raise mass" in advice
     assert "raise damping" not in advice
     stiff = Config(spring_coeff=1e6, dt=0.1)
-    assert "lower spring_coeff or dt, or raise mass" in limits.divergence_advice(stiff)
-    assert limits.stability_warning(Config()) is None
-    assert limits.stability_warning(over_damped) is not None
-    assert limits.max_grab_stiffness(Config()) == pytest.approx(800.0)
+    assert "lower spring_coeff or dt, or raise mass" in stability.divergence_advice(stiff)
+    assert stability.stability_warning(Config()) is None
+    assert stability.stability_warning(over_damped) is not None
+    assert stability.max_grab_stiffness(Config()) == pytest.approx(800.0)
 
 
 @needs_cpu
@@ -166,9 +174,9 @@ def test_the_damping_limit_is_where_the_engine_diverges(damping, diverges):
 
 def test_thread_counts_far_beyond_the_cores_warn(monkeypatch, capsys):
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    assert limits.threads_warning(None) is None
-    assert limits.threads_warning(8) is None
-    text = limits.threads_warning(999)
+    assert machine.threads_warning(None) is None
+    assert machine.threads_warning(8) is None
+    text = machine.threads_warning(999)
     assert "threads=999 on 2 cores" in text and "slower" in text
     args = _parser().parse_args(["trace", "--out", "x.txt", "--threads", "999"])
     assert args.func(args) == 2  # the bad --out stops it, after the warning
@@ -971,11 +979,11 @@ def test_the_command_line_takes_circles_and_the_wind_velocity():
 def test_the_stability_bound_counts_shear_bend_and_wind_drag():
     plain = Config()
     both = Config(shear_coeff=5.0, bend_coeff=5.0, wind_drag=0.03)
-    assert limits.point_stiffness(both) == 8 * 20.0
-    assert limits.spring_term(both) == pytest.approx(2 * limits.spring_term(plain))
-    assert limits.damping_term(both) == pytest.approx(2 * limits.damping_term(plain))
-    assert limits.stability_warning(Config(spring_coeff=100.0)) is None
-    warning = limits.stability_warning(Config(spring_coeff=100.0, bend_coeff=100.0))
+    assert stability.point_stiffness(both) == 8 * 20.0
+    assert stability.spring_term(both) == pytest.approx(2 * stability.spring_term(plain))
+    assert stability.damping_term(both) == pytest.approx(2 * stability.damping_term(plain))
+    assert stability.stability_warning(Config(spring_coeff=100.0)) is None
+    warning = stability.stability_warning(Config(spring_coeff=100.0, bend_coeff=100.0))
     assert warning and "lower spring_coeff, shear_coeff, bend_coeff or dt" in warning
 
 
@@ -983,7 +991,7 @@ def test_the_stability_bound_counts_shear_bend_and_wind_drag():
 def test_the_default_grab_stays_stable_beside_shear_and_bend_springs():
     cfg = Config(rows=8, cols=8, spring_coeff=40.0, shear_coeff=20.0, bend_coeff=10.0)
     ctl = Controller(Simulation(cfg, backend="cpu"))
-    assert limits.spring_term(cfg, ctl.grab_stiffness) < limits.STABILITY_LIMIT
+    assert stability.spring_term(cfg, ctl.grab_stiffness) < stability.STABILITY_LIMIT
     plain = Controller(Simulation(cfg.replace(shear_coeff=0.0, bend_coeff=0.0)))
     assert ctl.grab_stiffness < plain.grab_stiffness  # the slack the extras take
 
@@ -1004,7 +1012,7 @@ def test_a_hard_pull_with_the_mouse_tears_the_cloth(tear):
             ctl.advance()
         assert not ctl.diverged
         assert (ctl.sim.broken_spring_count > 0) == torn_expected, (tear, pull)
-    assert limits.spring_term(cfg, ctl.grab_stiffness) < limits.STABILITY_LIMIT
+    assert stability.spring_term(cfg, ctl.grab_stiffness) < stability.STABILITY_LIMIT
 
 
 @needs_cpu

@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from . import grid, savefile
+from . import grid, savefile, stability
 from ._core import FairLock
 from .backends import check_backend, check_steps_per_pass, create_engine
 from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_real
@@ -586,7 +586,7 @@ class Simulation:
         return (
             f"step {self._step_count} (counted from 0) produced a non-finite position; "
             f"the state is kept as it was after {self._step_count} steps. "
-            "Lower dt or spring_coeff, or raise mass or damping_coeff."
+            f"{stability.divergence_advice(self._config)}."
         )
 
     def _state_array(self, name: str, value) -> np.ndarray:

@@ -15,19 +15,13 @@ from functools import partial
 
 import numpy as np
 
-from ..machine import cpu_model
+from ..machine import available_cpus, cpu_model
 from .measure import summarise, timed_call
 
 MIB = 1 << 20
 HOST_COPY_BYTES = 512 * MIB  # per array: beyond any last-level cache (some VMs report 300 MB)
 DEVICE_COPY_BYTES = 1024 * MIB  # beyond the H100's 50 MB L2 many times over
 COPY_REPEATS = 5
-
-
-def available_cores() -> int:
-    """Logical CPUs this process may run on (what rayon's default pool uses)."""
-    affinity = getattr(os, "sched_getaffinity", None)  # Linux; elsewhere every CPU
-    return len(affinity(0)) if affinity else os.cpu_count() or 1
 
 
 def _run(*cmd: str) -> str | None:
@@ -47,7 +41,7 @@ def cpu_info() -> dict[str, object]:
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
         memory = None
     cpu = {"model": cpu_model(), "logical_cpus": os.cpu_count(), "arch": platform.machine()}
-    return cpu | {"available_cpus": available_cores(), "memory_bytes": memory}
+    return cpu | {"available_cpus": available_cpus(), "memory_bytes": memory}
 
 
 def gpu_info() -> dict[str, object] | None:

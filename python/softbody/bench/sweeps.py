@@ -15,6 +15,7 @@ from itertools import product
 
 from .. import Config, Simulation, available_backends
 from ..errors import ConfigError
+from ..machine import available_cpus
 from . import hardware, measure
 from .baseline_numpy import NumpyCloth
 from .results import BYTES_PER_POINT_STEP, new_document
@@ -182,7 +183,7 @@ def cpu_sweep(
 ) -> dict:
     """The CPU engine at every grid size, thread count (default: the specification's
     cores, 2x and 4x cores, and 1) and temporal-blocking depth (default: the engine's)."""
-    run, cores = Run(**settings), cores or hardware.available_cores()
+    run, cores = Run(**settings), cores or available_cpus()
     sizes, depths, counts = list(sizes), list(steps_per_pass), parse_threads(threads, cores)
     doc = run.document("cpu", sizes=sizes, threads=counts, cores=cores, steps_per_pass=depths)
     copy = hardware.host_bandwidth(cores, copy_bytes) if bandwidth else None

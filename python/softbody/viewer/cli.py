@@ -13,8 +13,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from .. import PIN_MODES, Config, ConfigError, SoftbodyError
-from . import limits
+from .. import PIN_MODES, Config, ConfigError, SoftbodyError, machine, stability
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenario import SCENARIOS
@@ -226,7 +225,7 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
         type=_positive_int,
         default=None,
         help="CPU worker threads (default: one per core; a warning beyond "
-        f"{limits.THREADS_PER_CORE_WARNING} per core)",
+        f"{machine.THREADS_PER_CORE_WARNING} per core)",
     )
     sub_help = (
         "fix the physics steps per drawn frame (default: real time, as many as the "
@@ -272,7 +271,7 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
 
 def _warn(command: str, args: argparse.Namespace, cfg: Config) -> None:
     """Warnings that do not stop the run: too many threads, an unstable configuration."""
-    for text in (limits.threads_warning(args.threads), limits.stability_warning(cfg)):
+    for text in (machine.threads_warning(args.threads), stability.stability_warning(cfg)):
         if text:
             print(f"softbody {command}: warning: {text}", file=sys.stderr)
 

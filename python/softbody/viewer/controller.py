@@ -20,8 +20,9 @@ from .. import (
     SoftbodyError,
     available_backends,
     grid,
+    stability,
 )
-from . import engine, limits, terms
+from . import engine, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .pacing import Pacer, scale_text
@@ -42,8 +43,8 @@ def default_grab_stiffness(sim: Simulation) -> float:
     springs around the grabbed point (their stiffness then approaches 8 spring_coeff,
     plus 8 shear_coeff and 8 bend_coeff where those springs are on)."""
     cfg = sim.config
-    top = limits.max_grab_stiffness(cfg)
-    slack = GRAB_SHARE_OF_SLACK * top - limits.point_stiffness(cfg)
+    top = stability.max_grab_stiffness(cfg)
+    slack = GRAB_SHARE_OF_SLACK * top - stability.point_stiffness(cfg)
     k = min(GRAB_STIFFNESS_PER_SPRING * max(cfg.spring_coeff, 1.0), GRAB_STABLE_FRACTION * top)
     return max(min(k, slack), 0.02 * top)
 
@@ -57,7 +58,7 @@ def default_wind(sim: Simulation) -> float:
 
 def check_grab_stiffness(sim: Simulation, k: float) -> float:
     """k_grab as a float, or a ConfigError naming the stable range."""
-    top = limits.max_grab_stiffness(sim.config)
+    top = stability.max_grab_stiffness(sim.config)
     try:
         value = float(k)
     except (TypeError, ValueError):
@@ -192,7 +193,7 @@ class Controller:
 
     def advice(self) -> str:
         k = self.grab_stiffness if self.grab is not None else 0.0
-        return limits.divergence_advice(self.sim.config, k)
+        return stability.divergence_advice(self.sim.config, k)
 
     def _stop(self, why: str) -> None:
         self.diverged = why
@@ -397,7 +398,7 @@ class Controller:
         a message saying why, where the change would be unstable or the engine refuses it."""
         try:
             cfg = self.sim.config.replace(**changes)
-            warning = limits.stability_warning(cfg)
+            warning = stability.stability_warning(cfg)
             if warning:
                 self.notify(f"not changed: {warning}", seconds=8.0)
                 return False

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import platform
 import re
 import time
 from dataclasses import asdict, dataclass
 
 from .. import Config, Simulation, SimulationDiverged
-from ..machine import cpu_model
+from ..machine import available_cpus, cpu_model
 
 SPEED_MIN_SECONDS = 0.3  # the sustained-speed measurement steps at least this long
 ENGINE_NAMES = {"cpu": "CPU engine", "cuda": "CUDA engine", "cuda-fast": "CUDA engine (fast maths)"}
@@ -52,9 +51,7 @@ def describe(sim: Simulation) -> EngineInfo:
         device=device,
         threads=sim.threads if backend == "cpu" else None,
         host=platform.node(),
-        cores=len(os.sched_getaffinity(0))
-        if hasattr(os, "sched_getaffinity")
-        else os.cpu_count() or 0,
+        cores=available_cpus(),
     )
 
 

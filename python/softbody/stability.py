@@ -1,4 +1,5 @@
-"""What the viewer's options may be, and why a run diverged (no Qt).
+"""The explicit step's stability rule: which configurations diverge, and what to change.
+Used by the facade's divergence error, the viewer and the command line.
 
 The integrator, p' = p + v dt + a dt^2 / 2 with v' = (p' - p) / dt, applied to one
 point of stiffness K and damping c (a = -(K p + c v) / m), maps (p, v) by a matrix of
@@ -19,14 +20,10 @@ A grabbed point adds the mouse spring's stiffness to its own.
 
 from __future__ import annotations
 
-import os
-
-from .. import Config
+from .config import Config
 
 STABILITY_LIMIT = 4.0
 SPRING_STIFFNESS_PER_POINT = 8.0  # K = this * spring_coeff, the stretched-cloth bound
-# Threads beyond this many per core only add waiting (the spec's experiments stop at 4x).
-THREADS_PER_CORE_WARNING = 4
 
 
 def point_stiffness(cfg: Config) -> float:
@@ -84,16 +81,3 @@ def stability_warning(cfg: Config) -> str | None:
     if spring_term(cfg) / 2.0 + damping_term(cfg) >= STABILITY_LIMIT:
         return f"this configuration diverges: {divergence_advice(cfg)}"
     return None
-
-
-def threads_warning(threads: int | None) -> str | None:
-    """A sentence when the CPU engine is given far more threads than the machine has cores."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cores = cores or 1
-    if threads is None or threads <= THREADS_PER_CORE_WARNING * cores:
-        return None
-    return (
-        f"threads={threads} on {cores} core{'s' if cores > 1 else ''}: every step waits for all "
-        f"{threads} threads, so this runs slower than threads={cores}, not faster (the spec's "
-        f"experiments use 1 to {THREADS_PER_CORE_WARNING} threads per core)"
-    )
