@@ -141,33 +141,17 @@ impl PyEngine {
 
 #[pymethods]
 impl PyEngine {
+    /// `config`: any object with the specification's fields as attributes (a
+    /// `softbody.Config`): rows, cols, spring_coeff, rest_length, damping_coeff, mass,
+    /// gravity, dt, seed.
     #[new]
-    #[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, threads=None, steps_per_pass=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (config, threads=None, steps_per_pass=None))]
     fn new(
-        rows: &Bound<'_, PyAny>,
-        cols: &Bound<'_, PyAny>,
-        spring_coeff: &Bound<'_, PyAny>,
-        rest_length: &Bound<'_, PyAny>,
-        damping_coeff: &Bound<'_, PyAny>,
-        mass: &Bound<'_, PyAny>,
-        gravity: &Bound<'_, PyAny>,
-        dt: &Bound<'_, PyAny>,
-        seed: &Bound<'_, PyAny>,
+        config: &Bound<'_, PyAny>,
         threads: Option<&Bound<'_, PyAny>>,
         steps_per_pass: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let params = params_of([
-            rows,
-            cols,
-            spring_coeff,
-            rest_length,
-            damping_coeff,
-            mass,
-            gravity,
-            dt,
-            seed,
-        ])?;
+        let params = params_of(config)?;
         let count = threads
             .map(|t| scalar("threads", t, "None or an integer >= 1"))
             .transpose()?;
@@ -177,21 +161,14 @@ impl PyEngine {
         let engine = Engine::new(params, count, depth).map_err(|e| match e {
             // Name the value as the caller passed it, not as its float32 rounding.
             CoreError::InvalidParam { field, allowed, .. } => {
-                let given = [
-                    ("spring_coeff", Some(spring_coeff)),
-                    ("rest_length", Some(rest_length)),
-                    ("damping_coeff", Some(damping_coeff)),
-                    ("mass", Some(mass)),
-                    ("gravity", Some(gravity)),
-                    ("dt", Some(dt)),
-                    ("threads", threads),
-                    ("steps_per_pass", steps_per_pass),
-                ];
-                match given.iter().find(|(name, _)| *name == field) {
-                    Some((_, Some(obj))) => {
-                        ConfigError::new_err((field, (*obj).clone().unbind(), allowed))
-                    }
-                    _ => e.into(),
+                let given = match field {
+                    "threads" => threads.cloned(),
+                    "steps_per_pass" => steps_per_pass.cloned(),
+                    _ => config.getattr(field).ok(),
+                };
+                match given {
+                    Some(obj) => ConfigError::new_err((field, obj.unbind(), allowed)),
+                    None => e.into(),
                 }
             }
             other => other.into(),
@@ -226,29 +203,9 @@ impl PyEngine {
     }
 
     /// Turns on the terms beyond the specification (rust/extras.rs); validated there.
-    #[pyo3(signature = (shear_coeff, bend_coeff, tear_strain, wind, wind_drag, floor, circles, friction))]
-    #[allow(clippy::too_many_arguments)]
-    fn set_extras(
-        &self,
-        shear_coeff: f64,
-        bend_coeff: f64,
-        tear_strain: Option<f64>,
-        wind: (f64, f64),
-        wind_drag: f64,
-        floor: Option<f64>,
-        circles: Vec<(f64, f64, f64)>,
-        friction: f64,
-    ) -> PyResult<()> {
-        let extras = extras_of(
-            shear_coeff,
-            bend_coeff,
-            tear_strain,
-            wind,
-            wind_drag,
-            floor,
-            circles,
-            friction,
-        );
+    /// `config`: any object with their fields as attributes (a `softbody.Config`).
+    fn set_extras(&self, config: &Bound<'_, PyAny>) -> PyResult<()> {
+        let extras = extras_of(config)?;
         Ok(self.engine()?.set_extras(extras)?)
     }
 
@@ -384,81 +341,67 @@ fn simd_level() -> &'static str {
     crate::engine::simd_level()
 }
 
-/// The parameters from their Python values, each checked for its type.
-fn params_of(values: [&Bound<'_, PyAny>; 9]) -> PyResult<Params> {
+/// A field of a configuration object by its name, checked for its type, or a
+/// `ConfigError` naming it.
+fn field<'py, T: FromPyObjectOwned<'py>>(
+    config: &Bound<'py, PyAny>,
+    name: &'static str,
+    allowed: &'static str,
+) -> PyResult<T> {
+    let value = config
+        .getattr(name)
+        .map_err(|_| ConfigError::new_err((name, config.py().None(), allowed)))?;
+    scalar(name, &value, allowed)
+}
+
+/// The specification's parameters, read by name from a configuration object.
+fn params_of(config: &Bound<'_, PyAny>) -> PyResult<Params> {
     const SIDE: &str = "an integer in [1, 2^30]";
     const REAL: &str = "a finite float32 number";
-    let [rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed] = values;
     Ok(Params {
-        rows: scalar("rows", rows, SIDE)?,
-        cols: scalar("cols", cols, SIDE)?,
-        spring_coeff: scalar("spring_coeff", spring_coeff, REAL)?,
-        rest_length: scalar("rest_length", rest_length, REAL)?,
-        damping_coeff: scalar("damping_coeff", damping_coeff, REAL)?,
-        mass: scalar("mass", mass, REAL)?,
-        gravity: scalar("gravity", gravity, REAL)?,
-        dt: scalar("dt", dt, REAL)?,
-        seed: scalar("seed", seed, "an integer in [0, 2^64)")?,
+        rows: field(config, "rows", SIDE)?,
+        cols: field(config, "cols", SIDE)?,
+        spring_coeff: field(config, "spring_coeff", REAL)?,
+        rest_length: field(config, "rest_length", REAL)?,
+        damping_coeff: field(config, "damping_coeff", REAL)?,
+        mass: field(config, "mass", REAL)?,
+        gravity: field(config, "gravity", REAL)?,
+        dt: field(config, "dt", REAL)?,
+        seed: field(config, "seed", "an integer in [0, 2^64)")?,
     })
 }
 
-/// The extra terms as the Python facade passes them (`set_extras`, `extra_constants`).
-#[allow(clippy::too_many_arguments)]
-fn extras_of(
-    shear_coeff: f64,
-    bend_coeff: f64,
-    tear_strain: Option<f64>,
-    wind: (f64, f64),
-    wind_drag: f64,
-    floor: Option<f64>,
-    circles: Vec<(f64, f64, f64)>,
-    friction: f64,
-) -> Extras {
-    Extras {
-        shear_coeff,
-        bend_coeff,
-        tear_strain,
-        wind,
-        wind_drag,
-        floor,
+/// The terms beyond the specification, read by name from a configuration object
+/// (validated by `Extras::validate`).
+fn extras_of(config: &Bound<'_, PyAny>) -> PyResult<Extras> {
+    const REAL: &str = "a finite number";
+    let circles: Vec<(f64, f64, f64)> =
+        field(config, "circles", "a sequence of (x, y, radius) triples")?;
+    Ok(Extras {
+        shear_coeff: field(config, "shear_coeff", REAL)?,
+        bend_coeff: field(config, "bend_coeff", REAL)?,
+        tear_strain: field(config, "tear_strain", "None or a finite number")?,
+        wind: field(config, "wind_velocity", "a pair of finite numbers")?,
+        wind_drag: field(config, "wind_drag", REAL)?,
+        floor: field(config, "floor", "None or a finite number")?,
         circles: circles
             .into_iter()
             .map(|(x, y, radius)| Circle { x, y, radius })
             .collect(),
-        friction,
-    }
+        friction: field(config, "friction", REAL)?,
+    })
 }
 
 /// The float32 constants of a step (docs/step-contract.md), derived once from the
 /// float64 parameters: the one place the Rust engine, the CUDA engine and the NumPy
 /// baseline take them from. Returns [(name, float32 value as a Python float)].
 #[pyfunction]
-#[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, gravity_enabled, external_magnitude))]
-#[allow(clippy::too_many_arguments)]
 fn step_constants(
-    rows: &Bound<'_, PyAny>,
-    cols: &Bound<'_, PyAny>,
-    spring_coeff: &Bound<'_, PyAny>,
-    rest_length: &Bound<'_, PyAny>,
-    damping_coeff: &Bound<'_, PyAny>,
-    mass: &Bound<'_, PyAny>,
-    gravity: &Bound<'_, PyAny>,
-    dt: &Bound<'_, PyAny>,
-    seed: &Bound<'_, PyAny>,
+    config: &Bound<'_, PyAny>,
     gravity_enabled: bool,
     external_magnitude: f64,
 ) -> PyResult<Vec<(&'static str, f32)>> {
-    let p = params_of([
-        rows,
-        cols,
-        spring_coeff,
-        rest_length,
-        damping_coeff,
-        mass,
-        gravity,
-        dt,
-        seed,
-    ])?;
+    let p = params_of(config)?;
     p.validate()?;
     if !(external_magnitude >= 0.0 && external_magnitude.is_finite()) {
         return Err(ConfigError::new_err((
@@ -477,50 +420,10 @@ fn step_constants(
 /// the CUDA engine takes them from here. Returns ([(name, float32 value)], [(x, y,
 /// radius, radius^2) per circle]); the parameters and extras are validated first.
 #[pyfunction]
-#[pyo3(signature = (rows, cols, spring_coeff, rest_length, damping_coeff, mass, gravity, dt, seed, gravity_enabled, shear_coeff, bend_coeff, tear_strain, wind, wind_drag, floor, circles, friction))]
-#[allow(clippy::too_many_arguments)]
-fn extra_constants(
-    rows: &Bound<'_, PyAny>,
-    cols: &Bound<'_, PyAny>,
-    spring_coeff: &Bound<'_, PyAny>,
-    rest_length: &Bound<'_, PyAny>,
-    damping_coeff: &Bound<'_, PyAny>,
-    mass: &Bound<'_, PyAny>,
-    gravity: &Bound<'_, PyAny>,
-    dt: &Bound<'_, PyAny>,
-    seed: &Bound<'_, PyAny>,
-    gravity_enabled: bool,
-    shear_coeff: f64,
-    bend_coeff: f64,
-    tear_strain: Option<f64>,
-    wind: (f64, f64),
-    wind_drag: f64,
-    floor: Option<f64>,
-    circles: Vec<(f64, f64, f64)>,
-    friction: f64,
-) -> PyResult<ExtraConstants> {
-    let p = params_of([
-        rows,
-        cols,
-        spring_coeff,
-        rest_length,
-        damping_coeff,
-        mass,
-        gravity,
-        dt,
-        seed,
-    ])?;
+fn extra_constants(config: &Bound<'_, PyAny>, gravity_enabled: bool) -> PyResult<ExtraConstants> {
+    let p = params_of(config)?;
     p.validate()?;
-    let extras = extras_of(
-        shear_coeff,
-        bend_coeff,
-        tear_strain,
-        wind,
-        wind_drag,
-        floor,
-        circles,
-        friction,
-    );
+    let extras = extras_of(config)?;
     extras.validate()?;
     let x = ExtraConsts::new(&p, &extras, gravity_enabled);
     Ok((x.named().to_vec(), x.circles.clone()))

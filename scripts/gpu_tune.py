@@ -77,12 +77,12 @@ class Grid:
     """One mode's kernels on one n x n grid: perturbed state, buffers, launches."""
 
     def __init__(self, cp, kern, n: int, stream, multiprocessors: int, pin: str = "none") -> None:
-        from softbody import _core
+        from softbody import Config, _core
         from softbody.backends import cuda, cuda_loader
 
         self.cp, self.kern, self.n, self.stream = cp, kern, n, stream
         self.multiprocessors = multiprocessors
-        c = dict(_core.step_constants(n, n, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 0, True, 0.0))
+        c = dict(_core.step_constants(Config(rows=n, cols=n), True, 0.0))
         self.gravity_step = c["gravity_step"]
         self.phys = np.zeros(1, dtype=cuda.PHYS_DTYPE)
         for key in ("dt", "gain", "spring_gain", "rest_length", "neg_damp_gain"):

@@ -11,6 +11,9 @@ need neither and run everywhere (CI).
 
 from __future__ import annotations
 
+import dataclasses
+import types
+
 import numpy as np
 import pytest
 import softbody
@@ -389,11 +392,7 @@ def test_extra_constants_come_from_the_native_module_rounded_once():
         damping_coeff=0.05,
         **{**TERMS["everything"], "circles": ((1.0, -2.0, 0.7),)},
     )
-    named, circles = _core.extra_constants(
-        3, 4, 10.0, 1.0, 0.05, 0.02, 9.81, 0.004, 0, True,
-        cfg.shear_coeff, cfg.bend_coeff, cfg.tear_strain, cfg.wind_velocity,
-        cfg.wind_drag, cfg.floor, list(cfg.circles), cfg.friction,
-    )  # fmt: skip
+    named, circles = _core.extra_constants(cfg, True)
     got = dict(named)
     gain = 0.004**2 / (2 * 0.02)
     f32 = np.float32
@@ -404,30 +403,24 @@ def test_extra_constants_come_from_the_native_module_rounded_once():
     assert got["tear_d2_bend"] == f32((2.0 * 1.35) ** 2)
     assert got["floor"] == f32(-19.0) and got["keep"] == f32(0.5)
     assert circles == [[1.0, -2.0, f32(0.7), f32(0.7 * 0.7)]]
-    off, _ = _core.extra_constants(
-        3, 4, 10.0, 1.0, 0.05, 0.02, 9.81, 0.004, 0, True,
-        0.0, 0.0, None, (0.0, 0.0), 0.0, None, [], 0.5,
-    )  # fmt: skip
+    plain = softbody.Config(rows=3, cols=4, dt=0.004, mass=0.02, damping_coeff=0.05)
+    off, _ = _core.extra_constants(plain, True)
     off = dict(off)
     assert off["tear_d2_structural"] == np.inf and off["floor"] == -np.inf
-    with pytest.raises(softbody.ConfigError):
-        _core.extra_constants(
-            3, 4, 10.0, 1.0, 0.05, 0.02, 9.81, 0.004, 0, True,
-            -1.0, 0.0, None, (0.0, 0.0), 0.0, None, [], 0.5,
-        )  # fmt: skip
+    # The native module validates too (any object with the fields, not only a Config).
+    fields = {f.name: getattr(plain, f.name) for f in dataclasses.fields(plain)}
+    with pytest.raises(softbody.ConfigError) as info:
+        _core.extra_constants(types.SimpleNamespace(**{**fields, "shear_coeff": -1.0}), True)
+    assert info.value.field == "shear_coeff"
 
 
 def test_the_kernel_struct_holds_the_native_constants():
     from softbody import _core
 
     cfg = config("everything", rows=6, cols=7)
-    step = dict(_core.step_constants(6, 7, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 5, False, 0.002))
+    step = dict(_core.step_constants(cfg, False, 0.002))
     x = cuda.extended_struct(cfg, step, False)[0]
-    named, circles = _core.extra_constants(
-        6, 7, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 5, False,
-        cfg.shear_coeff, cfg.bend_coeff, cfg.tear_strain, cfg.wind_velocity,
-        cfg.wind_drag, cfg.floor, list(cfg.circles), cfg.friction,
-    )  # fmt: skip
+    named, circles = _core.extra_constants(cfg, False)
     extra = dict(named)
     assert (x["seed"], x["rows"], x["cols"]) == (5, 6, 7)
     assert (

@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +30,9 @@ GOOD = dict(
 )
 
 
-def engine(**changes):
-    return core.Engine(**{**GOOD, **changes})
+def engine(threads=None, **changes):
+    # The native engine reads the configuration's fields by name from any object.
+    return core.Engine(types.SimpleNamespace(**{**GOOD, **changes}), threads)
 
 
 @pytest.mark.parametrize(

@@ -631,7 +631,7 @@ def test_the_native_engine_is_busy_not_corrupted_when_shared():
     """softbody._core.Engine used from two threads directly: a documented StateError."""
     import softbody._core as core
 
-    engine = core.Engine(256, 256, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 0, 1)
+    engine = core.Engine(softbody.Config(rows=256, cols=256), 1)
     outcomes: list[object] = []
 
     def long_step():
@@ -766,7 +766,7 @@ def test_allocation_failure_is_a_memory_error_with_the_size():
         limit = vm * 1024 + (3 << 28)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
         for make in (
-            lambda: core.Engine(8192, 8192, 10.0, 1.0, 0.03, 0.01, 9.81, 0.01, 0, 1),
+            lambda: core.Engine(softbody.Config(rows=8192, cols=8192), 1),
             lambda: softbody.Simulation(softbody.Config(rows=8192, cols=8192), threads=1),
         ):
             try:

@@ -1,9 +1,55 @@
 """Type stubs of the native CPU engine (rust/python.rs)."""
 
-from typing import final
+from typing import Protocol, final
 
 import numpy as np
 import numpy.typing as npt
+
+class _Params(Protocol):
+    """What the native functions read from a configuration (``softbody.Config`` has it),
+    by attribute name. rest_length is None in a Config only before it follows spacing;
+    None here is a ConfigError."""
+
+    @property
+    def rows(self) -> int: ...
+    @property
+    def cols(self) -> int: ...
+    @property
+    def spring_coeff(self) -> float: ...
+    @property
+    def rest_length(self) -> float | None: ...
+    @property
+    def damping_coeff(self) -> float: ...
+    @property
+    def mass(self) -> float: ...
+    @property
+    def gravity(self) -> float: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def seed(self) -> int: ...
+
+class _Extras(Protocol):
+    """The terms beyond the specification, by attribute name (``softbody.Config``)."""
+
+    @property
+    def shear_coeff(self) -> float: ...
+    @property
+    def bend_coeff(self) -> float: ...
+    @property
+    def tear_strain(self) -> float | None: ...
+    @property
+    def wind_velocity(self) -> tuple[float, float]: ...
+    @property
+    def wind_drag(self) -> float: ...
+    @property
+    def floor(self) -> float | None: ...
+    @property
+    def circles(self) -> tuple[tuple[float, float, float], ...]: ...
+    @property
+    def friction(self) -> float: ...
+
+class _ExtendedParams(_Params, _Extras, Protocol): ...
 
 __all__ = [
     "Engine",
@@ -31,18 +77,7 @@ class Engine:
     """
 
     def __new__(
-        cls,
-        rows: int,
-        cols: int,
-        spring_coeff: float,
-        rest_length: float,
-        damping_coeff: float,
-        mass: float,
-        gravity: float,
-        dt: float,
-        seed: int,
-        threads: int | None = None,
-        steps_per_pass: int | None = None,
+        cls, config: _Params, threads: int | None = None, steps_per_pass: int | None = None
     ) -> Engine: ...
     @property
     def threads(self) -> int: ...
@@ -50,17 +85,7 @@ class Engine:
     def steps_per_pass(self) -> int: ...
     def positions(self) -> npt.NDArray[np.float32]: ...
     def velocities(self) -> npt.NDArray[np.float32]: ...
-    def set_extras(
-        self,
-        shear_coeff: float,
-        bend_coeff: float,
-        tear_strain: float | None,
-        wind: tuple[float, float],
-        wind_drag: float,
-        floor: float | None,
-        circles: list[tuple[float, float, float]],
-        friction: float,
-    ) -> None: ...
+    def set_extras(self, config: _Extras) -> None: ...
     def broken_springs(self) -> npt.NDArray[np.uint8] | None: ...
     def set_broken_springs(self, bits: npt.NDArray[np.uint8]) -> None: ...
     def previous_positions(self) -> npt.NDArray[np.float32] | None: ...
@@ -97,35 +122,8 @@ class FairLock:
 def cuda_source() -> str: ...
 def simd_level() -> str: ...
 def step_constants(
-    rows: int,
-    cols: int,
-    spring_coeff: float,
-    rest_length: float,
-    damping_coeff: float,
-    mass: float,
-    gravity: float,
-    dt: float,
-    seed: int,
-    gravity_enabled: bool,
-    external_magnitude: float,
+    config: _Params, gravity_enabled: bool, external_magnitude: float
 ) -> list[tuple[str, float]]: ...
 def extra_constants(
-    rows: int,
-    cols: int,
-    spring_coeff: float,
-    rest_length: float,
-    damping_coeff: float,
-    mass: float,
-    gravity: float,
-    dt: float,
-    seed: int,
-    gravity_enabled: bool,
-    shear_coeff: float,
-    bend_coeff: float,
-    tear_strain: float | None,
-    wind: tuple[float, float],
-    wind_drag: float,
-    floor: float | None,
-    circles: list[tuple[float, float, float]],
-    friction: float,
+    config: _ExtendedParams, gravity_enabled: bool
 ) -> tuple[list[tuple[str, float]], list[list[float]]]: ...

@@ -138,37 +138,6 @@ class Config:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
 
-def native_params(cfg: Config) -> tuple:
-    """The grid and the specification's constants in the order the native module's
-    Engine, step_constants and extra_constants take them."""
-    return (
-        cfg.rows,
-        cfg.cols,
-        cfg.spring_coeff,
-        cfg.rest_length,
-        cfg.damping_coeff,
-        cfg.mass,
-        cfg.gravity,
-        cfg.dt,
-        cfg.seed,
-    )
-
-
-def native_extras(cfg: Config) -> tuple:
-    """The terms beyond the specification in the order the native module's set_extras
-    and extra_constants take them."""
-    return (
-        cfg.shear_coeff,
-        cfg.bend_coeff,
-        cfg.tear_strain,
-        cfg.wind_velocity,
-        cfg.wind_drag,
-        cfg.floor,
-        list(cfg.circles),
-        cfg.friction,
-    )
-
-
 #: The fields beyond the specification (a save file may lack them: their defaults apply).
 EXTRA_FIELDS = (
     "shear_coeff",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import Config, native_extras, native_params
+from ..config import Config
 
 #: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
 STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 33))
@@ -25,9 +25,9 @@ class CpuEngine:
     ) -> None:
         from .. import _core
 
-        self._core = _core.Engine(*native_params(cfg), threads, steps_per_pass)
+        self._core = _core.Engine(cfg, threads, steps_per_pass)
         if cfg.has_extras:
-            self._core.set_extras(*native_extras(cfg))
+            self._core.set_extras(cfg)
         self._core.set_state(positions, velocities)
         self._core.set_pinned(pinned)
 

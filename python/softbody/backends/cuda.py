@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config, native_extras, native_params
+from ..config import Config
 from ..errors import ConfigError, StateError
 from . import cuda_loader
 
@@ -611,7 +611,7 @@ class CudaEngine:
         if found is None:
             from .. import _core
 
-            found = dict(_core.step_constants(*native_params(self._cfg), gravity, ext))
+            found = dict(_core.step_constants(self._cfg, gravity, ext))
             if len(self._consts) > 64:
                 self._consts.clear()
             self._consts[key] = found
@@ -994,7 +994,7 @@ def extended_struct(cfg: Config, step: dict[str, float], gravity: bool) -> np.nd
     from .. import _core
 
     c = cfg
-    named, circles = _core.extra_constants(*native_params(c), gravity, *native_extras(c))
+    named, circles = _core.extra_constants(c, gravity)
     extra = dict(named)
     x = np.zeros(1, dtype=EXTENDED_DTYPE)
     x["seed"], x["rows"], x["cols"] = c.seed, c.rows, c.cols

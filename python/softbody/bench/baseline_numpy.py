@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core, grid
-from ..config import Config, native_params
+from ..config import Config
 from ..errors import SimulationDiverged, StateError
 
 # The contract's counter-based random force (docs/step-contract.md, SplitMix64), in
@@ -61,8 +61,8 @@ class NumpyCloth:
         self.step_count = 0
 
     def _constants(self) -> dict[str, np.float32]:
-        args = (*native_params(self.config), self.gravity_enabled, self.external_magnitude)
-        return {k: np.float32(v) for k, v in _core.step_constants(*args)}
+        named = _core.step_constants(self.config, self.gravity_enabled, self.external_magnitude)
+        return {k: np.float32(v) for k, v in named}
 
     positions = property(lambda self: self._p.copy())
 
