@@ -311,23 +311,10 @@ def test_a_race_video_has_one_panel_per_engine(gl_env, tmp_path):
     assert np.abs(left - right).max() > 50  # the slow engine's cloth is behind
 
 
-class _FakeCupy:
-    """Just what the viewer asks CuPy for: a device's properties."""
-
-    class cuda:  # noqa: N801 - CuPy's name
-        class runtime:  # noqa: N801
-            @staticmethod
-            def getDeviceProperties(device_id):  # noqa: N802
-                assert device_id == 0
-                return {"name": b"NVIDIA H100 80GB HBM3"}
-
-
 @needs_cpu
 def test_a_cuda_trace_names_the_gpu_and_replays_here(tmp_path, monkeypatch):
     """The CUDA path of `trace`, with the CPU engine standing in for the GPU: the device
-    is named through the public API (sim.device_positions' device) and CuPy."""
-    from types import SimpleNamespace
-
+    is named through the public API (sim.device_name)."""
     from softbody.viewer import engine, trace
     from softbody.viewer.colours import StrainScale
     from softbody.viewer.readout import video_readout
@@ -339,9 +326,8 @@ def test_a_cuda_trace_names_the_gpu_and_replays_here(tmp_path, monkeypatch):
 
         backend = property(lambda self: "cuda")
         threads = property(lambda self: None)
-        device_positions = property(lambda self: SimpleNamespace(device=SimpleNamespace(id=0)))
+        device_name = property(lambda self: "NVIDIA H100 80GB HBM3")
 
-    monkeypatch.setitem(sys.modules, "cupy", _FakeCupy)
     monkeypatch.setattr(trace, "Simulation", CudaStandIn)
     monkeypatch.setattr(engine, "Simulation", CudaStandIn)
     result = trace.capture(Config(rows=8, cols=8), tmp_path / "c.npz", backend="cuda", seconds=1)

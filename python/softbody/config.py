@@ -128,7 +128,7 @@ class Config:
                 raise ConfigError(name, value, f"a field of Config: {', '.join(names)}")
         if self._rest_follows_spacing and "rest_length" not in changes:
             changes["rest_length"] = None
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]  # validated
 
     def to_dict(self) -> dict[str, object]:
         return {name: getattr(self, name) for name in self.field_names()}
@@ -167,7 +167,8 @@ def _pair(name: str, value: object, bound: float) -> tuple[float, float]:
     allowed = f"two finite numbers within ±{bound:g}"
     if not _sized(value, 2):
         raise ConfigError(name, value, allowed)
-    return tuple(check_real(name, v, -bound, bound, allowed) for v in value)  # type: ignore[return-value]
+    x, y = (check_real(name, v, -bound, bound, allowed) for v in value)  # type: ignore[attr-defined]
+    return (x, y)
 
 
 def _circles(value: object) -> tuple[tuple[float, float, float], ...]:

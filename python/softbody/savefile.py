@@ -26,6 +26,7 @@ import secrets
 import stat
 import zipfile
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -117,7 +118,7 @@ class Saved:
 
 
 # --- writing ---------------------------------------------------------------------------
-def write(path: str | os.PathLike, members: dict[str, np.ndarray]) -> None:
+def write(path: str | os.PathLike, members: Mapping[str, np.ndarray | np.generic]) -> None:
     """Writes ``members`` as an .npz at ``path`` atomically: the old file survives any
     failure, and the OSError raised then says what happened and that it did."""
     target = Path(path)
@@ -128,7 +129,7 @@ def write(path: str | os.PathLike, members: dict[str, np.ndarray]) -> None:
     try:
         fd, tmp = _create_temporary(directory, target.name)
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, **members)
+            np.savez(f, **members)  # type: ignore[arg-type]  # numpy's stub cannot tell members from allow_pickle
             f.flush()
             os.fsync(f.fileno())
         try:

@@ -34,7 +34,7 @@ from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_r
 from .errors import ConfigError, OutOfMemoryError, SimulationDiverged, StateError
 
 try:  # the C functions behind signal.signal/getsignal, without their enum conversion
-    from _signal import SIGINT
+    from _signal import SIGINT  # type: ignore[import-not-found]
     from _signal import getsignal as _get_handler
     from _signal import signal as _set_handler
 except ImportError:  # pragma: no cover - other Python implementations
@@ -167,6 +167,11 @@ class Simulation:
     def steps_per_pass(self) -> int:
         """Steps each pass over memory (CPU) or kernel launch (CUDA) advances."""
         return self._engine.steps_per_pass
+
+    @property
+    def device_name(self) -> str:
+        """The device the state lives on: the CPU's model name, or the GPU's name."""
+        return self._engine.device_name
 
     @property
     def engine(self):
@@ -617,7 +622,7 @@ def _check_engine_options(backend: object, threads: object, steps_per_pass: obje
     check_backend(backend)
     if threads is not None:
         check_int("threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]")
-    check_steps_per_pass(backend, steps_per_pass)
+    check_steps_per_pass(str(backend), steps_per_pass)  # check_backend took a str
 
 
 def _check_path(path: object) -> None:

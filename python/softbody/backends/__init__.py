@@ -6,6 +6,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import BackendUnavailableError, ConfigError
+from .base import Engine
 
 #: "cuda-fast" is the CUDA engine in its fast mode (FMA, several steps per launch): not
 #: bit-identical to "cpu", but within a stated tolerance of a float64 reference. With
@@ -78,7 +79,7 @@ def create_engine(
     positions,
     velocities,
     pinned,
-):
+) -> Engine:
     check_backend(backend)
     steps_per_pass = check_steps_per_pass(backend, steps_per_pass)
     if backend == "cpu":

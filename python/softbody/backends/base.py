@@ -15,10 +15,30 @@ class Engine(Protocol):
     indices with float32 (k, 2) forces. Arrays returned are fresh host copies.
     """
 
-    name: str  # the backend that is really running: "cpu", "cuda" or "cuda-fast"
-    threads: int | None  # worker threads, or None where it has no meaning
-    steps_per_pass: int  # steps each pass over memory (or kernel launch) advances
-    stream: object  # the CuPy stream work is queued on, None on the CPU
+    @property
+    def name(self) -> str:
+        """The backend that is really running: "cpu", "cuda" or "cuda-fast"."""
+        ...
+
+    @property
+    def threads(self) -> int | None:
+        """Worker threads, or None where it has no meaning."""
+        ...
+
+    @property
+    def steps_per_pass(self) -> int:
+        """Steps each pass over memory (or kernel launch) advances."""
+        ...
+
+    @property
+    def stream(self) -> object:
+        """The CuPy stream work is queued on, None on the CPU."""
+        ...
+
+    @property
+    def device_name(self) -> str:
+        """The CPU's model name, or the GPU's name."""
+        ...
 
     @property
     def device_positions(self) -> object:
@@ -34,6 +54,10 @@ class Engine(Protocol):
 
     def broken_springs(self) -> np.ndarray | None:
         """Broken-spring bits (uint8 (rows, cols)), or None when nothing can tear."""
+        ...
+
+    def set_broken_springs(self, bits: np.ndarray) -> None:
+        """Sets the broken-spring bits (uint8 (rows, cols), validated by the facade)."""
         ...
 
     def previous_positions(self) -> np.ndarray | None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import Config
+from ..machine import cpu_model
 
 #: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
 STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 33))
@@ -38,6 +39,10 @@ class CpuEngine:
     @property
     def steps_per_pass(self) -> int:
         return self._core.steps_per_pass
+
+    @property
+    def device_name(self) -> str:
+        return cpu_model()
 
     @property
     def device_positions(self) -> np.ndarray:

@@ -8,7 +8,7 @@ import time
 from dataclasses import asdict, dataclass
 
 from .. import Config, Simulation, SimulationDiverged
-from ..machine import available_cpus, cpu_model
+from ..machine import available_cpus
 
 SPEED_MIN_SECONDS = 0.3  # the sustained-speed measurement steps at least this long
 ENGINE_NAMES = {"cpu": "CPU engine", "cuda": "CUDA engine", "cuda-fast": "CUDA engine (fast maths)"}
@@ -45,7 +45,8 @@ class EngineInfo:
 def describe(sim: Simulation) -> EngineInfo:
     """The engine a Simulation runs on, with its device named."""
     backend = sim.backend
-    device = gpu_name(sim) if backend.startswith("cuda") else short_cpu_name(cpu_model())
+    name = sim.device_name
+    device = name if backend.startswith("cuda") else short_cpu_name(name)
     return EngineInfo(
         backend=backend,
         device=device,
@@ -53,19 +54,6 @@ def describe(sim: Simulation) -> EngineInfo:
         host=platform.node(),
         cores=available_cpus(),
     )
-
-
-def gpu_name(sim: Simulation) -> str:
-    """The name of the GPU holding the simulation's state (via CuPy; the public API has
-    no device name yet)."""
-    try:
-        import cupy
-
-        device_id = sim.device_positions.device.id
-        name = cupy.cuda.runtime.getDeviceProperties(device_id)["name"]
-    except Exception:  # noqa: BLE001 - a readout without the name beats no readout
-        return "GPU"
-    return name.decode(errors="replace") if isinstance(name, bytes) else str(name)
 
 
 def short_cpu_name(model: str) -> str:
