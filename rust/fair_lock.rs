@@ -15,7 +15,7 @@ use std::time::Duration;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use crate::python::StateError;
+use crate::py_errors::StateError;
 
 /// Python's thread identifier (`threading.get_ident()`): cheaper than Rust's
 /// `thread::current()`, which clones a handle on every call.

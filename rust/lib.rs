@@ -20,6 +20,8 @@ pub mod step;
 mod wavefront;
 
 #[cfg(feature = "python")]
+mod py_errors;
+#[cfg(feature = "python")]
 mod python;
 
 #[cfg(test)]

@@ -1,10 +1,10 @@
 //! The pyo3 bindings: conversions only, physics lives in the other modules.
 //!
 //! Arguments are validated by the Python facade first; what reaches here is checked
-//! again, and every error is one of `softbody.errors`' own types, raised from the one
-//! conversion below: a bad argument is a `ConfigError` naming it and its allowed range,
-//! a bad array a `StateError`, a refused allocation an `OutOfMemoryError` (a
-//! `MemoryError`) naming the bytes asked for. Never a panic, never PyO3's own errors.
+//! again, and every error is one of `softbody.errors`' own types (`py_errors.rs`): a bad
+//! argument is a `ConfigError` naming it and its allowed range, a bad array a
+//! `StateError`, a refused allocation an `OutOfMemoryError` (a `MemoryError`) naming the
+//! bytes asked for. Never a panic, never PyO3's own errors.
 //!
 //! The engine sits behind a mutex: a call while another thread is inside `step` raises
 //! `StateError` ("busy") at once. `softbody.Simulation` serialises its calls, so it
@@ -28,25 +28,7 @@ use crate::error::CoreError;
 use crate::extras::{Circle, Extras};
 use crate::params::Params;
 
-pyo3::import_exception!(softbody.errors, ConfigError);
-pyo3::import_exception!(softbody.errors, StateError);
-pyo3::import_exception!(softbody.errors, OutOfMemoryError);
-
-impl From<CoreError> for PyErr {
-    fn from(e: CoreError) -> PyErr {
-        match e {
-            CoreError::InvalidParam {
-                field,
-                value,
-                allowed,
-            } => ConfigError::new_err((field, value, allowed)),
-            CoreError::OutOfMemory { bytes } => OutOfMemoryError::new_err((bytes, "the grid")),
-            CoreError::ShapeMismatch { .. }
-            | CoreError::IndexOutOfRange { .. }
-            | CoreError::DuplicateIndex { .. } => StateError::new_err(e.to_string()),
-        }
-    }
-}
+use crate::py_errors::{ConfigError, StateError};
 
 /// A scalar argument, or a `ConfigError` naming it (instead of PyO3's `TypeError` or
 /// `OverflowError`).
