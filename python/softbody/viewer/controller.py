@@ -1,8 +1,8 @@
 """What the viewer's keys and mouse do to a Simulation, without any Qt.
 
 The window translates events into these calls; tests and the recorder's scripted
-scenes call them directly. Only the public Simulation API is used, except where a key
-changes a Config field live (``reconfigure.with_config``, which says why).
+scenes call them directly. Only the public Simulation API is used; a key that changes
+a Config field live takes ``Simulation.with_config`` (the exact state carried over).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from . import engine, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .pacing import Pacer, scale_text
-from .reconfigure import with_config
 from .source import Grab
 
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
@@ -402,7 +401,7 @@ class Controller:
             if warning:
                 self.notify(f"not changed: {warning}", seconds=8.0)
                 return False
-            new = with_config(self.sim, cfg)
+            new = self.sim.with_config(cfg)
         except SoftbodyError as exc:
             self.notify(f"not changed: {exc}", seconds=8.0)
             return False

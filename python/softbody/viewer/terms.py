@@ -5,7 +5,7 @@ names them (no Qt): shear and bend springs (K), tearing (X), a steady wind with 
 Each key computes the next Config from the current one and the one the run started
 with, whose values it brings back when a term is switched on again; where that one
 had the term off, a default scaled to the cloth is used. Nothing here changes a
-simulation: the controller does that (``reconfigure.with_config``).
+simulation: the controller does that (``Simulation.with_config``).
 """
 
 from __future__ import annotations
