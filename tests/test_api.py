@@ -5,11 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import softbody
+from conftest import bits
 from softbody import ConfigError, SimulationDiverged, StateError
-
-
-def bits(a: np.ndarray) -> np.ndarray:
-    return a.view(np.uint32)
 
 
 @pytest.mark.parametrize(

@@ -9,11 +9,8 @@ import math
 import numpy as np
 import pytest
 import softbody
+from conftest import bits
 from reference import Reference
-
-
-def bits(a: np.ndarray) -> np.ndarray:
-    return a.view(np.uint32)
 
 
 @pytest.mark.parametrize("pin", ["top", "corners"])

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import softbody
+from conftest import snapshot
 from softbody import ConfigError, SimulationDiverged, SoftbodyError, StateError
 from softbody.simulation import MAX_STEPS_PER_CALL
 
@@ -203,18 +204,6 @@ BLAME = {
     "gravity_enabled": {"gravity_enabled"},
     "external_magnitude": {"external_magnitude"},
 }
-
-
-def snapshot(sim: softbody.Simulation) -> tuple:
-    return (
-        sim.positions.tobytes(),
-        sim.velocities.tobytes(),
-        sim.pinned.tobytes(),
-        sim.forces.tobytes(),
-        sim.step_count,
-        sim.gravity_enabled,
-        sim.external_magnitude,
-    )
 
 
 def apply(sim: softbody.Simulation, op: tuple, scratch: Path) -> softbody.Simulation:

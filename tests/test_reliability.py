@@ -22,13 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import softbody
+from conftest import bits, snapshot
 from softbody import ConfigError, SoftbodyError, StateError
 
 DATA = Path(__file__).parent / "data"
-
-
-def bits(a: np.ndarray) -> np.ndarray:
-    return a.view(np.uint32)
 
 
 def same_state(a: softbody.Simulation, b: softbody.Simulation) -> bool:
@@ -36,19 +33,6 @@ def same_state(a: softbody.Simulation, b: softbody.Simulation) -> bool:
         a.step_count == b.step_count
         and np.array_equal(bits(a.positions), bits(b.positions))
         and np.array_equal(bits(a.velocities), bits(b.velocities))
-    )
-
-
-def snapshot(sim: softbody.Simulation) -> tuple:
-    """Everything a caller can see of a simulation, for "nothing changed" checks."""
-    return (
-        sim.positions.tobytes(),
-        sim.velocities.tobytes(),
-        sim.pinned.tobytes(),
-        sim.forces.tobytes(),
-        sim.step_count,
-        sim.gravity_enabled,
-        sim.external_magnitude,
     )
 
 
