@@ -579,6 +579,21 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
 [[maybe_unused]] constexpr unsigned int E_UP = 64u;
 [[maybe_unused]] constexpr unsigned int E_DOWN = 128u;
 
+// The flags of grid point gi at column x, row y that its step reads: special points,
+// and which neighbours exist.
+__device__ __forceinline__ unsigned int point_flags(const Specials& sp, int gi, int x, int y,
+                                                    int rows, int cols) {
+    unsigned int f = 0u;
+    const unsigned char m = sp.mask[gi];
+    if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
+    if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
+    if (x > 0) f |= E_LEFT;
+    if (x + 1 < cols) f |= E_RIGHT;
+    if (y > 0) f |= E_UP;
+    if (y + 1 < rows) f |= E_DOWN;
+    return f;
+}
+
 // One point's step from positions in shared memory: point s of a layout `width` points
 // wide (neighbours at s +- 1 and s +- width, where its flags f say they exist), grid
 // index gi, position m, previous position q. The operations of point_kernel's step.
@@ -681,14 +696,7 @@ __global__ void __launch_bounds__(NT)
                     unsigned int f = 0u;
                     if (lx > 0 && lx < W - 1 && ly > 0 && ly < H - 1) f |= E_ACTIVE;
                     if (lx >= K && lx < K + TX && ly >= K && ly < K + TY) f |= E_INTERIOR;
-                    const unsigned char m = sp.mask[gi];
-                    if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
-                    if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
-                    if (gx > 0) f |= E_LEFT;
-                    if (gx + 1 < cols) f |= E_RIGHT;
-                    if (gy > 0) f |= E_UP;
-                    if (gy + 1 < rows) f |= E_DOWN;
-                    info[e] = f;
+                    info[e] = f | point_flags(sp, gi, gx, gy, rows, cols);
                 }
                 tile[s] = p[e];
             }
@@ -831,15 +839,7 @@ __global__ void SOFTBODY_CLUSTER_DIMS(CB) __launch_bounds__(NT)
             const int y = r0 + s / cols;
             p[e] = in_cur[gi];
             q[e] = in_prev[gi];
-            unsigned int f = E_ACTIVE;
-            const unsigned char m = sp.mask[gi];
-            if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
-            if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
-            if (x > 0) f |= E_LEFT;
-            if (x + 1 < cols) f |= E_RIGHT;
-            if (y > 0) f |= E_UP;
-            if (y + 1 < rows) f |= E_DOWN;
-            info[e] = f;
+            info[e] = E_ACTIVE | point_flags(sp, gi, x, y, rows, cols);
             tile[cols + s] = p[e];
         }
     }
