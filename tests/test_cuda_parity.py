@@ -398,21 +398,23 @@ def test_host_structs_match_the_kernel_source():
 
 
 def test_resident_path_takes_grids_that_fit_the_card():
-    assert cuda.resident_shape(64, 64, 132) == cuda_loader.RESIDENT_SHAPES[0]
-    assert cuda.resident_shape(256, 256, 132) is not None
-    assert cuda.resident_shape(1024, 1024, 132) is None
+    def first(*args):  # the shape the engine tries first, or None
+        shapes = cuda.resident_shapes(*args)
+        return shapes[0] if shapes else None
+
+    assert first(64, 64, 132) == cuda_loader.RESIDENT_SHAPES[0]
+    assert first(256, 256, 132) is not None
+    assert first(1024, 1024, 132) is None
     # Cards with thread-block clusters run the smallest grids in one cluster; a card
     # that refuses non-portable sizes gets a cluster of at most 8 blocks, or tiles.
     cap = cuda_loader.CLUSTER_CAPABILITY
-    one = cuda.resident_shape(64, 64, 132, cap)
+    one = first(64, 64, 132, cap)
     assert isinstance(one, cuda_loader.ClusterShape) and one.fits(64, 64)
-    portable = cuda.resident_shape(64, 64, 132, cap, cuda_loader.PORTABLE_CLUSTER)
+    portable = first(64, 64, 132, cap, cuda_loader.PORTABLE_CLUSTER)
     assert isinstance(portable, cuda_loader.ClusterShape)
     assert portable.blocks <= cuda_loader.PORTABLE_CLUSTER
-    assert cuda.resident_shape(128, 128, 132, cap, cuda_loader.PORTABLE_CLUSTER) in (
-        cuda_loader.RESIDENT_SHAPES
-    )
-    assert cuda.resident_shape(256, 256, 132, cap) in cuda_loader.RESIDENT_SHAPES
+    assert first(128, 128, 132, cap, cuda_loader.PORTABLE_CLUSTER) in (cuda_loader.RESIDENT_SHAPES)
+    assert first(256, 256, 132, cap) in cuda_loader.RESIDENT_SHAPES
     # Where a cluster and tiles both fit, the engine times both (resident_shapes gives
     # the two); big grids have neither.
     both = cuda.resident_shapes(64, 64, 132, cap)

@@ -241,18 +241,6 @@ def resident_shapes(
     return out + tiles[:1]
 
 
-def resident_shape(
-    rows: int,
-    cols: int,
-    multiprocessors: int,
-    capability: int = 0,
-    max_cluster: int = 1 << 30,
-) -> ResidentKind | None:
-    """The first of resident_shapes(), or None."""
-    shapes = resident_shapes(rows, cols, multiprocessors, capability, max_cluster)
-    return shapes[0] if shapes else None
-
-
 #: Seconds per step of each one-launch shape a (device, grid, mode) could take, where it
 #: had two to choose from.
 _RESIDENT_TIMES: dict[tuple, dict[ResidentKind, float]] = {}
@@ -716,32 +704,25 @@ class CudaEngine:
         free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
         a, b = (free[0], free[1]), (free[2], free[3])
         self._set_control(step0, consts, (self._prev, self._cur, free[0], free[1]))
-        if isinstance(shape, cuda_loader.ClusterShape):
-            try:
-                self._launch_resident(m, ext)
-            except self._cp.cuda.driver.CUDADriverError:
-                if shape.blocks <= cuda_loader.PORTABLE_CLUSTER:
-                    raise
-                # The card cannot schedule the cluster (nothing ran): a portable shape.
-                self._take_resident(
-                    resident_shapes(
-                        rows,
-                        cols,
-                        self._multiprocessors,
-                        int(self._device.compute_capability),
-                        cuda_loader.PORTABLE_CLUSTER,
-                    )
+        cluster = isinstance(shape, cuda_loader.ClusterShape)
+        try:
+            self._launch_resident(m, ext)
+        except self._cp.cuda.driver.CUDADriverError:
+            if not cluster or shape.blocks <= cuda_loader.PORTABLE_CLUSTER:
+                raise
+            # The card cannot schedule the cluster (nothing ran): a portable shape.
+            self._take_resident(
+                resident_shapes(
+                    rows,
+                    cols,
+                    self._multiprocessors,
+                    int(self._device.compute_capability),
+                    cuda_loader.PORTABLE_CLUSTER,
                 )
-                return self._advance_resident(m, step0, consts, ext)
-            status = self._read_status()
-            if int(status[0]):
-                bad = int(status[1])
-                return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
-            self._prev, self._cur = a
-            return m
-        self._launch_resident(m, ext)
+            )
+            return self._advance_resident(m, step0, consts, ext)
         status = self._read_status()
-        if int(status[2]):
+        if int(status[2]):  # (only the tiles' grid barrier can time out)
             # A block never reached the barrier (the card is shared?): the input is
             # intact, so take the multi-launch path from here on.
             self._resident = None
@@ -759,7 +740,8 @@ class CudaEngine:
         if int(status[0]):
             bad = int(status[1])
             return self._advance_resident(bad, step0, consts, ext) if bad > 0 else 0
-        last_pass = (m + shape.depth - 1) // shape.depth - 1
+        # The cluster writes the first free pair; the tiles' last pass says which pair.
+        last_pass = 0 if cluster else (m + shape.depth - 1) // shape.depth - 1
         self._prev, self._cur = a if last_pass % 2 == 0 else b
         return m
 
