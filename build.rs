@@ -2,47 +2,11 @@
 //! and a hash of the engine's sources (`softbody._core.source_hash`), which a device
 //! script recomputes from its checkout to refuse an engine built from other sources.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-/// The files whose content defines the engine (keep in step with scripts/source_hash.py).
-fn engine_sources() -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = ["Cargo.toml", "build.rs"]
-        .iter()
-        .map(PathBuf::from)
-        .collect();
-    for (dir, ext) in [("rust", "rs"), ("cuda", "cu")] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                let p = e.path();
-                if p.extension().is_some_and(|x| x == ext) {
-                    files.push(p);
-                }
-            }
-        }
-    }
-    files.sort();
-    files
-}
-
-/// FNV-1a (64 bit) over each file's path and bytes, in sorted order.
-fn source_hash(files: &[PathBuf]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut feed = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    for f in files {
-        let name = f.to_string_lossy().replace('\\', "/");
-        feed(name.as_bytes());
-        feed(&[0]);
-        feed(&std::fs::read(f).unwrap_or_default());
-        feed(&[0]);
-    }
-    format!("{h:016x}")
-}
+#[path = "rust/source_hash.rs"]
+mod source_hash;
 
 fn git(args: &[&str]) -> Option<String> {
     let out = Command::new("git").args(args).output().ok()?;
@@ -52,7 +16,8 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
-    let files = engine_sources();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let files = source_hash::engine_sources(root);
     let commit = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
     let dirty = git(&[
         "status",
@@ -68,7 +33,7 @@ fn main() {
     println!("cargo:rustc-env=SOFTBODY_BUILD_COMMIT={commit}{suffix}");
     println!(
         "cargo:rustc-env=SOFTBODY_SOURCE_HASH={}",
-        source_hash(&files)
+        source_hash::source_hash(root)
     );
     for f in &files {
         println!("cargo:rerun-if-changed={}", f.display());

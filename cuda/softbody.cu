@@ -35,47 +35,18 @@
 #ifndef SOFTBODY_FAST
 #define SOFTBODY_FAST 0
 #endif
-#if !defined(SOFTBODY_SPECIAL_PINNED) || !defined(SOFTBODY_SPECIAL_FORCED)
-#error "the loader passes the special-point flag bits as -D options"
-#endif
 #if !defined(SOFTBODY_VELOCITY_BLOCK) || !defined(SOFTBODY_BARRIER_SPINS) || \
     !defined(SOFTBODY_POINT_BLOCK)
 #error "the loader passes the block sizes as -D options"
 #endif
 
+// What every kernel is given (the structs Phys, Control, Specials, Extended), the flag
+// bits, limits and arithmetic constants: generated from rust/contract.rs.
+#include "contract.h"
+
 namespace softbody {
 
-// --- what every kernel is given -----------------------------------------------------------
-// The float32 constants of a run (consts.rs computes them; the host passes this struct
-// by value). Field order gives a layout without padding; the host's NumPy dtype matches.
-struct Phys {
-    unsigned long long seed;
-    int rows, cols;
-    float dt;           // v -> displacement for the first step after a state was set
-    float gain;         // dt^2 / (2 m): user force (N) -> displacement
-    float spring_gain;  // spring_coeff * gain
-    float rest_length;
-    float neg_damp_gain;         // -damping_coeff * dt / (2 m)
-    float neg_spring_gain_rest;  // -spring_coeff * rest_length * gain
-};
-static_assert(sizeof(Phys) == 40, "Phys must match the host's dtype");
-
-// What changes between batches, in device memory so that a captured graph replays for
-// any step number, gravity switch, force scale and buffer rotation.
-struct Control {
-    unsigned long long step0;  // global number of the batch's first step
-    float gravity_step;        // -gravity dt^2 / 2, or 0 when gravity is off
-    float external_gain;       // external_magnitude * gain
-    int perm[4];               // buffer holding each logical slot of the batch
-};
-static_assert(sizeof(Control) == 32, "Control must match the host's dtype");
-
 // --- counter-based random force (docs/step-contract.md) -------------------------------------
-constexpr unsigned long long RNG_GOLDEN = 0x9E3779B97F4A7C15ull;
-constexpr unsigned long long RNG_STEP_MUL = 0xD1B54A32D192ED03ull;
-constexpr unsigned long long RNG_INDEX_MUL = 0x8CB92BA72F3D8DD7ull;
-constexpr unsigned long long RNG_MIX1 = 0xBF58476D1CE4E5B9ull;
-constexpr unsigned long long RNG_MIX2 = 0x94D049BB133111EBull;
 
 __device__ __forceinline__ unsigned long long rng_base(unsigned long long seed,
                                                        unsigned long long step) {
@@ -102,13 +73,11 @@ __device__ __forceinline__ bool finite2(float2 v) {
 }
 
 // --- the contract's arithmetic (rust/step.rs, term for term) --------------------------------
-constexpr float MIN_LENGTH2 = 7.888609e-31f;  // 2^-100 m^2: shorter springs exert no force
 
 __device__ __forceinline__ float inv_length(float d2) {
 #if SOFTBODY_FAST
     return rsqrtf(d2);
 #else
-    constexpr unsigned int RSQRT_MAGIC = 0x5f3759dfu;  // the bit-pattern guess
     const float h = 0.5f * d2;
     float y = __uint_as_float(RSQRT_MAGIC - (__float_as_uint(d2) >> 1));
     y = y * __fmaf_rn(-(h * y), y, 1.5f);
@@ -173,13 +142,6 @@ __device__ __forceinline__ float2 lookup_force(const int* __restrict__ spec_inde
 }
 
 // The special points of one step: pinned keep p, pushed add their force last.
-struct Specials {
-    const unsigned char* __restrict__ mask;       // per point: SPECIAL_* bits
-    const unsigned char* __restrict__ row_flags;  // per row: any special point in it
-    const int* __restrict__ index;                // sorted special list
-    const float2* __restrict__ force;
-    int count;
-};
 
 __device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
     const int seen = __ldcg(status);
@@ -369,12 +331,12 @@ __device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s
                 if (down) pull(below[j], dn, m, e);
                 unsigned char flags = 0;
                 if (specials && ((a.in_grid >> j) & 1u)) flags = a.sp.mask[gi];
-                if (flags & SOFTBODY_SPECIAL_FORCED) {
+                if (flags & SPECIAL_FORCED) {
                     const float2 f = lookup_force(a.sp.index, a.sp.force, a.sp.count, gi);
                     e.x = __fmaf_rn(Ph.gain, f.x, e.x);
                     e.y = __fmaf_rn(Ph.gain, f.y, e.y);
                 }
-                out[j] = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
+                out[j] = (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
                 if (((a.owned >> j) & 1u) && r >= a.R0 && r < a.R1 && !finite2(out[j])) {
                     a.status[0] = a.op + 1;
                     a.status[1 + (t - 1)] = 1;
@@ -544,12 +506,12 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
     }
     unsigned char flags = 0;
     if (sp.row_flags[r]) flags = sp.mask[i];
-    if (flags & SOFTBODY_SPECIAL_FORCED) {
+    if (flags & SPECIAL_FORCED) {
         const float2 f = lookup_force(sp.index, sp.force, sp.count, i);
         e.x = __fmaf_rn(Ph.gain, f.x, e.x);
         e.y = __fmaf_rn(Ph.gain, f.y, e.y);
     }
-    const float2 n = (flags & SOFTBODY_SPECIAL_PINNED) ? m : advance(m, d, e);
+    const float2 n = (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
     if (!finite2(n)) {
         status[0] = op + 1;
         status[1] = 1;
@@ -585,8 +547,8 @@ __device__ __forceinline__ unsigned int point_flags(const Specials& sp, int gi, 
                                                     int rows, int cols) {
     unsigned int f = 0u;
     const unsigned char m = sp.mask[gi];
-    if (m & SOFTBODY_SPECIAL_PINNED) f |= E_PINNED;
-    if (m & SOFTBODY_SPECIAL_FORCED) f |= E_FORCED;
+    if (m & SPECIAL_PINNED) f |= E_PINNED;
+    if (m & SPECIAL_FORCED) f |= E_FORCED;
     if (x > 0) f |= E_LEFT;
     if (x + 1 < cols) f |= E_RIGHT;
     if (y > 0) f |= E_UP;
@@ -923,49 +885,9 @@ __global__ void __launch_bounds__(SOFTBODY_VELOCITY_BLOCK)
 // it from the parity module also for backend "cuda-fast"), so it is bit-identical to
 // rust/extended.rs: the same correctly rounded operations in the same order, and a
 // fused multiply-add (__fmaf_rn) exactly where Rust has step::fma.
-#if !defined(SOFTBODY_EXTENDED_BLOCK) || !defined(SOFTBODY_MAX_CIRCLES)
-#error "the loader passes the extended step's block size and circle count as -D options"
+#if !defined(SOFTBODY_EXTENDED_BLOCK)
+#error "the loader passes the extended step's block size as a -D option"
 #endif
-#if !defined(SOFTBODY_EXT_SHEAR) || !defined(SOFTBODY_EXT_BEND) || !defined(SOFTBODY_EXT_TEAR) || \
-    !defined(SOFTBODY_EXT_OBSTACLES)
-#error "the loader passes the extended step's feature bits as -D options"
-#endif
-
-// The float32 constants of the extended step: StepConsts' and ExtraConsts' (consts.rs,
-// through softbody._core.step_constants and extra_constants), passed by value. Field
-// order gives a layout without padding; the host's NumPy dtype (EXTENDED_DTYPE) matches.
-struct Extended {
-    unsigned long long seed;
-    int rows, cols;
-    int features;      // SOFTBODY_EXT_* bits: which terms run
-    int circle_count;  // circles[0, circle_count) are used
-    float dt;
-    float gain;
-    float spring_gain;
-    float neg_spring_gain_rest;
-    float external_gain;  // external_magnitude * gain (the random force runs when EXT)
-    float shear_gain;
-    float neg_shear_gain_rest;
-    float bend_gain;
-    float neg_bend_gain_rest;
-    float tear_d2[3];     // structural, shear, bend: squared length above which one breaks
-    float neg_drag_gain;  // -(damping_coeff + wind_drag) dt / (2 m)
-    float wind_x;         // wind_drag * wind.x * gain
-    float drift_y;        // gravity_step + wind_drag * wind.y * gain
-    float floor_y;        // the floor's height, or -infinity
-    float keep;           // 1 - friction
-    int reserved;
-    float circles[SOFTBODY_MAX_CIRCLES][4];  // x, y, radius, radius^2
-};
-static_assert(sizeof(Extended) == 352, "Extended must match the host's dtype (16 circles)");
-
-// The springs a point owns (one bit each of its byte of broken-spring state).
-constexpr unsigned char B_RIGHT = 1;
-constexpr unsigned char B_DOWN = 2;
-constexpr unsigned char B_DOWN_RIGHT = 4;
-constexpr unsigned char B_DOWN_LEFT = 8;
-constexpr unsigned char B_RIGHT2 = 16;
-constexpr unsigned char B_DOWN2 = 32;
 
 // extended.rs length2(p, q): |q - p|^2 as fma(dx, dx, dy*dy).
 __device__ __forceinline__ float length2(float2 p, float2 q) {
@@ -1021,18 +943,20 @@ __device__ __forceinline__ unsigned char tears(const Extended& X, const float2* 
     const int cols = X.cols;
     const unsigned char old = broken[i];
     unsigned char bits = old;
-    if (c + 1 < cols && !(old & B_RIGHT) && length2(p, cur[i + 1]) > X.tear_d2[0]) bits |= B_RIGHT;
-    if (r + 1 < rows && !(old & B_DOWN) && length2(p, cur[i + cols]) > X.tear_d2[0]) bits |= B_DOWN;
-    if (shear && r + 1 < rows && c + 1 < cols && !(old & B_DOWN_RIGHT) &&
+    if (c + 1 < cols && !(old & TORN_RIGHT) && length2(p, cur[i + 1]) > X.tear_d2[0])
+        bits |= TORN_RIGHT;
+    if (r + 1 < rows && !(old & TORN_DOWN) && length2(p, cur[i + cols]) > X.tear_d2[0])
+        bits |= TORN_DOWN;
+    if (shear && r + 1 < rows && c + 1 < cols && !(old & TORN_DOWN_RIGHT) &&
         length2(p, cur[i + cols + 1]) > X.tear_d2[1])
-        bits |= B_DOWN_RIGHT;
-    if (shear && r + 1 < rows && c > 0 && !(old & B_DOWN_LEFT) &&
+        bits |= TORN_DOWN_RIGHT;
+    if (shear && r + 1 < rows && c > 0 && !(old & TORN_DOWN_LEFT) &&
         length2(p, cur[i + cols - 1]) > X.tear_d2[1])
-        bits |= B_DOWN_LEFT;
-    if (bend && c + 2 < cols && !(old & B_RIGHT2) && length2(p, cur[i + 2]) > X.tear_d2[2])
-        bits |= B_RIGHT2;
-    if (bend && r + 2 < rows && !(old & B_DOWN2) && length2(p, cur[i + 2 * cols]) > X.tear_d2[2])
-        bits |= B_DOWN2;
+        bits |= TORN_DOWN_LEFT;
+    if (bend && c + 2 < cols && !(old & TORN_RIGHT2) && length2(p, cur[i + 2]) > X.tear_d2[2])
+        bits |= TORN_RIGHT2;
+    if (bend && r + 2 < rows && !(old & TORN_DOWN2) && length2(p, cur[i + 2 * cols]) > X.tear_d2[2])
+        bits |= TORN_DOWN2;
     return bits;
 }
 
@@ -1057,9 +981,9 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
     if (earlier_op_diverged(status, op)) return;
     const int r = i / cols;
     const int c = i - r * cols;
-    const bool shear = (X.features & SOFTBODY_EXT_SHEAR) != 0;
-    const bool bend = (X.features & SOFTBODY_EXT_BEND) != 0;
-    const bool tear = (X.features & SOFTBODY_EXT_TEAR) != 0;
+    const bool shear = (X.features & TERM_SHEAR) != 0;
+    const bool bend = (X.features & TERM_BEND) != 0;
+    const bool tear = (X.features & TERM_TEAR) != 0;
     const float2 p = cur[i];
     const float2 q = prev[i];
     const float2 d = VEL ? make_float2(q.x * X.dt, q.y * X.dt) : make_float2(p.x - q.x, p.y - q.y);
@@ -1074,42 +998,44 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
 #define SOFTBODY_INTACT(j, bit) (!tear || (broken[(j)] & (bit)) == 0)
     const float sg = X.spring_gain;
     const float sgr = X.neg_spring_gain_rest;
-    if (c > 0) ext_spring(cur, p, e, i - 1, SOFTBODY_INTACT(i - 1, B_RIGHT), sg, sgr);
-    if (c + 1 < cols) ext_spring(cur, p, e, i + 1, SOFTBODY_INTACT(i, B_RIGHT), sg, sgr);
-    if (r > 0) ext_spring(cur, p, e, i - cols, SOFTBODY_INTACT(i - cols, B_DOWN), sg, sgr);
-    if (r + 1 < rows) ext_spring(cur, p, e, i + cols, SOFTBODY_INTACT(i, B_DOWN), sg, sgr);
+    if (c > 0) ext_spring(cur, p, e, i - 1, SOFTBODY_INTACT(i - 1, TORN_RIGHT), sg, sgr);
+    if (c + 1 < cols) ext_spring(cur, p, e, i + 1, SOFTBODY_INTACT(i, TORN_RIGHT), sg, sgr);
+    if (r > 0) ext_spring(cur, p, e, i - cols, SOFTBODY_INTACT(i - cols, TORN_DOWN), sg, sgr);
+    if (r + 1 < rows) ext_spring(cur, p, e, i + cols, SOFTBODY_INTACT(i, TORN_DOWN), sg, sgr);
     if (shear) {
         const float g = X.shear_gain;
         const float ngr = X.neg_shear_gain_rest;
         if (r > 0 && c > 0)
-            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, B_DOWN_RIGHT), g,
+            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, TORN_DOWN_RIGHT), g,
                        ngr);
         if (r > 0 && c + 1 < cols)
-            ext_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, B_DOWN_LEFT), g, ngr);
+            ext_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, TORN_DOWN_LEFT), g,
+                       ngr);
         if (r + 1 < rows && c > 0)
-            ext_spring(cur, p, e, i + cols - 1, SOFTBODY_INTACT(i, B_DOWN_LEFT), g, ngr);
+            ext_spring(cur, p, e, i + cols - 1, SOFTBODY_INTACT(i, TORN_DOWN_LEFT), g, ngr);
         if (r + 1 < rows && c + 1 < cols)
-            ext_spring(cur, p, e, i + cols + 1, SOFTBODY_INTACT(i, B_DOWN_RIGHT), g, ngr);
+            ext_spring(cur, p, e, i + cols + 1, SOFTBODY_INTACT(i, TORN_DOWN_RIGHT), g, ngr);
     }
     if (bend) {
         const float g = X.bend_gain;
         const float ngr = X.neg_bend_gain_rest;
-        if (c > 1) ext_spring(cur, p, e, i - 2, SOFTBODY_INTACT(i - 2, B_RIGHT2), g, ngr);
-        if (c + 2 < cols) ext_spring(cur, p, e, i + 2, SOFTBODY_INTACT(i, B_RIGHT2), g, ngr);
+        if (c > 1) ext_spring(cur, p, e, i - 2, SOFTBODY_INTACT(i - 2, TORN_RIGHT2), g, ngr);
+        if (c + 2 < cols) ext_spring(cur, p, e, i + 2, SOFTBODY_INTACT(i, TORN_RIGHT2), g, ngr);
         if (r > 1)
-            ext_spring(cur, p, e, i - 2 * cols, SOFTBODY_INTACT(i - 2 * cols, B_DOWN2), g, ngr);
-        if (r + 2 < rows) ext_spring(cur, p, e, i + 2 * cols, SOFTBODY_INTACT(i, B_DOWN2), g, ngr);
+            ext_spring(cur, p, e, i - 2 * cols, SOFTBODY_INTACT(i - 2 * cols, TORN_DOWN2), g, ngr);
+        if (r + 2 < rows)
+            ext_spring(cur, p, e, i + 2 * cols, SOFTBODY_INTACT(i, TORN_DOWN2), g, ngr);
     }
 #undef SOFTBODY_INTACT
     const unsigned char flags = sp.mask[i];
-    if (flags & SOFTBODY_SPECIAL_FORCED) {
+    if (flags & SPECIAL_FORCED) {
         const float2 f = lookup_force(sp.index, sp.force, sp.count, i);
         e.x = __fmaf_rn(X.gain, f.x, e.x);
         e.y = __fmaf_rn(X.gain, f.y, e.y);
     }
     float2 n = advance(p, d, e);
-    if (X.features & SOFTBODY_EXT_OBSTACLES) n = contact(X, p, n);
-    if (flags & SOFTBODY_SPECIAL_PINNED) n = p;
+    if (X.features & TERM_OBSTACLES) n = contact(X, p, n);
+    if (flags & SPECIAL_PINNED) n = p;
     if (!finite2(n)) status[0] = op + 1;
     out[i] = n;
     if (tear) broken_out[i] = tears(X, cur, broken, r, c, i, p, shear, bend);

@@ -32,7 +32,7 @@ pub struct StepControls {
 }
 
 /// Deepest temporal blocking (steps per pass) the engine runs.
-pub const MAX_DEPTH: usize = 32;
+pub use crate::contract::MAX_STEPS_PER_PASS as MAX_DEPTH;
 /// Working memory a band may use per pass: three quarters of a 2 MiB L2 cache.
 const BAND_CACHE_BYTES: usize = 3 << 19;
 /// Point-steps one pass may take per thread (about a tenth of a second at the rate of
@@ -97,7 +97,7 @@ impl Engine {
                 return Err(CoreError::InvalidParam {
                     field: "steps_per_pass",
                     value: d.to_string(),
-                    allowed: "an integer in [1, 32]",
+                    allowed: format!("an integer in [1, {MAX_DEPTH}]"),
                 });
             }
         }
@@ -106,7 +106,7 @@ impl Engine {
                 return Err(CoreError::InvalidParam {
                     field: "threads",
                     value: "0".into(),
-                    allowed: "at least 1",
+                    allowed: "at least 1".into(),
                 })
             }
             Some(t) => t,
@@ -119,7 +119,7 @@ impl Engine {
             .map_err(|_| CoreError::InvalidParam {
                 field: "threads",
                 value: threads.to_string(),
-                allowed: "a count the operating system can start",
+                allowed: "a count the operating system can start".into(),
             })?;
         let n = params.points();
         let zero = || alloc::try_vec(Vec2::ZERO, n);
@@ -230,7 +230,7 @@ impl Engine {
                 return Err(CoreError::InvalidParam {
                     field: "broken",
                     value: format!("{b:#04x} at point {i}"),
-                    allowed: "bits of springs that exist in the grid",
+                    allowed: "bits of springs that exist in the grid".into(),
                 });
             }
         }

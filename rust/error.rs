@@ -8,7 +8,7 @@ pub enum CoreError {
     InvalidParam {
         field: &'static str,
         value: String,
-        allowed: &'static str,
+        allowed: String,
     },
     /// An array whose length does not match the grid.
     ShapeMismatch {

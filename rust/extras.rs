@@ -34,8 +34,9 @@ pub struct Extras {
     pub friction: f64,
 }
 
-/// Most circles an engine takes (they are checked for every point).
-pub const MAX_CIRCLES: usize = 16;
+use crate::contract::range_of;
+pub use crate::contract::MAX_CIRCLES;
+use crate::params::{check, check_in};
 
 impl Extras {
     /// True when any term is on (the engine then takes the extended path).
@@ -52,60 +53,36 @@ impl Extras {
         self.floor.is_some() || !self.circles.is_empty()
     }
 
-    /// Checks every field; the error names the first bad one.
+    /// Checks every field against the contract's ranges (contract::RANGES); the error
+    /// names the first bad one.
     pub fn validate(&self) -> Result<(), CoreError> {
-        let bad = |field, value: String, allowed| {
-            Err(CoreError::InvalidParam {
-                field,
-                value,
-                allowed,
-            })
-        };
-        let finite = |v: f64| v.is_finite() && (v as f32).is_finite();
         for (field, v) in [
             ("shear_coeff", self.shear_coeff),
             ("bend_coeff", self.bend_coeff),
             ("wind_drag", self.wind_drag),
+            ("wind_velocity", self.wind.0),
+            ("wind_velocity", self.wind.1),
+            ("friction", self.friction),
         ] {
-            if !(finite(v) && v >= 0.0) {
-                return bad(field, v.to_string(), "a finite float32 >= 0");
-            }
+            check(field, v)?;
         }
         if let Some(t) = self.tear_strain {
-            if !(finite(t) && t > 0.0) {
-                return bad("tear_strain", t.to_string(), "None or a finite float32 > 0");
-            }
-        }
-        if !(finite(self.wind.0) && finite(self.wind.1)) {
-            return bad(
-                "wind",
-                format!("{:?}", self.wind),
-                "two finite float32 numbers",
-            );
+            check("tear_strain", t)?;
         }
         if let Some(f) = self.floor {
-            if !finite(f) {
-                return bad("floor", f.to_string(), "None or a finite float32");
-            }
+            check("floor", f)?;
         }
         if self.circles.len() > MAX_CIRCLES {
-            return bad(
-                "circles",
-                self.circles.len().to_string(),
-                "at most 16 circles",
-            );
+            return Err(CoreError::InvalidParam {
+                field: "circles",
+                value: self.circles.len().to_string(),
+                allowed: format!("at most {MAX_CIRCLES} circles"),
+            });
         }
         for c in &self.circles {
-            if !(finite(c.x) && finite(c.y) && finite(c.radius) && c.radius > 0.0) {
-                return bad(
-                    "circles",
-                    format!("({}, {}, {})", c.x, c.y, c.radius),
-                    "(x, y, radius) finite float32 numbers with radius > 0",
-                );
-            }
-        }
-        if !(self.friction.is_finite() && (0.0..=1.0).contains(&self.friction)) {
-            return bad("friction", self.friction.to_string(), "a number in [0, 1]");
+            check_in("circles", range_of("circle_centre"), c.x)?;
+            check_in("circles", range_of("circle_centre"), c.y)?;
+            check_in("circles", range_of("circle_radius"), c.radius)?;
         }
         Ok(())
     }

@@ -5,6 +5,7 @@
 
 pub mod alloc;
 pub mod consts;
+pub mod contract;
 pub mod engine;
 pub mod error;
 mod extended;
@@ -15,6 +16,7 @@ pub mod params;
 pub mod rng;
 mod row;
 mod simd;
+pub mod source_hash;
 mod special;
 pub mod step;
 mod wavefront;

@@ -43,52 +43,52 @@ impl Default for Params {
     }
 }
 
-/// Largest grid, so that every index fits in an i32 on the GPU.
-pub const MAX_POINTS: usize = 1 << 30;
+use crate::contract::{range_of, Range};
+pub use crate::contract::{MAX_POINTS, MAX_SIDE};
 
 impl Params {
     pub fn points(&self) -> usize {
         self.rows * self.cols
     }
 
-    /// Checks every field; the error names the first bad one.
+    /// Checks every field against the contract's ranges (contract::RANGES, the ones the
+    /// Python Config applies); the error names the first bad one.
     pub fn validate(&self) -> Result<(), CoreError> {
-        let bad = |field, value: String, allowed| {
-            Err(CoreError::InvalidParam {
-                field,
-                value,
-                allowed,
-            })
-        };
-        if self.rows == 0 || self.cols == 0 || self.rows.saturating_mul(self.cols) > MAX_POINTS {
-            return bad(
-                "rows*cols",
-                format!("{}x{}", self.rows, self.cols),
-                "at least 1x1 and at most 2^30 points",
-            );
+        let side = 1..=MAX_SIDE;
+        if !(side.contains(&self.rows) && side.contains(&self.cols))
+            || self.rows * self.cols > MAX_POINTS
+        {
+            return Err(CoreError::InvalidParam {
+                field: "rows*cols",
+                value: format!("{}x{}", self.rows, self.cols),
+                allowed: format!("1 to {MAX_SIDE} rows and columns, at most {MAX_POINTS} points"),
+            });
         }
         let reals = [
-            ("spring_coeff", self.spring_coeff, false),
-            ("rest_length", self.rest_length, false),
-            ("damping_coeff", self.damping_coeff, false),
-            ("mass", self.mass, true),
-            ("gravity", self.gravity, false),
-            ("dt", self.dt, true),
+            ("spring_coeff", self.spring_coeff),
+            ("rest_length", self.rest_length),
+            ("damping_coeff", self.damping_coeff),
+            ("mass", self.mass),
+            ("gravity", self.gravity),
+            ("dt", self.dt),
         ];
-        for (field, value, positive) in reals {
-            // Every derived float32 constant must be finite too (consts.rs).
-            let ok = value.is_finite()
-                && (value as f32).is_finite()
-                && if positive { value > 0.0 } else { value >= 0.0 };
-            if !ok {
-                let allowed = if positive {
-                    "a finite float32 > 0"
-                } else {
-                    "a finite float32 >= 0"
-                };
-                return bad(field, value.to_string(), allowed);
-            }
-        }
-        Ok(())
+        reals.into_iter().try_for_each(|(field, v)| check(field, v))
     }
+}
+
+/// `v` within the contract's range for `field`, or the error naming both.
+pub fn check(field: &'static str, v: f64) -> Result<(), CoreError> {
+    check_in(field, range_of(field), v)
+}
+
+/// `v` within `range`, or the error naming `field`.
+pub fn check_in(field: &'static str, range: Range, v: f64) -> Result<(), CoreError> {
+    if range.contains(v) {
+        return Ok(());
+    }
+    Err(CoreError::InvalidParam {
+        field,
+        value: v.to_string(),
+        allowed: range.allowed(),
+    })
 }

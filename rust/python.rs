@@ -20,9 +20,11 @@ use numpy::{
 use numpy::{Ix1, Ix2, Ix3};
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
 
 use crate::alloc::try_with_capacity;
 use crate::consts::{ExtraConsts, StepConsts};
+use crate::contract::{self as terms, CStruct};
 use crate::engine::{Engine, StepControls};
 use crate::error::CoreError;
 use crate::extras::{Circle, Extras};
@@ -142,14 +144,16 @@ impl PyEngine {
             .transpose()?;
         let engine = Engine::new(params, count, depth).map_err(|e| match e {
             // Name the value as the caller passed it, not as its float32 rounding.
-            CoreError::InvalidParam { field, allowed, .. } => {
+            CoreError::InvalidParam {
+                field, ref allowed, ..
+            } => {
                 let given = match field {
                     "threads" => threads.cloned(),
                     "steps_per_pass" => steps_per_pass.cloned(),
                     _ => config.getattr(field).ok(),
                 };
                 match given {
-                    Some(obj) => ConfigError::new_err((field, obj.unbind(), allowed)),
+                    Some(obj) => ConfigError::new_err((field, obj.unbind(), allowed.clone())),
                     None => e.into(),
                 }
             }
@@ -414,6 +418,80 @@ fn extra_constants(config: &Bound<'_, PyAny>, gravity_enabled: bool) -> PyResult
 /// What `extra_constants` returns: the named scalars and the circles.
 type ExtraConstants = (Vec<(&'static str, f32)>, Vec<[f32; 4]>);
 
+/// The engine contract (rust/contract.rs) for the Python side: {"constants": {name:
+/// value}, "structs": {name: {"size", "fields": [(name, numpy format, shape, offset)]}},
+/// "ranges": {field: (low, high)}}.
+#[pyfunction]
+fn contract(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let out = PyDict::new(py);
+    let constants = PyDict::new(py);
+    for (name, value, _) in terms::constants() {
+        match value {
+            terms::Value::Int(i) => constants.set_item(name, i)?,
+            terms::Value::F32(f) => constants.set_item(name, f)?,
+            terms::Value::F64(f) => constants.set_item(name, f)?,
+        }
+    }
+    out.set_item("constants", constants)?;
+    let structs = PyDict::new(py);
+    for (name, size, _, fields) in terms::structs() {
+        let s = PyDict::new(py);
+        s.set_item("size", size)?;
+        let f: Vec<_> = fields
+            .iter()
+            .map(|f| (f.name, f.numpy, f.shape.clone(), f.offset))
+            .collect();
+        s.set_item("fields", f)?;
+        structs.set_item(name, s)?;
+    }
+    out.set_item("structs", structs)?;
+    let ranges = PyDict::new(py);
+    for r in terms::RANGES {
+        ranges.set_item(r.field, (r.low, r.high))?;
+    }
+    out.set_item("ranges", ranges)?;
+    Ok(out)
+}
+
+/// The hash of the engine sources of the checkout at `root`, as build.rs computed
+/// `source_hash` for the sources this module was built from.
+#[pyfunction]
+fn hash_checkout(root: std::path::PathBuf) -> String {
+    crate::source_hash::source_hash(&root)
+}
+
+/// cuda/contract.h as the Rust engine writes it (the kernels' structs and constants).
+#[pyfunction]
+fn cuda_contract_header() -> String {
+    terms::cuda_header()
+}
+
+/// The bytes of the kernels' `Phys` struct for a configuration (validated first).
+#[pyfunction]
+fn phys_struct<'py>(py: Python<'py>, config: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyBytes>> {
+    let p = params_of(config)?;
+    p.validate()?;
+    Ok(PyBytes::new(py, &terms::Phys::new(&p).bytes()))
+}
+
+/// The bytes of the extended step's `Extended` struct for a configuration, gravity
+/// switch and random-force scale (validated first).
+#[pyfunction]
+fn extended_struct<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    gravity_enabled: bool,
+    external_magnitude: f64,
+) -> PyResult<Bound<'py, PyBytes>> {
+    let p = params_of(config)?;
+    p.validate()?;
+    crate::params::check("external_magnitude", external_magnitude)?;
+    let extras = extras_of(config)?;
+    extras.validate()?;
+    let x = terms::Extended::new(&p, &extras, gravity_enabled, external_magnitude);
+    Ok(PyBytes::new(py, &x.bytes()))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
@@ -422,6 +500,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(step_constants, m)?)?;
     m.add_function(wrap_pyfunction!(extra_constants, m)?)?;
+    m.add_function(wrap_pyfunction!(contract, m)?)?;
+    m.add_function(wrap_pyfunction!(cuda_contract_header, m)?)?;
+    m.add_function(wrap_pyfunction!(hash_checkout, m)?)?;
+    m.add_function(wrap_pyfunction!(phys_struct, m)?)?;
+    m.add_function(wrap_pyfunction!(extended_struct, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // What the module was built from, so a device script can refuse an engine that
     // does not match its checkout (scripts/source_hash.py).

@@ -7,13 +7,10 @@
 //! neither.
 
 use crate::consts::StepConsts;
+// Springs with a squared length at or below MIN_LENGTH2 (length 2^-50 m) exert no force:
+// their direction is lost in float32 rounding, and the 1/sqrt guess needs a normal input.
+pub use crate::contract::{MIN_LENGTH2, RSQRT_MAGIC};
 use crate::rng;
-
-/// First guess of 1/sqrt(x) from its bit pattern (the classic constant).
-pub const RSQRT_MAGIC: u32 = 0x5f37_59df;
-/// Springs with a squared length at or below 2^-100 m^2 (length 2^-50 m) exert no force:
-/// their direction is lost in float32 rounding, and the guess above needs a normal input.
-pub const MIN_LENGTH2: f32 = 7.888_609e-31;
 
 #[inline(always)]
 pub fn fma(a: f32, b: f32, c: f32) -> f32 {

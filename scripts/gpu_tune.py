@@ -77,18 +77,15 @@ class Grid:
     """One mode's kernels on one n x n grid: perturbed state, buffers, launches."""
 
     def __init__(self, cp, kern, n: int, stream, multiprocessors: int, pin: str = "none") -> None:
-        from softbody import Config, _core
-        from softbody.backends import cuda, cuda_loader
+        from softbody import Config, _core, contract
+        from softbody.backends import cuda
 
         self.cp, self.kern, self.n, self.stream = cp, kern, n, stream
         self.multiprocessors = multiprocessors
         c = dict(_core.step_constants(Config(rows=n, cols=n), True, 0.0))
         self.gravity_step = c["gravity_step"]
-        self.phys = np.zeros(1, dtype=cuda.PHYS_DTYPE)
-        for key in ("dt", "gain", "spring_gain", "rest_length", "neg_damp_gain"):
-            self.phys[key] = c[key]
-        self.phys["neg_spring_gain_rest"] = c["neg_spring_gain_rest"]
-        self.phys["rows"], self.phys["cols"] = n, n
+        raw = _core.phys_struct(Config(rows=n, cols=n))
+        self.phys = np.frombuffer(raw, dtype=cuda.PHYS_DTYPE).copy()
         rng = np.random.default_rng(n)
         base = np.stack(np.meshgrid(np.arange(n), -np.arange(n)), axis=-1).astype(np.float32)
         self.cur0 = base + rng.normal(0, 0.05, base.shape).astype(np.float32)
@@ -98,9 +95,9 @@ class Grid:
         # Pinned points as the engine marks them: a mask bit, and the row's flag.
         mask = np.zeros((n, n), dtype=np.uint8)
         if pin == "corners":
-            mask[0, 0] = mask[0, n - 1] = cuda_loader.SPECIAL_PINNED
+            mask[0, 0] = mask[0, n - 1] = contract.SPECIAL_PINNED
         elif pin == "top":
-            mask[0, :] = cuda_loader.SPECIAL_PINNED
+            mask[0, :] = contract.SPECIAL_PINNED
         self.mask = cp.asarray(mask)
         self.row_flags = cp.asarray((mask != 0).any(axis=1).astype(np.uint8))
         self.idx = cp.full(16, np.iinfo(np.int32).max, dtype=cp.int32)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The hash of the engine's sources, as build.rs computes it into softbody._core.
+"""The hash of the engine's sources (rust/source_hash.rs, which build.rs compiles into
+softbody._core), for this checkout.
 
 python scripts/source_hash.py            # print the checkout's hash
 python scripts/source_hash.py --check    # exit 1 unless the installed engine matches
@@ -13,29 +14,20 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def engine_sources(root: Path = REPO) -> list[str]:
-    files = ["Cargo.toml", "build.rs"]
-    files += [f"rust/{p.name}" for p in (root / "rust").glob("*.rs")]
-    files += [f"cuda/{p.name}" for p in (root / "cuda").glob("*.cu")]
-    return sorted(files)
-
-
 def source_hash(root: Path = REPO) -> str:
-    h = 0xCBF29CE484222325
-    for name in engine_sources(root):
-        data = name.encode() + b"\0" + (root / name).read_bytes() + b"\0"
-        for b in data:
-            h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return f"{h:016x}"
+    """The checkout's hash, computed by the engine's own code (rust/source_hash.rs)."""
+    from softbody import _core
+
+    return _core.hash_checkout(root)
 
 
 def main() -> int:
+    from softbody import _core
+
     mine = source_hash()
     if "--check" not in sys.argv:
         print(mine)
         return 0
-    from softbody import _core
-
     if _core.source_hash != mine:
         print(
             f"the installed engine was built from other sources (engine {_core.source_hash}, "

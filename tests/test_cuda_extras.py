@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 import softbody
 from reference import Reference
-from softbody.backends import cuda, cuda_loader
+from softbody import contract
+from softbody.backends import cuda
 from test_cuda_parity import assert_same_bits
 
 REASON = cuda.unavailable_reason()
@@ -419,15 +420,13 @@ def test_the_kernel_struct_holds_the_native_constants():
 
     cfg = config("everything", rows=6, cols=7)
     step = dict(_core.step_constants(cfg, False, 0.002))
-    x = cuda.extended_struct(cfg, step, False)[0]
+    raw = _core.extended_struct(cfg, False, 0.002)
+    x = np.frombuffer(raw, dtype=cuda.EXTENDED_DTYPE)[0]
     named, circles = _core.extra_constants(cfg, False)
     extra = dict(named)
     assert (x["seed"], x["rows"], x["cols"]) == (5, 6, 7)
-    assert (
-        x["features"]
-        == (cuda_loader.EXT_SHEAR | cuda_loader.EXT_BEND | cuda_loader.EXT_TEAR)
-        | cuda_loader.EXT_OBSTACLES
-    )
+    terms = contract.TERM_SHEAR | contract.TERM_BEND | contract.TERM_TEAR
+    assert x["features"] == terms | contract.TERM_OBSTACLES
     for name in ("gain", "spring_gain", "neg_spring_gain_rest", "external_gain", "dt"):
         assert x[name] == np.float32(step[name]), name
     for name in ("shear_gain", "neg_shear_gain_rest", "bend_gain", "neg_bend_gain_rest"):
@@ -441,8 +440,7 @@ def test_the_kernel_struct_holds_the_native_constants():
     assert x["circle_count"] == 2
     np.testing.assert_array_equal(x["circles"][:2], np.asarray(circles, np.float32))
     assert not x["circles"][2:].any()
-    assert cuda.EXTENDED_DTYPE.itemsize == 96 + 16 * cuda_loader.MAX_CIRCLES
-    assert cuda_loader.MAX_CIRCLES == softbody.config.MAX_CIRCLES
+    assert cuda.EXTENDED_DTYPE.itemsize == len(raw) == 96 + 16 * contract.MAX_CIRCLES
 
 
 @pytest.mark.parametrize("shear,bend", [(False, False), (True, False), (False, True), (True, True)])

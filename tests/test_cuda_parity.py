@@ -385,6 +385,7 @@ def test_host_structs_match_the_kernel_source():
     structs = (
         ("Phys", cuda.PHYS_DTYPE),
         ("Control", cuda.CONTROL_DTYPE),
+        ("Specials", cuda.SPECIALS_DTYPE),
         ("Extended", cuda.EXTENDED_DTYPE),
     )
     for name, dtype in structs:
@@ -395,6 +396,9 @@ def test_host_structs_match_the_kernel_source():
         fields = re.findall(r"(\w+)(?:\[\w+\])*(?:, (\w+))?;", body)
         names = [n for pair in fields for n in pair if n]
         assert names == list(dtype.names), (name, names)
+        for field in names:
+            offset = re.search(rf"offsetof\({name}, {field}\) == (\d+)", source)
+            assert offset is not None and int(offset.group(1)) == dtype.fields[field][1], field
 
 
 def test_resident_path_takes_grids_that_fit_the_card():

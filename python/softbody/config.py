@@ -9,16 +9,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .contract import MAX_CIRCLES, MAX_POINTS, MAX_SIDE, real_range
 from .errors import ConfigError
 
 PIN_MODES = ("corners", "top", "none")
-MAX_POINTS = 1 << 30  # keeps every index inside int32 on the GPU
-MAX_SIDE = 1 << 16
 U64_MAX = (1 << 64) - 1
-#: Largest user force component on one point, N (float32 overflows a little above 3.4e38).
-MAX_FORCE = 1e30
-#: The smallest positive value the float32 engines can divide by without losing it.
-F32_TINY = float(np.finfo(np.float32).tiny)
 
 
 @dataclass(frozen=True)
@@ -63,38 +58,26 @@ class Config:
         put(self, "cols", check_int("cols", self.cols, 1, MAX_SIDE))
         if self.rows * self.cols > MAX_POINTS:
             raise ConfigError("rows*cols", self.rows * self.cols, f"at most {MAX_POINTS} points")
-        put(self, "spacing", check_real("spacing", self.spacing, F32_TINY, 1e6))
+        put(self, "spacing", check_real("spacing", self.spacing, *real_range("spacing")))
         if self.rest_length is None:
             put(self, "rest_length", self.spacing)
             put(self, "_rest_follows_spacing", True)
-        for name, low, high in _REAL_RANGES:
-            put(self, name, check_real(name, getattr(self, name), low, high))
+        for name in _REAL_FIELDS:
+            put(self, name, check_real(name, getattr(self, name), *real_range(name)))
         put(self, "gravity_enabled", check_flag("gravity_enabled", self.gravity_enabled))
         if not isinstance(self.pin, str) or self.pin not in PIN_MODES:
             raise ConfigError("pin", self.pin, f"one of {', '.join(PIN_MODES)}")
         put(self, "pin", str(self.pin))
         put(self, "seed", check_int("seed", self.seed, 0, U64_MAX))
-        for name in ("shear_coeff", "bend_coeff", "wind_drag"):
-            put(self, name, check_real(name, getattr(self, name), 0.0, 1e9))
-        if self.tear_strain is not None:
-            put(
-                self,
-                "tear_strain",
-                check_real(
-                    "tear_strain",
-                    self.tear_strain,
-                    1e-6,
-                    1e6,
-                    "None or a finite number in [1e-06, 1e+06]",
-                ),
-            )
-        put(self, "wind_velocity", _pair("wind_velocity", self.wind_velocity, 1e6))
-        if self.floor is not None:
-            put(
-                self, "floor", check_real("floor", self.floor, -1e9, 1e9, "None or a finite number")
-            )
+        for name in ("shear_coeff", "bend_coeff", "wind_drag", "friction"):
+            put(self, name, check_real(name, getattr(self, name), *real_range(name)))
+        for name in ("tear_strain", "floor"):
+            if getattr(self, name) is not None:
+                low, high = real_range(name)
+                allowed = f"None or a finite number in [{low:g}, {high:g}]"
+                put(self, name, check_real(name, getattr(self, name), low, high, allowed))
+        put(self, "wind_velocity", _pair("wind_velocity", self.wind_velocity))
         put(self, "circles", _circles(self.circles))
-        put(self, "friction", check_real("friction", self.friction, 0.0, 1.0))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -149,8 +132,6 @@ EXTRA_FIELDS = (
     "circles",
     "friction",
 )
-#: Most circles a Config holds (each is checked for every point and step).
-MAX_CIRCLES = 16
 
 
 def _sized(value: object, n: int) -> bool:
@@ -163,11 +144,12 @@ def _sized(value: object, n: int) -> bool:
         return False
 
 
-def _pair(name: str, value: object, bound: float) -> tuple[float, float]:
-    allowed = f"two finite numbers within ±{bound:g}"
+def _pair(name: str, value: object) -> tuple[float, float]:
+    low, high = real_range(name)
+    allowed = f"two finite numbers in [{low:g}, {high:g}]"
     if not _sized(value, 2):
         raise ConfigError(name, value, allowed)
-    x, y = (check_real(name, v, -bound, bound, allowed) for v in value)  # type: ignore[attr-defined]
+    x, y = (check_real(name, v, low, high, allowed) for v in value)  # type: ignore[attr-defined]
     return (x, y)
 
 
@@ -184,8 +166,8 @@ def _circles(value: object) -> tuple[tuple[float, float, float], ...]:
         if not _sized(c, 3):
             raise ConfigError("circles", value, allowed)
         try:
-            x, y = (check_real("circles", v, -1e9, 1e9, allowed) for v in c[:2])
-            r = check_real("circles", c[2], F32_TINY, 1e9, allowed)
+            x, y = (check_real("circles", v, *real_range("circle_centre"), allowed) for v in c[:2])
+            r = check_real("circles", c[2], *real_range("circle_radius"), allowed)
         except ConfigError:
             raise ConfigError("circles", value, allowed) from None
         out.append((x, y, r))
@@ -194,15 +176,16 @@ def _circles(value: object) -> tuple[tuple[float, float, float], ...]:
     return tuple(out)
 
 
-#: The real-valued fields checked after spacing: (name, lowest, highest).
-_REAL_RANGES = (
-    ("spring_coeff", 0.0, 1e9),
-    ("rest_length", 0.0, 1e6),
-    ("damping_coeff", 0.0, 1e9),
-    ("mass", F32_TINY, 1e9),
-    ("gravity", 0.0, 1e6),
-    ("external_magnitude", 0.0, 1e9),
-    ("dt", F32_TINY, 1.0),
+#: The real-valued fields of the specification checked after spacing (their ranges are
+#: the contract's, softbody.contract.RANGES).
+_REAL_FIELDS = (
+    "spring_coeff",
+    "rest_length",
+    "damping_coeff",
+    "mass",
+    "gravity",
+    "external_magnitude",
+    "dt",
 )
 
 

@@ -32,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import EXTRA_FIELDS, MAX_FORCE, Config, check_real
+from .config import EXTRA_FIELDS, Config, check_real
+from .contract import MAX_FORCE
 from .errors import ConfigError, StateError
 
 #: The format save() writes.

@@ -30,7 +30,8 @@ import numpy as np
 from . import grid, savefile, stability
 from ._core import FairLock
 from .backends import check_backend, check_steps_per_pass, create_engine
-from .config import MAX_FORCE, PIN_MODES, Config, check_flag, check_int, check_real
+from .config import PIN_MODES, Config, check_flag, check_int, check_real
+from .contract import MAX_FORCE
 from .errors import ConfigError, OutOfMemoryError, SimulationDiverged, StateError
 
 try:  # the C functions behind signal.signal/getsignal, without their enum conversion

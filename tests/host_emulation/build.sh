@@ -34,7 +34,7 @@ PY
         defs=$(printf '%s\n' $defs | grep -v -- "^${d%%=*}=" | tr '\n' ' ')
     done
     g++ -O2 -ffp-contract=off -fno-fast-math -std=c++17 -shared -fPIC -fvisibility=hidden \
-        -Wno-unknown-pragmas -include "$here/shim.h" -I "$build" -I "$build/$mode" $defs ${EMU_DEFS:-} \
+        -Wno-unknown-pragmas -include "$here/shim.h" -I "$build" -I "$build/$mode" -I "$repo/cuda" $defs ${EMU_DEFS:-} \
         "$here/driver.cpp" -o "$build/libemu-$mode.so.tmp"
     mv "$build/libemu-$mode.so.tmp" "$build/libemu-$mode.so"
 done

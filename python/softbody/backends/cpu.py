@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import Config
+from ..contract import MAX_STEPS_PER_PASS
 from ..machine import cpu_model
 
 #: Temporal-blocking depths the engine accepts (steps advanced per pass over memory).
-STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, 33))
+STEPS_PER_PASS: tuple[int, ...] = tuple(range(1, MAX_STEPS_PER_PASS + 1))
 
 
 class CpuEngine:

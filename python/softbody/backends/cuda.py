@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _core, contract
 from ..config import Config
 from ..errors import ConfigError, StateError
 from . import cuda_loader
@@ -66,71 +67,12 @@ _NO_STEP = np.iinfo(np.int32).max
 #: The index of the special list's unused entries (after every point: it stays sorted).
 _NO_POINT = np.iinfo(np.int32).max
 
-#: Host images of the kernels' by-value structs (softbody.cu Phys, Control, Specials);
-#: ``align=True`` lays them out as the C compiler does.
-PHYS_DTYPE = np.dtype(
-    [
-        ("seed", np.uint64),
-        ("rows", np.int32),
-        ("cols", np.int32),
-        ("dt", np.float32),
-        ("gain", np.float32),
-        ("spring_gain", np.float32),
-        ("rest_length", np.float32),
-        ("neg_damp_gain", np.float32),
-        ("neg_spring_gain_rest", np.float32),
-    ],
-    align=True,
-)
-CONTROL_DTYPE = np.dtype(
-    [
-        ("step0", np.uint64),
-        ("gravity_step", np.float32),
-        ("external_gain", np.float32),
-        ("perm", np.int32, (4,)),
-    ],
-    align=True,
-)
-SPECIALS_DTYPE = np.dtype(
-    [
-        ("mask", np.uint64),
-        ("row_flags", np.uint64),
-        ("index", np.uint64),
-        ("force", np.uint64),
-        ("count", np.int32),
-    ],
-    align=True,
-)
-
-#: softbody.cu Extended: the extended step's constants (StepConsts' and ExtraConsts', from
-#: softbody._core), passed by value to extended_kernel.
-EXTENDED_DTYPE = np.dtype(
-    [
-        ("seed", np.uint64),
-        ("rows", np.int32),
-        ("cols", np.int32),
-        ("features", np.int32),
-        ("circle_count", np.int32),
-        ("dt", np.float32),
-        ("gain", np.float32),
-        ("spring_gain", np.float32),
-        ("neg_spring_gain_rest", np.float32),
-        ("external_gain", np.float32),
-        ("shear_gain", np.float32),
-        ("neg_shear_gain_rest", np.float32),
-        ("bend_gain", np.float32),
-        ("neg_bend_gain_rest", np.float32),
-        ("tear_d2", np.float32, (3,)),
-        ("neg_drag_gain", np.float32),
-        ("wind_x", np.float32),
-        ("drift_y", np.float32),
-        ("floor_y", np.float32),
-        ("keep", np.float32),
-        ("reserved", np.int32),
-        ("circles", np.float32, (cuda_loader.MAX_CIRCLES, 4)),
-    ],
-    align=True,
-)
+#: Host images of the kernels' by-value structs, laid out as rust/contract.rs lays them
+#: out (the Rust engine owns them; cuda/contract.h is generated from the same source).
+PHYS_DTYPE = contract.struct_dtype("Phys")
+CONTROL_DTYPE = contract.struct_dtype("Control")
+SPECIALS_DTYPE = contract.struct_dtype("Specials")
+EXTENDED_DTYPE = contract.struct_dtype("Extended")
 
 
 @functools.cache
@@ -306,11 +248,7 @@ class CudaEngine:
         self._graphs: OrderedDict[tuple, object] = OrderedDict()
         self.graph_captures = 0  # how many graphs this engine has captured (for benchmarks)
         self._consts: dict[tuple[bool, float], dict[str, float]] = {}
-        self._phys = np.zeros(1, dtype=PHYS_DTYPE)
-        for key, value in self._constants(True, 0.0).items():
-            if key in PHYS_DTYPE.names:
-                self._phys[key] = value
-        self._phys["seed"], self._phys["rows"], self._phys["cols"] = cfg.seed, cfg.rows, cfg.cols
+        self._phys = np.frombuffer(_core.phys_struct(cfg), dtype=PHYS_DTYPE).copy()
         self._ext_structs: dict[tuple[bool, float], np.ndarray] = {}
         with self._device:
             self._kernels = (
@@ -523,10 +461,10 @@ class CudaEngine:
         pinned_idx = np.flatnonzero(self._pinned)
         idx = np.union1d(pinned_idx, self._force_index).astype(np.int64)
         flags = np.zeros(idx.size, dtype=np.uint8)
-        flags[np.isin(idx, pinned_idx, assume_unique=True)] |= cuda_loader.SPECIAL_PINNED
+        flags[np.isin(idx, pinned_idx, assume_unique=True)] |= contract.SPECIAL_PINNED
         force = np.zeros((idx.size, 2), dtype=np.float32)
         where = np.searchsorted(idx, self._force_index)
-        flags[where] |= cuda_loader.SPECIAL_FORCED
+        flags[where] |= contract.SPECIAL_FORCED
         force[where] = self._force_value
         rows = np.zeros(self._cfg.rows, dtype=np.uint8)
         rows[idx // self._cfg.cols] = 1
@@ -597,8 +535,6 @@ class CudaEngine:
         key = (gravity, ext)
         found = self._consts.get(key)
         if found is None:
-            from .. import _core
-
             found = dict(_core.step_constants(self._cfg, gravity, ext))
             if len(self._consts) > 64:
                 self._consts.clear()
@@ -843,7 +779,8 @@ class CudaEngine:
         key = (gravity, external)
         found = self._ext_structs.get(key)
         if found is None:
-            found = extended_struct(self._cfg, self._constants(gravity, external), gravity)
+            raw = _core.extended_struct(self._cfg, gravity, external)
+            found = np.frombuffer(raw, dtype=EXTENDED_DTYPE).copy()
             if len(self._ext_structs) > 64:
                 self._ext_structs.clear()
             self._ext_structs[key] = found
@@ -966,51 +903,6 @@ class CudaEngine:
             f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, {path}, "
             f"device={self._device.id} {self._device_name})"
         )
-
-
-def extended_struct(cfg: Config, step: dict[str, float], gravity: bool) -> np.ndarray:
-    """softbody.cu's Extended struct (EXTENDED_DTYPE, one element) for ``cfg``: the step
-    constants ``step`` (from _core.step_constants, with this gravity switch and random
-    force scale) and the extra terms' constants from _core.extra_constants; both are
-    computed in Rust only (rust/consts.rs)."""
-    from .. import _core
-
-    c = cfg
-    named, circles = _core.extra_constants(c, gravity)
-    extra = dict(named)
-    x = np.zeros(1, dtype=EXTENDED_DTYPE)
-    x["seed"], x["rows"], x["cols"] = c.seed, c.rows, c.cols
-    for name in ("dt", "gain", "spring_gain", "neg_spring_gain_rest", "external_gain"):
-        x[name] = step[name]
-    for name in (
-        "shear_gain",
-        "neg_shear_gain_rest",
-        "bend_gain",
-        "neg_bend_gain_rest",
-        "neg_drag_gain",
-        "wind_x",
-        "drift_y",
-        "keep",
-    ):
-        x[name] = extra[name]
-    x["floor_y"] = extra["floor"]
-    x["tear_d2"] = [extra["tear_d2_structural"], extra["tear_d2_shear"], extra["tear_d2_bend"]]
-    if len(circles) > cuda_loader.MAX_CIRCLES:
-        raise ConfigError("circles", len(circles), f"at most {cuda_loader.MAX_CIRCLES} circles")
-    x["circle_count"] = len(circles)
-    if circles:
-        x["circles"][0, : len(circles)] = np.asarray(circles, dtype=np.float32)
-    features = 0
-    if c.shear_coeff != 0.0:
-        features |= cuda_loader.EXT_SHEAR
-    if c.bend_coeff != 0.0:
-        features |= cuda_loader.EXT_BEND
-    if c.tear_strain is not None:
-        features |= cuda_loader.EXT_TEAR
-    if c.floor is not None or c.circles:
-        features |= cuda_loader.EXT_OBSTACLES
-    x["features"] = features
-    return x
 
 
 def possible_broken_bits(rows: int, cols: int, shear: bool, bend: bool) -> np.ndarray:

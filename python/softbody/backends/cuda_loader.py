@@ -20,27 +20,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 SOURCE_NAME = "softbody.cu"
+#: The contract header softbody.cu includes (generated from rust/contract.rs).
+HEADER_NAME = "contract.h"
 #: Environment variable naming a .cu file to use instead of the packaged source.
 SOURCE_ENV = "SOFTBODY_CUDA_SOURCE"
 
 MODES = ("parity", "fast")
 
-#: Bits of the one-byte-per-point special mask.
-SPECIAL_PINNED = 1
-SPECIAL_FORCED = 2
 #: Threads per block of the velocity read-out.
 VELOCITY_BLOCK = 256
 #: Threads per block of the one-thread-per-mass step (point_kernel).
 POINT_BLOCK = 256
 #: Threads per block of the extended step (one thread per point).
 EXTENDED_BLOCK = 256
-#: Most circles the extended step takes (rust/extras.rs MAX_CIRCLES, config.MAX_CIRCLES).
-MAX_CIRCLES = 16
-#: Bits of the extended step's ``features`` word: which extra terms run.
-EXT_SHEAR = 1
-EXT_BEND = 2
-EXT_TEAR = 4
-EXT_OBSTACLES = 8
 #: Spins (about 0.1 us each) a block of the resident kernel waits at the grid barrier
 #: before giving up (then the engine takes the multi-launch path).
 BARRIER_SPINS = 1 << 21
@@ -151,17 +143,10 @@ def default_depth(rows: int, cols: int, mode: str) -> int:
 #: float32 arithmetic of docs/step-contract.md, bit-identical to the Rust engine.
 #: fast: FMA and approximate maths, checked against a float64 reference instead.
 _DEFINES = (
-    f"-DSOFTBODY_SPECIAL_PINNED={SPECIAL_PINNED}",
-    f"-DSOFTBODY_SPECIAL_FORCED={SPECIAL_FORCED}",
     f"-DSOFTBODY_VELOCITY_BLOCK={VELOCITY_BLOCK}",
     f"-DSOFTBODY_BARRIER_SPINS={BARRIER_SPINS}u",
     f"-DSOFTBODY_POINT_BLOCK={POINT_BLOCK}",
     f"-DSOFTBODY_EXTENDED_BLOCK={EXTENDED_BLOCK}",
-    f"-DSOFTBODY_MAX_CIRCLES={MAX_CIRCLES}",
-    f"-DSOFTBODY_EXT_SHEAR={EXT_SHEAR}",
-    f"-DSOFTBODY_EXT_BEND={EXT_BEND}",
-    f"-DSOFTBODY_EXT_TEAR={EXT_TEAR}",
-    f"-DSOFTBODY_EXT_OBSTACLES={EXT_OBSTACLES}",
 )
 COMPILE_OPTIONS: dict[str, tuple[str, ...]] = {
     "parity": (
@@ -250,25 +235,35 @@ def source_path() -> Path | None:
 
 
 def read_source() -> str:
-    """The kernel source with a #line directive, so compiler messages name softbody.cu.
+    """The kernel source with #line directives, so compiler messages name softbody.cu,
+    and the contract header (cuda/contract.h, as softbody._core writes it) in place of
+    its #include: NVRTC is given one self-contained text.
 
     A checkout's cuda/softbody.cu wins (it is what a developer just edited); an
     installed wheel uses the copy embedded in softbody._core.
     """
+    from .. import _core
+
     path = source_path()
     if path is not None:
         text = path.read_text(encoding="utf-8")
     else:
         try:
-            from .. import _core
-
             text = _core.cuda_source()
         except (ImportError, AttributeError) as exc:
             raise FileNotFoundError(
                 f"no CUDA source: {SOURCE_NAME} is neither in a checkout nor embedded in "
                 f"softbody._core ({exc}); reinstall softbody"
             ) from exc
-    return f'#line 1 "{SOURCE_NAME}"\n{text}'
+    include = f'#include "{HEADER_NAME}"\n'
+    if text.count(include) != 1:
+        raise FileNotFoundError(f"{SOURCE_NAME} must include {HEADER_NAME} once")
+    before, after = text.split(include)
+    line = before.count("\n") + 2
+    return (
+        f'#line 1 "{SOURCE_NAME}"\n{before}#line 1 "{HEADER_NAME}"\n'
+        f'{_core.cuda_contract_header()}#line {line} "{SOURCE_NAME}"\n{after}'
+    )
 
 
 def nvrtc_options(mode: str, target: str) -> tuple[str, ...]:

@@ -9,12 +9,15 @@ import numpy as np
 
 from .. import _core, grid
 from ..config import Config
+from ..contract import RNG_GOLDEN as GOLDEN
+from ..contract import RNG_INDEX_MUL as INDEX_MUL
+from ..contract import RNG_MIX1, RNG_MIX2
+from ..contract import RNG_STEP_MUL as STEP_MUL
 from ..errors import SimulationDiverged, StateError
 
 # The contract's counter-based random force (docs/step-contract.md, SplitMix64), in
 # wrapping uint64 arithmetic.
-GOLDEN, STEP_MUL, INDEX_MUL = 0x9E3779B97F4A7C15, 0xD1B54A32D192ED03, 0x8CB92BA72F3D8DD7
-MIX1, MIX2, U64 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB), (1 << 64) - 1
+MIX1, MIX2, U64 = np.uint64(RNG_MIX1), np.uint64(RNG_MIX2), (1 << 64) - 1
 
 
 def uniform(seed: int, step: int, shape: tuple[int, int]) -> np.ndarray:
