@@ -147,7 +147,7 @@ def test_recording_a_run_that_diverges_fails_and_leaves_no_video(gl_env, tmp_pat
 def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
     from softbody.viewer.controller import Controller
     from softbody.viewer.pacing import video_steps
-    from softbody.viewer.scenario import GRAB_AT, Scenario
+    from softbody.viewer.scenes import GRAB_AT, Scenario
 
     ctl = Controller(softbody.Simulation(Config(rows=32, cols=32), backend="cpu"))
     frames = 15 * 30
@@ -177,7 +177,7 @@ def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
 def test_trace_captures_the_same_run_as_the_controller(tmp_path):
     """`softbody trace` stores each frame's steps, inputs and fingerprint."""
     from softbody.viewer.controller import Controller
-    from softbody.viewer.scenario import Scenario
+    from softbody.viewer.scenes import Scenario
     from softbody.viewer.trace import Trace, capture, fingerprint_index
 
     cfg = Config(rows=10, cols=9)
@@ -365,8 +365,7 @@ def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
     from softbody import stability
     from softbody.viewer.controller import Controller
     from softbody.viewer.pacing import video_steps
-    from softbody.viewer.scenario import Scenario
-    from softbody.viewer.scenes import RELEASE_AT, scene_config
+    from softbody.viewer.scenes import RELEASE_AT, Scenario, scene_config
 
     cfg = scene_config("curtain", {})
     assert cfg.shear_coeff > 0 and cfg.bend_coeff > 0 and cfg.tear_strain is not None
@@ -447,8 +446,7 @@ def test_record_and_trace_the_curtain_scene(gl_env, tmp_path, capsys):
 @needs_cpu
 def test_the_live_curtain_script_lets_go_of_the_rod_and_starts_over_on_reset():
     from softbody.viewer.controller import Controller
-    from softbody.viewer.scenario import Scenario
-    from softbody.viewer.scenes import RELEASE_AT, scene_config
+    from softbody.viewer.scenes import RELEASE_AT, Scenario, scene_config
 
     cfg = scene_config("curtain", {"rows": 10, "cols": 16})
     ctl = Controller(softbody.Simulation(cfg, backend="cpu"), substeps=10)

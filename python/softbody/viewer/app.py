@@ -15,7 +15,7 @@ from .environment import ViewerUnavailableError
 from .framerate import FrameSpan
 from .pacing import video_steps
 from .recorder import RecordingError, check_video_path, gif_fps
-from .scenario import Scenario
+from .scenes import Scenario
 from .trace import TraceDiverged
 
 WARMUP_FRAMES = 20

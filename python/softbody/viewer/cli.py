@@ -16,8 +16,7 @@ from pathlib import Path
 from .. import PIN_MODES, Config, ConfigError, SoftbodyError, machine, stability
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
 from .recorder import RecordingError, check_video_path, parse_size
-from .scenario import SCENARIOS
-from .scenes import SCENES, default_scenario, scene_config
+from .scenes import SCENARIOS, SCENES, default_scenario, scene_config
 
 DEFAULT_WINDOW_SIZE = "1024x800"
 DEFAULT_VIDEO_SIZE = "960x720"

@@ -30,7 +30,7 @@ from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, 
 from .controller import Controller
 from .engine import EngineInfo, sustained_speed
 from .pacing import Pacer, video_steps
-from .scenario import Scenario
+from .scenes import Scenario
 from .source import Grab
 
 TRACE_FORMAT = 2

@@ -50,7 +50,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self.controller = controller
         self.stage = Stage(controller, strain_scale=strain_scale)
         self.stage.all_springs = all_springs
-        self.script = script  # a scene's live script (scenario.Scenario), or None
+        self.script = script  # a scene's live script (scenes.Scenario), or None
         self.output_dir = Path(output_dir)
         self.gl_renderer = gl_renderer
         self.record_fps = record_fps
