@@ -207,8 +207,8 @@ def test_trace_captures_the_same_run_as_the_controller(tmp_path):
 @needs_cpu
 def test_a_replay_reruns_the_trace_exactly_and_refuses_a_tampered_one(tmp_path):
     from softbody.viewer.colours import StrainScale
+    from softbody.viewer.controller import FrameSource
     from softbody.viewer.readout import video_readout
-    from softbody.viewer.source import FrameSource
     from softbody.viewer.trace import ReplayController, Trace, capture
 
     traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.5, fps=8)

@@ -34,13 +34,12 @@ from softbody.viewer.colours import (
     sample_strains,
     strain_colours,
 )
-from softbody.viewer.controller import Controller
+from softbody.viewer.controller import Controller, FrameSource
 from softbody.viewer.environment import ViewerUnavailableError, check_environment
 from softbody.viewer.framerate import FrameMeter, SlidingWindow
 from softbody.viewer.geometry import line_stride, nearest_point, spring_indices
 from softbody.viewer.pacing import SUBSTEP_LADDER, Pacer, video_steps
 from softbody.viewer.readout import amount, live_readout, video_readout
-from softbody.viewer.source import FrameSource
 
 needs_cpu = pytest.mark.skipif(
     "cpu" not in softbody.available_backends(),

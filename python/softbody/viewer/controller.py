@@ -1,4 +1,6 @@
-"""What the viewer's keys and mouse do to a Simulation, without any Qt.
+"""What the viewer's keys and mouse do to a Simulation, without any Qt; and what the
+window, the offscreen canvas and the readout read from whatever runs the frames (the
+FrameSource: this Controller, or a trace's ReplayController).
 
 The window translates events into these calls; tests and the recorder's scripted
 scenes call them directly. Only the public Simulation API is used; a key that changes
@@ -9,6 +11,8 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -26,7 +30,6 @@ from . import engine, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .pacing import Pacer, scale_text
-from .source import Grab
 
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
 GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum, and no
@@ -34,7 +37,58 @@ GRAB_SHARE_OF_SLACK = 0.9  # more than this share of what stretched springs (8k)
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
 MESSAGE_SECONDS = 4.0
 
-__all__ = ["Controller", "Grab", "default_grab_stiffness", "default_wind"]
+__all__ = ["Controller", "FrameSource", "Grab", "default_grab_stiffness", "default_wind"]
+
+
+@dataclass
+class Grab:
+    """A point held by the mouse: pulled toward target by F = k (target - p)."""
+
+    row: int
+    col: int
+    target: tuple[float, float]
+
+
+@runtime_checkable
+class FrameSource(Protocol):
+    """One frame of physics per ``advance()``, and what the readout says about it."""
+
+    sim: Simulation  # the state drawn (a replay re-runs the trace here)
+    pacer: Pacer  # how many steps a frame runs
+    grab: Grab | None
+    paused: bool
+    diverged: str | None  # why the run stopped, once it has
+    pin_label: str
+    steps_last_frame: int
+    measured_on: str  # '' live; for a replay, the machine whose timings are shown
+    colour_by_strain: bool
+    show_help: bool
+    grab_stiffness: float  # N/m
+    wind: float  # N, the W key's random force
+
+    @property
+    def engine(self) -> engine.EngineInfo:
+        """Where the physics ran (the tracing machine's, for a replay)."""
+        ...
+
+    @property
+    def engine_speed(self) -> float:
+        """Steps per second of the physics alone, lately (0 when nothing ran)."""
+        ...
+
+    @property
+    def physics_ms(self) -> float:
+        """Milliseconds of physics per frame, lately."""
+        ...
+
+    @property
+    def message(self) -> str:
+        """A caption for now ('' for none)."""
+        ...
+
+    def advance(self) -> int:
+        """Run one frame of physics; returns the steps taken."""
+        ...
 
 
 def default_grab_stiffness(sim: Simulation) -> float:

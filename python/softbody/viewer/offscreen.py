@@ -11,7 +11,7 @@ from OpenGL import GL
 from PySide6 import QtGui, QtOpenGL
 
 from .colours import BACKGROUND
-from .source import FrameSource
+from .controller import FrameSource
 from .stage import Stage
 
 

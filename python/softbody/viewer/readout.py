@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 from . import terms
 from .colours import StrainScale
+from .controller import FrameSource
 from .pacing import scale_text
-from .source import FrameSource
 
 
 @dataclass(frozen=True)

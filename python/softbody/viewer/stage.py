@@ -11,11 +11,11 @@ import numpy as np
 from .. import Config, grid
 from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
+from .controller import FrameSource
 from .geometry import bounds, line_stride
 from .overlay import TextPainter
 from .readout import Readout, help_lines, live_readout, video_readout
 from .renderer import ClothRenderer
-from .source import FrameSource
 
 READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
 READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner

@@ -27,11 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
-from .controller import Controller
+from .controller import Controller, Grab
 from .engine import EngineInfo, sustained_speed
 from .pacing import Pacer, video_steps
 from .scenes import Scenario
-from .source import Grab
 
 TRACE_FORMAT = 2
 FINGERPRINT_SIDE = 16  # sample points per side of the fingerprint
