@@ -275,8 +275,7 @@ def _with_speed(src, dst, speed: float):
 
 @needs_cpu
 def test_a_race_shows_each_engine_where_its_speed_got_it(tmp_path):
-    from softbody.viewer.race import Race
-    from softbody.viewer.trace import Trace, capture
+    from softbody.viewer.trace import Race, Trace, capture
 
     traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=2.0, fps=10)
     fast = Trace(_with_speed(traced.path, tmp_path / "fast.npz", 2000.0))

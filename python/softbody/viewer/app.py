@@ -215,9 +215,8 @@ def record_replay(
 ) -> RecordResult:
     """Film traces from ``softbody trace`` (any engine, any machine), re-run here: one
     trace full frame; several traces of one scene side by side, started together on
-    one clock (see race.py)."""
-    from .race import Race
-    from .trace import ReplayController, Trace
+    one clock (see trace.py)."""
+    from .trace import Race, ReplayController, Trace
 
     path = check_video_path(out)
     paths = trace_paths if isinstance(trace_paths, list) else [trace_paths]
