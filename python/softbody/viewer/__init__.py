@@ -2,14 +2,16 @@
 
 Importing this package does not start or even import Qt; ``softbody view`` and
 ``softbody record`` (see :mod:`softbody.viewer.cli`) or :func:`view` / :func:`record`
-do. Everything here drives a :class:`softbody.Simulation`; no backend is touched.
+do, with a :class:`ViewOptions` (or its fields as keywords). Everything here drives a
+:class:`softbody.Simulation`; no backend is touched.
 """
 
 from __future__ import annotations
 
 from .environment import ViewerUnavailableError
+from .options import ViewOptions
 
-__all__ = ["ViewerUnavailableError", "record", "view"]
+__all__ = ["ViewOptions", "ViewerUnavailableError", "record", "view"]
 
 
 def view(*args, **kwargs):

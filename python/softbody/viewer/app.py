@@ -8,14 +8,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import Config, ConfigError, Simulation
+from .. import Config, Simulation
 from . import environment
 from .controller import Controller
 from .environment import ViewerUnavailableError
 from .framerate import FrameSpan
+from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions, with_fields
 from .pacing import video_steps
 from .recorder import RecordingError, check_video_path, gif_fps
-from .scenes import Scenario
+from .scenes import DEFAULT_SCENARIO, Scenario
 from .trace import TraceDiverged
 
 WARMUP_FRAMES = 20
@@ -70,11 +71,18 @@ class RecordResult:
         )
 
 
-def _controller(cfg: Config, backend: str, threads: int | None, **options) -> Controller:
+def _controller(cfg: Config, options: ViewOptions, substeps: int | None = None) -> Controller:
     """The controller of a new simulation (bad options fail here, before Qt starts),
-    then the display checked, then the engine's speed measured."""
-    sim = Simulation(cfg, backend=backend, threads=threads)
-    ctl = Controller(sim, cpu_threads=threads, **options)
+    then the display checked, then the engine's speed measured. ``substeps`` fixes the
+    pacer's steps; a video's frames pass their own steps to advance()."""
+    sim = Simulation(cfg, backend=options.backend, threads=options.threads)
+    ctl = Controller(
+        sim,
+        substeps=substeps,
+        grab_stiffness=options.grab_stiffness,
+        wind=options.wind,
+        cpu_threads=options.threads,
+    )
     environment.application()
     environment.check_opengl()
     ctl.measure_speed()  # the readout's "engine alone", before the first frame
@@ -83,40 +91,37 @@ def _controller(cfg: Config, backend: str, threads: int | None, **options) -> Co
 
 def view(
     cfg: Config,
+    options: ViewOptions | None = None,
     *,
-    backend: str = "cpu",
-    threads: int | None = None,
-    substeps: int | None = None,
-    grab_stiffness: float | None = None,
-    wind: float | None = None,
-    strain_scale: float | None = None,
-    all_springs: bool = False,
-    size: tuple[int, int] = (1024, 800),
     output_dir: str | Path = ".",
     benchmark_frames: int | None = None,
     warmup_frames: int = WARMUP_FRAMES,
-    scenario: str | None = None,
+    **fields,
 ) -> BenchmarkResult | None:
     """Open the viewer and run until it is closed; or, with benchmark_frames, time that
     many frames (of ``substeps``, default 10, steps each) as fast as they draw.
-    ``scenario``: a scene's script to play live (its events that need no mouse)."""
+
+    ``options`` (or ViewOptions fields as keywords): the engine, steps and drawing;
+    its ``scenario`` is a scene's script to play live (its events that need no mouse).
+    """
     from .window import MAX_FPS, ViewerWindow
 
+    options = with_fields(options, fields)
+    substeps = options.substeps
     if benchmark_frames and substeps is None:
         substeps = BENCHMARK_SUBSTEPS
-    ctl = _controller(
-        cfg, backend, threads, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
-    )
+    size = options.size or WINDOW_SIZE
+    ctl = _controller(cfg, options, substeps)
     app = environment.application()
     info = environment.check_opengl()
     win = ViewerWindow(
         ctl,
         output_dir=output_dir,
         gl_renderer=info.renderer,
-        strain_scale=strain_scale,
+        strain_scale=options.strain_scale,
         max_fps=None if benchmark_frames else MAX_FPS,
-        all_springs=all_springs,
-        script=Scenario(scenario, ctl, 0, live=True) if scenario else None,
+        all_springs=options.all_springs,
+        script=Scenario(options.scenario, ctl, 0, live=True) if options.scenario else None,
     )
     win.resize(*size)
     bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None
@@ -166,58 +171,45 @@ class _FrameBenchmark:
 
 
 def record(
-    cfg: Config,
-    out: str | Path,
-    *,
-    seconds: float = 15.0,
-    fps: float = 30.0,
-    size: tuple[int, int] = (960, 720),
-    backend: str = "cpu",
-    threads: int | None = None,
-    substeps: int | None = None,
-    time_scale: float = 1.0,
-    grab_stiffness: float | None = None,
-    wind: float | None = None,
-    strain_scale: float | None = None,
-    all_springs: bool = False,
-    scenario: str = "demo",
+    cfg: Config, out: str | Path, options: ViewOptions | None = None, **fields
 ) -> RecordResult:
     """Render round(seconds * fps) frames of a scripted scene offscreen to MP4 or GIF.
 
-    Each frame runs the steps that make the video play at ``time_scale`` x real time
-    (or ``substeps``). A run that diverges raises TraceDiverged and leaves no file.
+    ``options`` (or ViewOptions fields as keywords): each frame runs the steps that
+    make the video play at ``time_scale`` x real time (or ``substeps``); the script is
+    ``scenario``, else the demo. A run that diverges raises TraceDiverged and leaves
+    no file.
     """
+    options = with_fields(options, fields)
     path = check_video_path(out)
-    fps, note = _video_fps(path, fps)
-    frames = round(seconds * fps)
-    if frames < 1:
-        raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
-    ctl = _controller(cfg, backend, threads, grab_stiffness=grab_stiffness, wind=wind)
+    fps, note = _video_fps(path, options.fps)
+    frames = options.frame_count(fps)
+    ctl = _controller(cfg, options)
     ctl.message_seconds = math.inf  # captions stay until the next one
-    script = Scenario(scenario, ctl, frames)
+    script = Scenario(options.scenario or DEFAULT_SCENARIO, ctl, frames)
 
     def step_frame(i: int) -> None:
         script.before_frame(i)
-        ctl.advance(substeps or video_steps(i, fps, cfg.dt, time_scale))
+        ctl.advance(options.substeps or video_steps(i, fps, cfg.dt, options.time_scale))
         if ctl.diverged:
             raise TraceDiverged(ctl.sim.step_count, f"the recorded run {ctl.diverged}")
 
-    return _render(ctl, path, frames, fps, size, step_frame, strain_scale, all_springs, note)
+    return _render(ctl, path, frames, fps, options, step_frame, note)
 
 
 def record_replay(
     trace_paths: str | Path | list,
     out: str | Path,
-    *,
-    size: tuple[int, int] = (960, 720),
-    strain_scale: float | None = None,
-    all_springs: bool = False,
+    options: ViewOptions | None = None,
+    **fields,
 ) -> RecordResult:
     """Film traces from ``softbody trace`` (any engine, any machine), re-run here: one
     trace full frame; several traces of one scene side by side, started together on
-    one clock (see trace.py)."""
+    one clock (see trace.py). Only the drawing options apply (``size``, ``strain_scale``,
+    ``all_springs``): the rest are the traces'."""
     from .trace import Race, ReplayController, Trace
 
+    options = with_fields(options, fields)
     path = check_video_path(out)
     paths = trace_paths if isinstance(trace_paths, list) else [trace_paths]
     traces = [Trace(p) for p in paths]
@@ -235,9 +227,7 @@ def record_replay(
     else:
         race = Race(traces)
         ctls, step_frame, title = race.controllers, race.before_frame, race.title
-    result = _render(
-        ctls, path, traces[0].frames, fps, size, step_frame, strain_scale, all_springs, "", title
-    )
+    result = _render(ctls, path, traces[0].frames, fps, options, step_frame, "", title)
     worst = max(c.max_deviation for c in ctls)
     return dataclasses.replace(
         result, note=result.note + f"; matched the traces' states within {worst:.3g} m"
@@ -251,15 +241,20 @@ def _video_fps(path: Path, fps: float) -> tuple[float, str]:
 
 
 def _render(
-    sources, path: Path, frames, fps, size, step_frame, strain_scale, all_springs, note, title=""
+    sources, path: Path, frames, fps, options: ViewOptions, step_frame, note, title=""
 ) -> RecordResult:
     from .offscreen import OffscreenCanvas
     from .recorder import VideoWriter
 
     environment.check_opengl()
     sources = sources if isinstance(sources, list) else [sources]
+    size = options.size or VIDEO_SIZE
     canvas = OffscreenCanvas(
-        sources, size, video_fps=fps, strain_scale=strain_scale, all_springs=all_springs
+        sources,
+        size,
+        video_fps=fps,
+        strain_scale=options.strain_scale,
+        all_springs=options.all_springs,
     )
     for stage in canvas.stages:
         stage.title = title

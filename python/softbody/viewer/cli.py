@@ -1,8 +1,9 @@
 """The `view`, `record` and `trace` subcommands: ``register(subparsers)`` adds them.
 
 Every Config field becomes an option (``--spring-coeff 12``), derived from the
-dataclass so nothing is listed twice. ``python -m softbody.viewer.cli view ...`` runs
-them without the main CLI. Exit codes: 0 done, 1 failed (for example the run
+dataclass so nothing is listed twice; the run's options are read into one ViewOptions
+(options.py), which checks their ranges. ``python -m softbody.viewer.cli view ...``
+runs them without the main CLI. Exit codes: 0 done, 1 failed (for example the run
 diverged, or no display), 2 bad usage (an option out of range).
 """
 
@@ -15,13 +16,12 @@ from pathlib import Path
 
 from .. import PIN_MODES, Config, ConfigError, SoftbodyError, machine, stability
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
+from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenes import SCENARIOS, SCENES, default_scenario, scene_config
 
-DEFAULT_WINDOW_SIZE = "1024x800"
-DEFAULT_VIDEO_SIZE = "960x720"
-DEFAULT_VIDEO_FPS = 30.0
-DEFAULT_VIDEO_SECONDS = 15.0
+DEFAULT_WINDOW_SIZE = f"{WINDOW_SIZE[0]}x{WINDOW_SIZE[1]}"
+DEFAULT_VIDEO_SIZE = f"{VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}"
 EXIT_CODES = "exit status: 0 done, 1 failed (e.g. the run diverged), 2 bad usage"
 
 
@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     _add_run_options(view, live=True)
     view.add_argument(
         "--size",
-        default=DEFAULT_WINDOW_SIZE,
+        default=None,
         metavar="WxH",
         help=f"window size in pixels (default {DEFAULT_WINDOW_SIZE})",
     )
@@ -77,7 +77,7 @@ def register(subparsers) -> None:
     _add_scene_options(record)
     record.add_argument(
         "--size",
-        default=DEFAULT_VIDEO_SIZE,
+        default=None,
         metavar="WxH",
         help=f"frame size in pixels, even numbers (default {DEFAULT_VIDEO_SIZE})",
     )
@@ -118,20 +118,20 @@ def register(subparsers) -> None:
 def _add_scene_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seconds",
-        type=_positive_float,
-        default=DEFAULT_VIDEO_SECONDS,
-        help=f"video length in seconds (default {DEFAULT_VIDEO_SECONDS:g})",
+        type=float,
+        default=ViewOptions.seconds,
+        help=f"video length in seconds (default {ViewOptions.seconds:g})",
     )
     parser.add_argument(
         "--fps",
-        type=_positive_float,
-        default=DEFAULT_VIDEO_FPS,
-        help=f"video frames per second (default {DEFAULT_VIDEO_FPS:g}; a GIF plays 100/n)",
+        type=float,
+        default=ViewOptions.fps,
+        help=f"video frames per second (default {ViewOptions.fps:g}; a GIF plays 100/n)",
     )
     parser.add_argument(
         "--time-scale",
-        type=_positive_float,
-        default=1.0,
+        type=float,
+        default=ViewOptions.time_scale,
         metavar="X",
         help="the video plays at X times real time (default 1)",
     )
@@ -211,6 +211,16 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return scene_config(scene, given) if scene else Config(**given)
 
 
+def options_from_args(args: argparse.Namespace, *, scenario: str | None) -> ViewOptions:
+    """The ViewOptions fields this command has options for, the rest at their defaults;
+    ``scenario`` as the command resolves it (live, only a scene's plays)."""
+    names = [f.name for f in dataclasses.fields(ViewOptions) if f.name != "scenario"]
+    given = {name: getattr(args, name) for name in names if hasattr(args, name)}
+    if given.get("size") is not None:
+        given["size"] = parse_size(given["size"])
+    return ViewOptions(**given, scenario=scenario)
+
+
 def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool = True) -> None:
     group = parser.add_argument_group("running")
     group.add_argument(
@@ -221,7 +231,7 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
     )
     group.add_argument(
         "--threads",
-        type=_positive_int,
+        type=int,
         default=None,
         help="CPU worker threads (default: one per core; a warning beyond "
         f"{machine.THREADS_PER_CORE_WARNING} per core)",
@@ -232,10 +242,10 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
         if live
         else "fix the physics steps per video frame (default: as many as --time-scale needs)"
     )
-    group.add_argument("--substeps", type=_positive_int, default=None, help=sub_help)
+    group.add_argument("--substeps", type=int, default=None, help=sub_help)
     group.add_argument(
         "--grab-stiffness",
-        type=_nonnegative_float,
+        type=float,
         default=None,
         metavar="K",
         help="k_grab of the mouse spring F = k_grab (cursor - point), N/m (default "
@@ -244,7 +254,7 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
     )
     group.add_argument(
         "--wind",
-        type=_nonnegative_float,
+        type=float,
         default=None,
         metavar="N",
         help="random external force the W key switches on, N (default: "
@@ -254,7 +264,7 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
         return
     group.add_argument(
         "--strain-scale",
-        type=_positive_float,
+        type=float,
         default=None,
         metavar="S",
         help="strain at which a spring is fully red (stretched) or blue (compressed), "
@@ -268,9 +278,9 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
     )
 
 
-def _warn(command: str, args: argparse.Namespace, cfg: Config) -> None:
+def _warn(command: str, options: ViewOptions, cfg: Config) -> None:
     """Warnings that do not stop the run: too many threads, an unstable configuration."""
-    for text in (machine.threads_warning(args.threads), stability.stability_warning(cfg)):
+    for text in (machine.threads_warning(options.threads), stability.stability_warning(cfg)):
         if text:
             print(f"softbody {command}: warning: {text}", file=sys.stderr)
 
@@ -279,22 +289,11 @@ def run_view(args: argparse.Namespace) -> int:
     from .app import view
 
     try:
-        size = parse_size(args.size)
+        options = options_from_args(args, scenario=args.scene)
         cfg = config_from_args(args)
-        _warn("view", args, cfg)
+        _warn("view", options, cfg)
         result = view(
-            cfg,
-            backend=args.backend,
-            threads=args.threads,
-            substeps=args.substeps,
-            grab_stiffness=args.grab_stiffness,
-            wind=args.wind,
-            strain_scale=args.strain_scale,
-            all_springs=args.all_springs,
-            size=size,
-            output_dir=args.output_dir,
-            benchmark_frames=args.benchmark_frames,
-            scenario=args.scene,
+            cfg, options, output_dir=args.output_dir, benchmark_frames=args.benchmark_frames
         )
     except (SoftbodyError, OSError) as exc:
         return _fail("view", exc)
@@ -308,34 +307,13 @@ def run_record(args: argparse.Namespace) -> int:
 
     try:
         check_video_path(args.out)
-        size = parse_size(args.size)
+        options = options_from_args(args, scenario=default_scenario(args.scene, args.scenario))
         if args.replay is not None:
-            result = record_replay(
-                args.replay,
-                args.out,
-                size=size,
-                strain_scale=args.strain_scale,
-                all_springs=args.all_springs,
-            )
+            result = record_replay(args.replay, args.out, options)
         else:
             cfg = config_from_args(args)
-            _warn("record", args, cfg)
-            result = record(
-                cfg,
-                args.out,
-                seconds=args.seconds,
-                fps=args.fps,
-                size=size,
-                backend=args.backend,
-                threads=args.threads,
-                substeps=args.substeps,
-                time_scale=args.time_scale,
-                grab_stiffness=args.grab_stiffness,
-                wind=args.wind,
-                strain_scale=args.strain_scale,
-                all_springs=args.all_springs,
-                scenario=default_scenario(args.scene, args.scenario),
-            )
+            _warn("record", options, cfg)
+            result = record(cfg, args.out, options)
     except (SoftbodyError, OSError) as exc:
         return _fail("record", exc)
     print(result.summary())
@@ -346,21 +324,10 @@ def run_trace(args: argparse.Namespace) -> int:
     from .trace import capture
 
     try:
+        options = options_from_args(args, scenario=default_scenario(args.scene, args.scenario))
         cfg = config_from_args(args)
-        _warn("trace", args, cfg)
-        result = capture(
-            cfg,
-            args.out,
-            seconds=args.seconds,
-            fps=args.fps,
-            backend=args.backend,
-            threads=args.threads,
-            substeps=args.substeps,
-            time_scale=args.time_scale,
-            grab_stiffness=args.grab_stiffness,
-            wind=args.wind,
-            scenario=default_scenario(args.scene, args.scenario),
-        )
+        _warn("trace", options, cfg)
+        result = capture(cfg, args.out, options)
     except (SoftbodyError, OSError) as exc:
         return _fail("trace", exc)
     print(result.summary())
@@ -380,30 +347,6 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} is not >= 1")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = _float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not > 0")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    value = _float(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not >= 0")
-    return value
-
-
-def _float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if value != value or value in (float("inf"), float("-inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
     return value
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
+from .options import check_strain_scale
 
 BACKGROUND = (0.07, 0.08, 0.10, 1.0)
 PLAIN_COLOUR = (0.55, 0.80, 1.00, 1.0)
@@ -78,8 +78,7 @@ class StrainScale:
     """The |strain| that gets the full colour: fixed, or following the cloth."""
 
     def __init__(self, fixed: float | None = None) -> None:
-        if fixed is not None and not (math.isfinite(fixed) and fixed > 0):
-            raise ConfigError("strain_scale", fixed, "a finite number > 0 (1 = 100% stretch)")
+        check_strain_scale(fixed)
         self.fixed = fixed
         self.value = fixed if fixed is not None else DEFAULT_STRAIN_SCALE
 

@@ -29,6 +29,7 @@ from .. import (
 from . import engine, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
+from .options import check_substeps
 from .pacing import Pacer, scale_text
 
 GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
@@ -145,10 +146,7 @@ class Controller:
         cpu_threads: int | None = None,
         pacer: Pacer | None = None,
     ) -> None:
-        if substeps is not None and (
-            isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1
-        ):
-            raise ConfigError("substeps", substeps, "None (real time) or an integer >= 1")
+        check_substeps(substeps)
         self.sim = sim
         self.start_config = sim.config  # what K, X, D and O bring back (see terms)
         self._grab_given = grab_stiffness is not None

@@ -40,6 +40,7 @@ from .controller import Controller
 
 SCENES = ("curtain",)
 SCENARIOS = ("demo", "hang", "curtain")
+DEFAULT_SCENARIO = "demo"  # what a recording plays unless a scene or script is named
 
 CURTAIN_ROWS, CURTAIN_COLS = 32, 64
 CURTAIN = {
@@ -87,7 +88,7 @@ def default_scenario(scene: str | None, scenario: str | None) -> str:
     """The script a recording plays: the one asked for, else the scene's own, else demo."""
     if scenario is not None:
         return scenario
-    return scene if scene is not None else "demo"
+    return scene if scene is not None else DEFAULT_SCENARIO
 
 
 # --- the scripts ------------------------------------------------------------------

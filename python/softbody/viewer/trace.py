@@ -36,9 +36,10 @@ import numpy as np
 from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
 from .controller import Controller, Grab
 from .engine import EngineInfo, sustained_speed
+from .options import ViewOptions, with_fields
 from .pacing import Pacer, video_steps
 from .recorder import RecordingError
-from .scenes import Scenario
+from .scenes import DEFAULT_SCENARIO, Scenario
 
 TRACE_FORMAT = 2
 FINGERPRINT_SIDE = 16  # sample points per side of the fingerprint
@@ -76,20 +77,15 @@ class CaptureResult:
 
 
 def capture(
-    cfg: Config,
-    out: str | os.PathLike,
-    *,
-    seconds: float = 15.0,
-    fps: float = 30.0,
-    backend: str = "cpu",
-    threads: int | None = None,
-    substeps: int | None = None,
-    time_scale: float = 1.0,
-    grab_stiffness: float | None = None,
-    wind: float | None = None,
-    scenario: str = "demo",
+    cfg: Config, out: str | os.PathLike, options: ViewOptions | None = None, **fields
 ) -> CaptureResult:
-    """Run round(seconds * fps) frames of the scenario and save the trace."""
+    """Run round(seconds * fps) frames of the scenario (else the demo) and save the trace.
+
+    ``options`` (or ViewOptions fields as keywords); those of the drawing (size,
+    strain_scale, all_springs) play no part."""
+    options = with_fields(options, fields)
+    backend, threads, fps = options.backend, options.threads, options.fps
+    scenario = options.scenario or DEFAULT_SCENARIO
     path = Path(out)
     if path.suffix != ".npz":
         raise ConfigError("out", str(path), "a file name ending in .npz")
@@ -100,9 +96,11 @@ def capture(
             f"one of {', '.join(REPLAYABLE)}: a replay re-runs the trace on "
             "the CPU engine, which only the bit-identical engines match",
         )
-    frames = _frame_count(seconds, fps)
+    frames = options.frame_count()
     sim = Simulation(cfg, backend=backend, threads=threads)
-    ctl = Controller(sim, grab_stiffness=grab_stiffness, wind=wind, cpu_threads=threads)
+    ctl = Controller(
+        sim, grab_stiffness=options.grab_stiffness, wind=options.wind, cpu_threads=threads
+    )
     ctl.message_seconds = math.inf
     script = Scenario(scenario, ctl, frames)
     rows_i, cols_i = fingerprint_index(*cfg.shape)
@@ -110,7 +108,7 @@ def capture(
     for i in range(frames):
         script.before_frame(i)
         log.inputs(i, ctl)
-        n = substeps or video_steps(i, fps, cfg.dt, time_scale)
+        n = options.substeps or video_steps(i, fps, cfg.dt, options.time_scale)
         t0 = time.perf_counter()
         ctl.advance(n)
         log.physics_seconds[i] = time.perf_counter() - t0
@@ -125,7 +123,7 @@ def capture(
         "config": cfg.to_dict(),
         "engine": ctl.engine.to_dict(),
         "fps": fps,
-        "time_scale": time_scale,
+        "time_scale": options.time_scale,
         "scenario": scenario,
         "grab_stiffness": ctl.grab_stiffness,
         "wind": ctl.wind,
@@ -145,13 +143,6 @@ def capture(
         points=cfg.points,
         dt=cfg.dt,
     )
-
-
-def _frame_count(seconds: float, fps: float) -> int:
-    frames = round(seconds * fps)
-    if frames < 1:
-        raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
-    return frames
 
 
 class _FrameLog:
