@@ -67,29 +67,20 @@ class FrameSource(Protocol):
     grab_stiffness: float  # N/m
     wind: float  # N, the W key's random force
 
+    # where the physics ran (the tracing machine's, for a replay)
     @property
-    def engine(self) -> engine.EngineInfo:
-        """Where the physics ran (the tracing machine's, for a replay)."""
-        ...
+    def engine(self) -> engine.EngineInfo: ...
 
     @property
-    def engine_speed(self) -> float:
-        """Steps per second of the physics alone, lately (0 when nothing ran)."""
-        ...
+    def engine_speed(self) -> float: ...  # steps/s of the physics alone, lately (0: none ran)
 
     @property
-    def physics_ms(self) -> float:
-        """Milliseconds of physics per frame, lately."""
-        ...
+    def physics_ms(self) -> float: ...  # milliseconds of physics per frame, lately
 
     @property
-    def message(self) -> str:
-        """A caption for now ('' for none)."""
-        ...
+    def message(self) -> str: ...  # a caption for now ('' for none)
 
-    def advance(self) -> int:
-        """Run one frame of physics; returns the steps taken."""
-        ...
+    def advance(self) -> int: ...  # one frame of physics; returns the steps taken
 
 
 def default_grab_stiffness(sim: Simulation) -> float:
