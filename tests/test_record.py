@@ -147,7 +147,7 @@ def test_recording_a_run_that_diverges_fails_and_leaves_no_video(gl_env, tmp_pat
 def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
     from softbody.viewer.controller import Controller
     from softbody.viewer.pacing import video_steps
-    from softbody.viewer.scenario import GRAB_AT, Scenario
+    from softbody.viewer.scenes import GRAB_AT, Scenario
 
     ctl = Controller(softbody.Simulation(Config(rows=32, cols=32), backend="cpu"))
     frames = 15 * 30
@@ -177,7 +177,7 @@ def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
 def test_trace_captures_the_same_run_as_the_controller(tmp_path):
     """`softbody trace` stores each frame's steps, inputs and fingerprint."""
     from softbody.viewer.controller import Controller
-    from softbody.viewer.scenario import Scenario
+    from softbody.viewer.scenes import Scenario
     from softbody.viewer.trace import Trace, capture, fingerprint_index
 
     cfg = Config(rows=10, cols=9)
@@ -207,8 +207,8 @@ def test_trace_captures_the_same_run_as_the_controller(tmp_path):
 @needs_cpu
 def test_a_replay_reruns_the_trace_exactly_and_refuses_a_tampered_one(tmp_path):
     from softbody.viewer.colours import StrainScale
+    from softbody.viewer.controller import FrameSource
     from softbody.viewer.readout import video_readout
-    from softbody.viewer.source import FrameSource
     from softbody.viewer.trace import ReplayController, Trace, capture
 
     traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=1.5, fps=8)
@@ -275,8 +275,7 @@ def _with_speed(src, dst, speed: float):
 
 @needs_cpu
 def test_a_race_shows_each_engine_where_its_speed_got_it(tmp_path):
-    from softbody.viewer.race import Race
-    from softbody.viewer.trace import Trace, capture
+    from softbody.viewer.trace import Race, Trace, capture
 
     traced = capture(Config(rows=8, cols=8), tmp_path / "t.npz", seconds=2.0, fps=10)
     fast = Trace(_with_speed(traced.path, tmp_path / "fast.npz", 2000.0))
@@ -365,8 +364,7 @@ def test_the_curtain_scene_tears_on_the_ball_within_its_duration():
     from softbody import stability
     from softbody.viewer.controller import Controller
     from softbody.viewer.pacing import video_steps
-    from softbody.viewer.scenario import Scenario
-    from softbody.viewer.scenes import RELEASE_AT, scene_config
+    from softbody.viewer.scenes import RELEASE_AT, Scenario, scene_config
 
     cfg = scene_config("curtain", {})
     assert cfg.shear_coeff > 0 and cfg.bend_coeff > 0 and cfg.tear_strain is not None
@@ -447,8 +445,7 @@ def test_record_and_trace_the_curtain_scene(gl_env, tmp_path, capsys):
 @needs_cpu
 def test_the_live_curtain_script_lets_go_of_the_rod_and_starts_over_on_reset():
     from softbody.viewer.controller import Controller
-    from softbody.viewer.scenario import Scenario
-    from softbody.viewer.scenes import RELEASE_AT, scene_config
+    from softbody.viewer.scenes import RELEASE_AT, Scenario, scene_config
 
     cfg = scene_config("curtain", {"rows": 10, "cols": 16})
     ctl = Controller(softbody.Simulation(cfg, backend="cpu"), substeps=10)

@@ -13,6 +13,13 @@ gigabytes.
 engine here, checks every frame against the fingerprint (the CUDA engine is
 bit-identical to the CPU engine, so they agree exactly), and films it with the
 tracing machine's engine, device and speed in the readout.
+
+Several traces of one scene (on different engines) race: each carries its engine's
+sustained speed (steps per second of one long step() on that grid), and the
+comparison video runs one clock for all of them, the engines' own time slowed down so
+the fastest finishes its run as the video ends. At each video frame every panel shows
+the frame its engine had reached by then: the slower engine's cloth visibly lags, and
+the readout says how much time is shown.
 """
 
 from __future__ import annotations
@@ -27,11 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
-from .controller import Controller
+from .controller import Controller, Grab
 from .engine import EngineInfo, sustained_speed
+from .options import ViewOptions, with_fields
 from .pacing import Pacer, video_steps
-from .scenario import Scenario
-from .source import Grab
+from .recorder import RecordingError
+from .scenes import DEFAULT_SCENARIO, Scenario
 
 TRACE_FORMAT = 2
 FINGERPRINT_SIDE = 16  # sample points per side of the fingerprint
@@ -69,20 +77,15 @@ class CaptureResult:
 
 
 def capture(
-    cfg: Config,
-    out: str | os.PathLike,
-    *,
-    seconds: float = 15.0,
-    fps: float = 30.0,
-    backend: str = "cpu",
-    threads: int | None = None,
-    substeps: int | None = None,
-    time_scale: float = 1.0,
-    grab_stiffness: float | None = None,
-    wind: float | None = None,
-    scenario: str = "demo",
+    cfg: Config, out: str | os.PathLike, options: ViewOptions | None = None, **fields
 ) -> CaptureResult:
-    """Run round(seconds * fps) frames of the scenario and save the trace."""
+    """Run round(seconds * fps) frames of the scenario (else the demo) and save the trace.
+
+    ``options`` (or ViewOptions fields as keywords); those of the drawing (size,
+    strain_scale, all_springs) play no part."""
+    options = with_fields(options, fields)
+    backend, threads, fps = options.backend, options.threads, options.fps
+    scenario = options.scenario or DEFAULT_SCENARIO
     path = Path(out)
     if path.suffix != ".npz":
         raise ConfigError("out", str(path), "a file name ending in .npz")
@@ -93,9 +96,11 @@ def capture(
             f"one of {', '.join(REPLAYABLE)}: a replay re-runs the trace on "
             "the CPU engine, which only the bit-identical engines match",
         )
-    frames = _frame_count(seconds, fps)
+    frames = options.frame_count()
     sim = Simulation(cfg, backend=backend, threads=threads)
-    ctl = Controller(sim, grab_stiffness=grab_stiffness, wind=wind, cpu_threads=threads)
+    ctl = Controller(
+        sim, grab_stiffness=options.grab_stiffness, wind=options.wind, cpu_threads=threads
+    )
     ctl.message_seconds = math.inf
     script = Scenario(scenario, ctl, frames)
     rows_i, cols_i = fingerprint_index(*cfg.shape)
@@ -103,7 +108,7 @@ def capture(
     for i in range(frames):
         script.before_frame(i)
         log.inputs(i, ctl)
-        n = substeps or video_steps(i, fps, cfg.dt, time_scale)
+        n = options.substeps or video_steps(i, fps, cfg.dt, options.time_scale)
         t0 = time.perf_counter()
         ctl.advance(n)
         log.physics_seconds[i] = time.perf_counter() - t0
@@ -118,7 +123,7 @@ def capture(
         "config": cfg.to_dict(),
         "engine": ctl.engine.to_dict(),
         "fps": fps,
-        "time_scale": time_scale,
+        "time_scale": options.time_scale,
         "scenario": scenario,
         "grab_stiffness": ctl.grab_stiffness,
         "wind": ctl.wind,
@@ -138,13 +143,6 @@ def capture(
         points=cfg.points,
         dt=cfg.dt,
     )
-
-
-def _frame_count(seconds: float, fps: float) -> int:
-    frames = round(seconds * fps)
-    if frames < 1:
-        raise ConfigError("seconds*fps", seconds * fps, "at least one frame")
-    return frames
 
 
 class _FrameLog:
@@ -275,3 +273,48 @@ class ReplayController(Controller):
             self.grab_point(int(row), int(col), (float(x), float(y)))
         else:
             self.grab = Grab(int(row), int(col), (float(x), float(y)))
+
+
+class Race:
+    """The replays of traces of one scene, advanced on one clock."""
+
+    def __init__(self, traces: list[Trace]) -> None:
+        first = traces[0]
+        for t in traces[1:]:
+            same = t.config == first.config and np.array_equal(
+                t.arrays["steps"], first.arrays["steps"]
+            )
+            if not same or t.fps != first.fps:
+                raise RecordingError(
+                    f"{t.path} and {first.path} are not traces of one scene (grid, steps per "
+                    "frame and frame rate must match): trace both with the same options"
+                )
+        speeds = [float(t.meta["speed_steps_per_s"]) for t in traces]
+        if min(speeds) <= 0:
+            raise RecordingError("a trace has no measured engine speed to race with")
+        self.controllers = [ReplayController(t) for t in traces]
+        self.frames = first.frames
+        self.fps = first.fps
+        self._speeds = speeds
+        self._ends = np.cumsum(first.arrays["steps"])  # steps done after each frame
+        video_s = self.frames / self.fps
+        engine_s = self._ends[-1] / max(speeds)  # the fastest engine's time for the run
+        self.slowdown = video_s / engine_s  # video seconds per second of the engines
+        title = f"started together · 1 s of video = {_duration(1 / self.slowdown)} of the engines'"
+        self.title = title
+
+    def before_frame(self, i: int) -> None:
+        """Advance every replay to where its engine was at the end of video frame i."""
+        engine_s = (i + 1) / self.fps / self.slowdown
+        for ctl, speed in zip(self.controllers, self._speeds, strict=True):
+            reached = int(np.searchsorted(self._ends, speed * engine_s * (1 + 1e-9), "right"))
+            while ctl.index + 1 < min(reached, self.frames):
+                ctl.advance()
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 1:
+        return f"{seconds:.3g} s"
+    if seconds >= 1e-3:
+        return f"{seconds * 1e3:.3g} ms"
+    return f"{seconds * 1e6:.3g} µs"
