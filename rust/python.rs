@@ -342,7 +342,7 @@ fn field<'py, T: FromPyObjectOwned<'py>>(
 
 /// The specification's parameters, read by name from a configuration object.
 fn params_of(config: &Bound<'_, PyAny>) -> PyResult<Params> {
-    const SIDE: &str = "an integer in [1, 2^30]";
+    const SIDE: &str = "a positive integer";
     const REAL: &str = "a finite float32 number";
     Ok(Params {
         rows: field(config, "rows", SIDE)?,
