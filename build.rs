@@ -5,24 +5,38 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The files whose content defines the engine (keep in step with scripts/source_hash.py).
+/// The files whose content defines the engine, sorted by name (keep in step with
+/// scripts/source_hash.py).
 fn engine_sources() -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = ["Cargo.toml", "build.rs"]
         .iter()
         .map(PathBuf::from)
         .collect();
     for (dir, ext) in [("rust", "rs"), ("cuda", "cu")] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                let p = e.path();
-                if p.extension().is_some_and(|x| x == ext) {
-                    files.push(p);
-                }
-            }
+        walk(Path::new(dir), ext, &mut files);
+    }
+    files.sort_by_key(|f| name(f));
+    files
+}
+
+/// Every file under dir (subfolders too) whose name ends in .ext.
+fn walk(dir: &Path, ext: &str, files: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            walk(&p, ext, files);
+        } else if p.extension().is_some_and(|x| x == ext) {
+            files.push(p);
         }
     }
-    files.sort();
-    files
+}
+
+/// A file's path as the hash sees it: relative, with forward slashes.
+fn name(f: &Path) -> String {
+    f.to_string_lossy().replace('\\', "/")
 }
 
 /// FNV-1a (64 bit) over each file's path and bytes, in sorted order.
@@ -35,8 +49,7 @@ fn source_hash(files: &[PathBuf]) -> String {
         }
     };
     for f in files {
-        let name = f.to_string_lossy().replace('\\', "/");
-        feed(name.as_bytes());
+        feed(name(f).as_bytes());
         feed(&[0]);
         feed(&std::fs::read(f).unwrap_or_default());
         feed(&[0]);

@@ -15,8 +15,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 def engine_sources(root: Path = REPO) -> list[str]:
     files = ["Cargo.toml", "build.rs"]
-    files += [f"rust/{p.name}" for p in (root / "rust").glob("*.rs")]
-    files += [f"cuda/{p.name}" for p in (root / "cuda").glob("*.cu")]
+    for folder, pattern in (("rust", "*.rs"), ("cuda", "*.cu")):
+        files += [p.relative_to(root).as_posix() for p in (root / folder).rglob(pattern)]
     return sorted(files)
 
 
