@@ -31,19 +31,30 @@ pub fn inv_length(d2: f32) -> f32 {
     fma(y, fma(-(h * y), y, 0.5), y)
 }
 
-/// The scale s of the spring whose ends differ by (dx, dy): the displacement it adds to
-/// an end is `s * (other end - this end)`. Depends on dx*dx and dy*dy only, so it is the
+/// The squared length of (dx, dy). Depends on dx*dx and dy*dy only, so a spring has the
 /// same bits seen from either end.
 #[inline(always)]
-pub fn spring_scale(k: &StepConsts, dx: f32, dy: f32) -> f32 {
-    let d2 = fma(dx, dx, dy * dy);
-    // spring_gain * (|d| - rest_length) / |d|, as spring_gain - spring_gain*rest_length/|d|.
-    let s = fma(k.neg_spring_gain_rest, inv_length(d2), k.spring_gain);
+pub fn length2(dx: f32, dy: f32) -> f32 {
+    fma(dx, dx, dy * dy)
+}
+
+/// The scale of a spring of one family (gain, -gain*rest_length) whose squared length is
+/// d2: gain * (|d| - rest_length) / |d|, as gain - gain*rest_length/|d|.
+#[inline(always)]
+pub fn scale(gain: f32, neg_gain_rest: f32, d2: f32) -> f32 {
+    let s = fma(neg_gain_rest, inv_length(d2), gain);
     if d2 > MIN_LENGTH2 {
         s
     } else {
         0.0
     }
+}
+
+/// The scale s of the structural spring whose ends differ by (dx, dy): the displacement
+/// it adds to an end is `s * (other end - this end)`.
+#[inline(always)]
+pub fn spring_scale(k: &StepConsts, dx: f32, dy: f32) -> f32 {
+    scale(k.spring_gain, k.neg_spring_gain_rest, length2(dx, dy))
 }
 
 /// Adds one spring's pull toward its other end q (the contract's `e = fma(s, q - p, e)`).
@@ -68,14 +79,25 @@ pub fn body<const EXT: bool>(
     dx: f32,
     dy: f32,
 ) -> (f32, f32) {
-    let mut ex = k.neg_damp_gain * dx;
-    let mut ey = fma(k.neg_damp_gain, dy, k.gravity_step);
+    let e = (
+        k.neg_damp_gain * dx,
+        fma(k.neg_damp_gain, dy, k.gravity_step),
+    );
     if EXT {
-        let i = index as u64;
-        ex = fma(k.external_gain, rng::uniform(k.seed, step, i, 0), ex);
-        ey = fma(k.external_gain, rng::uniform(k.seed, step, i, 1), ey);
+        random(k, step, index, e)
+    } else {
+        e
     }
-    (ex, ey)
+}
+
+/// Adds point `index`'s random force of this step to the increment e.
+#[inline(always)]
+pub fn random(k: &StepConsts, step: u64, index: usize, e: (f32, f32)) -> (f32, f32) {
+    let i = index as u64;
+    (
+        fma(k.external_gain, rng::uniform(k.seed, step, i, 0), e.0),
+        fma(k.external_gain, rng::uniform(k.seed, step, i, 1), e.1),
+    )
 }
 
 /// The new position: `p + (d + e)` (the two small terms first, then one rounding at
@@ -126,10 +148,16 @@ pub fn point<const EXT: bool>(
     if let Some(d) = down {
         e = spring_from(k, d.x[c], d.y[c], px, py, e);
     }
-    if let Some((fx, fy)) = user {
-        e = (fma(k.gain, fx, e.0), fma(k.gain, fy, e.1));
+    if let Some(f) = user {
+        e = user_force(k, f, e);
     }
     advance(px, py, dx, dy, e)
+}
+
+/// Adds a user force f (N) to the increment e.
+#[inline(always)]
+pub fn user_force(k: &StepConsts, (fx, fy): (f32, f32), e: (f32, f32)) -> (f32, f32) {
+    (fma(k.gain, fx, e.0), fma(k.gain, fy, e.1))
 }
 
 /// True when every value is finite (a branch-free fold, so it vectorises).

@@ -1014,7 +1014,7 @@ def extended_struct(cfg: Config, step: dict[str, float], gravity: bool) -> np.nd
 
 
 def possible_broken_bits(rows: int, cols: int, shear: bool, bend: bool) -> np.ndarray:
-    """uint8 (rows, cols): the bits of the springs each point owns (rust/extended.rs
+    """uint8 (rows, cols): the bits of the springs each point owns (rust/extended/mod.rs
     ``possible``: 1 right, 2 down, 4 down-right, 8 down-left, 16 two right, 32 two down)."""
     r = np.arange(rows)[:, None]
     c = np.arange(cols)[None, :]
