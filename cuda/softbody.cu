@@ -117,11 +117,22 @@ __device__ __forceinline__ float inv_length(float d2) {
 #endif
 }
 
-// The scale of the spring whose ends differ by (dx, dy); the same bits from either end.
-__device__ __forceinline__ float spring_scale(const Phys& P, float dx, float dy) {
-    const float d2 = __fmaf_rn(dx, dx, dy * dy);
-    const float s = __fmaf_rn(P.neg_spring_gain_rest, inv_length(d2), P.spring_gain);
+// The squared length of (dx, dy): from dx*dx and dy*dy only, so a spring has the same
+// bits from either end.
+__device__ __forceinline__ float length2(float dx, float dy) {
+    return __fmaf_rn(dx, dx, dy * dy);
+}
+
+// The scale of a spring of one family (gain, -gain*rest_length) whose squared length is d2
+// (rust/step.rs scale).
+__device__ __forceinline__ float family_scale(float gain, float neg_gain_rest, float d2) {
+    const float s = __fmaf_rn(neg_gain_rest, inv_length(d2), gain);
     return d2 > MIN_LENGTH2 ? s : 0.0f;
+}
+
+// The scale of the structural spring whose ends differ by (dx, dy).
+__device__ __forceinline__ float spring_scale(const Phys& P, float dx, float dy) {
+    return family_scale(P.spring_gain, P.neg_spring_gain_rest, length2(dx, dy));
 }
 
 // e += s * (q - p), the spring's pull toward its other end q.
@@ -135,22 +146,27 @@ __device__ __forceinline__ void spring_from(const Phys& P, float2 q, float2 p, f
     pull(spring_scale(P, q.x - p.x, q.y - p.y), q, p, e);
 }
 
+// e += point index's random force (base: rng_base of the run's seed and the step).
+__device__ __forceinline__ void random_force(float ext_gain, unsigned long long base, int index,
+                                             float2& e) {
+    e.x = __fmaf_rn(ext_gain, uniform_pm1(base, index, 0), e.x);
+    e.y = __fmaf_rn(ext_gain, uniform_pm1(base, index, 1), e.y);
+}
+
 // Damper, gravity and random force, from the last displacement d.
 template <bool EXT>
 __device__ __forceinline__ float2 body(const Phys& P, float gravity_step, float ext_gain,
                                        unsigned long long base, int index, float2 d) {
     float2 e = make_float2(P.neg_damp_gain * d.x, __fmaf_rn(P.neg_damp_gain, d.y, gravity_step));
-    if (EXT) {
-        e.x = __fmaf_rn(ext_gain, uniform_pm1(base, index, 0), e.x);
-        e.y = __fmaf_rn(ext_gain, uniform_pm1(base, index, 1), e.y);
-    }
+    if (EXT) random_force(ext_gain, base, index, e);
     return e;
 }
 
-// The last displacement: p - prev, or an explicit velocity times dt (VEL).
-template <bool VEL>
-__device__ __forceinline__ float2 displacement(const Phys& P, float2 p, float2 q) {
-    return VEL ? make_float2(q.x * P.dt, q.y * P.dt) : make_float2(p.x - q.x, p.y - q.y);
+// The last displacement: p - prev, or an explicit velocity times dt (VEL); K is Phys or
+// Extended (both have dt).
+template <bool VEL, class K>
+__device__ __forceinline__ float2 displacement(const K& k, float2 p, float2 q) {
+    return VEL ? make_float2(q.x * k.dt, q.y * k.dt) : make_float2(p.x - q.x, p.y - q.y);
 }
 
 // p + (d + e): the two small terms first, then one rounding at the scale of p.
@@ -916,12 +932,12 @@ __global__ void __launch_bounds__(SOFTBODY_VELOCITY_BLOCK)
     out[i] = make_float2(__fdiv_rn(__fsub_rn(a.x, b.x), dt), __fdiv_rn(__fsub_rn(a.y, b.y), dt));
 }
 
-// --- the extended step (docs/step-contract.md "Extended step", rust/extended.rs) -------------
+// --- the extended step (docs/step-contract.md "Extended step", rust/extended/) ---------------
 // Shear and bend springs, tearing, wind with drag, a floor and circles with friction: one
 // step per launch, one thread per point, every spring evaluated from the point's own side
 // (the same bits as sharing). Only ever compiled with the exact options (the host loads
 // it from the parity module also for backend "cuda-fast"), so it is bit-identical to
-// rust/extended.rs: the same correctly rounded operations in the same order, and a
+// rust/extended/: the same correctly rounded operations in the same order, and a
 // fused multiply-add (__fmaf_rn) exactly where Rust has step::fma.
 #if !defined(SOFTBODY_EXTENDED_BLOCK) || !defined(SOFTBODY_MAX_CIRCLES)
 #error "the loader passes the extended step's block size and circle count as -D options"
@@ -967,20 +983,13 @@ constexpr unsigned char B_DOWN_LEFT = 8;
 constexpr unsigned char B_RIGHT2 = 16;
 constexpr unsigned char B_DOWN2 = 32;
 
-// extended.rs length2(p, q): |q - p|^2 as fma(dx, dx, dy*dy).
+// The squared length of the spring from p to q (rust/extended/mod.rs length2).
 __device__ __forceinline__ float length2(float2 p, float2 q) {
-    const float dx = q.x - p.x;
-    const float dy = q.y - p.y;
-    return __fmaf_rn(dx, dx, dy * dy);
+    return length2(q.x - p.x, q.y - p.y);
 }
 
-// extended.rs scale(): a family's spring scale from its squared length.
-__device__ __forceinline__ float family_scale(float gain, float neg_gain_rest, float d2) {
-    const float s = __fmaf_rn(neg_gain_rest, inv_length(d2), gain);
-    return d2 > MIN_LENGTH2 ? s : 0.0f;
-}
-
-// extended.rs spring(): the pull of the spring to point j (a torn one adds fma(0, q-p, e)).
+// rust/extended/point.rs spring(): the pull of the spring to point j (a torn one adds
+// fma(0, q-p, e)).
 __device__ __forceinline__ void ext_spring(const float2* __restrict__ cur, float2 p, float2& e,
                                            int j, bool intact, float gain, float neg_gain_rest) {
     const float2 o = cur[j];
@@ -988,7 +997,7 @@ __device__ __forceinline__ void ext_spring(const float2* __restrict__ cur, float
     pull(s, o, p, e);
 }
 
-// extended.rs contact(): the floor, then each circle in order.
+// rust/extended/point.rs contact(): the floor, then each circle in order.
 __device__ __forceinline__ float2 contact(const Extended& X, float2 p, float2 n) {
     if (n.y < X.floor_y) n = make_float2(__fmaf_rn(X.keep, n.x - p.x, p.x), X.floor_y);
 #pragma unroll 1
@@ -1013,7 +1022,8 @@ __device__ __forceinline__ float2 contact(const Extended& X, float2 p, float2 n)
     return n;
 }
 
-// extended.rs tears(): the broken bits of point i after this step, from the step's input.
+// rust/extended/point.rs tears(): the broken bits of point i after this step, from the
+// step's input.
 __device__ __forceinline__ unsigned char tears(const Extended& X, const float2* __restrict__ cur,
                                                const unsigned char* __restrict__ broken, int r,
                                                int c, int i, float2 p, bool shear, bool bend) {
@@ -1038,7 +1048,7 @@ __device__ __forceinline__ unsigned char tears(const Extended& X, const float2* 
 
 // One step of every point: reads prev (explicit velocities when VEL), cur and the broken
 // bits, writes out and broken_out (when tearing). A pinned point keeps cur; a pushed one
-// adds its force last (rust/extended.rs band(): the same bits as computing it plainly
+// adds its force last (rust/extended/band.rs band(): the same bits as computing it plainly
 // and overwriting). Launch `op` of a batch: it writes nothing once an earlier launch of
 // the batch diverged; a non-finite new position sets status[0] = op + 1 (the host then
 // does not commit this step, exactly like the CPU).
@@ -1062,14 +1072,10 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
     const bool tear = (X.features & SOFTBODY_EXT_TEAR) != 0;
     const float2 p = cur[i];
     const float2 q = prev[i];
-    const float2 d = VEL ? make_float2(q.x * X.dt, q.y * X.dt) : make_float2(p.x - q.x, p.y - q.y);
+    const float2 d = displacement<VEL>(X, p, q);
     float2 e = make_float2(__fmaf_rn(X.neg_drag_gain, d.x, X.wind_x),
                            __fmaf_rn(X.neg_drag_gain, d.y, X.drift_y));
-    if (EXT) {
-        const unsigned long long base = rng_base(X.seed, step);
-        e.x = __fmaf_rn(X.external_gain, uniform_pm1(base, i, 0), e.x);
-        e.y = __fmaf_rn(X.external_gain, uniform_pm1(base, i, 1), e.y);
-    }
+    if (EXT) random_force(X.external_gain, rng_base(X.seed, step), i, e);
     // Intact: nothing tears, or the owner's bit is clear.
 #define SOFTBODY_INTACT(j, bit) (!tear || (broken[(j)] & (bit)) == 0)
     const float sg = X.spring_gain;
