@@ -460,6 +460,28 @@ fn hash_checkout(root: std::path::PathBuf) -> String {
     crate::source_hash::source_hash(&root)
 }
 
+/// uint8 (rows, cols): the bits of the springs each point owns with these spring
+/// families on (the torn-spring bits a grid can have).
+#[pyfunction]
+fn possible_broken_bits(
+    py: Python<'_>,
+    rows: usize,
+    cols: usize,
+    shear: bool,
+    bend: bool,
+) -> PyResult<Bound<'_, PyArray2<u8>>> {
+    let probe = Params {
+        rows,
+        cols,
+        ..Params::default()
+    };
+    probe.validate()?;
+    let bits: Vec<u8> = (0..rows * cols)
+        .map(|i| crate::extended::possible(rows, cols, i, shear, bend))
+        .collect();
+    PyArray1::from_vec(py, bits).reshape([rows, cols])
+}
+
 /// cuda/contract.h as the Rust engine writes it (the kernels' structs and constants).
 #[pyfunction]
 fn cuda_contract_header() -> String {
@@ -503,6 +525,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(contract, m)?)?;
     m.add_function(wrap_pyfunction!(cuda_contract_header, m)?)?;
     m.add_function(wrap_pyfunction!(hash_checkout, m)?)?;
+    m.add_function(wrap_pyfunction!(possible_broken_bits, m)?)?;
     m.add_function(wrap_pyfunction!(phys_struct, m)?)?;
     m.add_function(wrap_pyfunction!(extended_struct, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import softbody
 from reference import Reference
-from softbody import contract
+from softbody import _core, contract
 from softbody.backends import cuda
 from test_cuda_parity import assert_same_bits
 
@@ -454,7 +454,7 @@ def test_possible_broken_bits_are_what_the_cpu_engine_accepts(shear, bend):
         bend_coeff=2.0 if bend else 0.0,
     )
     cpu = softbody.Simulation(cfg).engine
-    possible = cuda.possible_broken_bits(rows, cols, shear, bend)
+    possible = _core.possible_broken_bits(rows, cols, shear, bend)
     cpu.set_broken_springs(possible.copy())  # every owned spring: accepted
     for i in range(rows * cols):
         extra = np.zeros((rows, cols), np.uint8)

@@ -397,7 +397,7 @@ class CudaEngine:
             raise StateError("broken_springs: this config lets no spring tear (tear_strain=None)")
         arr = _host_array("broken_springs", bits, self._shape[:2], np.uint8)
         c = self._cfg
-        extra = arr & ~possible_broken_bits(
+        extra = arr & ~_core.possible_broken_bits(
             c.rows, c.cols, c.shear_coeff != 0.0, c.bend_coeff != 0.0
         )
         if np.any(extra):
@@ -903,20 +903,6 @@ class CudaEngine:
             f"CudaEngine({self._cfg.rows}x{self._cfg.cols}, mode={self._mode!r}, {path}, "
             f"device={self._device.id} {self._device_name})"
         )
-
-
-def possible_broken_bits(rows: int, cols: int, shear: bool, bend: bool) -> np.ndarray:
-    """uint8 (rows, cols): the bits of the springs each point owns (rust/extended.rs
-    ``possible``: 1 right, 2 down, 4 down-right, 8 down-left, 16 two right, 32 two down)."""
-    r = np.arange(rows)[:, None]
-    c = np.arange(cols)[None, :]
-    bits = np.where(c + 1 < cols, 1, 0) | np.where(r + 1 < rows, 2, 0)
-    if shear:
-        bits = bits | np.where((r + 1 < rows) & (c + 1 < cols), 4, 0)
-        bits = bits | np.where((r + 1 < rows) & (c > 0), 8, 0)
-    if bend:
-        bits = bits | np.where(c + 2 < cols, 16, 0) | np.where(r + 2 < rows, 32, 0)
-    return np.broadcast_to(bits, (rows, cols)).astype(np.uint8)
 
 
 def _host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:
