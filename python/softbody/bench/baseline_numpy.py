@@ -37,6 +37,7 @@ class NumpyCloth:
     """
 
     backend, threads, steps_per_pass, stream = "numpy", 1, 1, None
+    _v0: np.ndarray | None  # the velocities as set: read back exactly until the first step
 
     def __init__(self, config: Config | None = None, positions=None, velocities=None) -> None:
         self.config = cfg = Config() if config is None else config
@@ -49,7 +50,7 @@ class NumpyCloth:
             self._d = np.asarray(vel, np.float32) * self._constants()["dt"]
             if self._p.shape != (*self.shape, 2) or self._d.shape != self._p.shape:
                 raise StateError(f"positions and velocities must have shape {(*self.shape, 2)}")
-            self._v0 = np.array(vel, np.float32)  # read back exactly until the first step
+            self._v0 = np.array(vel, np.float32)
 
     def reset(self) -> None:
         """Back to the rest grid, at rest, with no user forces."""
@@ -71,7 +72,7 @@ class NumpyCloth:
         return self._v0.copy() if self._v0 is not None else self._d / self._constants()["dt"]
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
-        self._forces[row, col] += np.float32((fx, fy))
+        self._forces[row, col] += np.array((fx, fy), np.float32)
 
     def clear_forces(self) -> None:
         self._forces[:] = 0

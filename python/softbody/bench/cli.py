@@ -28,6 +28,7 @@ examples:
 
 exit status: 0 done, 1 failed (or nothing measured), 2 bad usage
 """
+_HELP = {"epilog": EPILOG, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
 def _usage(parse):
@@ -120,9 +121,7 @@ def cmd_plot(args) -> int:
 def _sweep(sub, name: str, text: str, sweep, sizes, unit: str = "steps"):
     """A sweep's parser with the options every sweep shares; returns its add_argument.
     Every option reaches ``sweep`` as the keyword its ``dest`` names."""
-    p = sub.add_parser(
-        name, help=text, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = sub.add_parser(name, help=text, **_HELP)
     own: list[str] = []
     p.set_defaults(func=cmd_sweep, sweep=sweep, own=own)
 
@@ -148,8 +147,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         "bench",
         help="benchmark sweeps and figures",
         description="Benchmark sweeps (results as JSON + CSV) and the figures made from them.",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        **_HELP,
     )
     sub = bench.add_subparsers(dest="bench_command", metavar="SWEEP", required=True)
     no_copy = {"action": "store_false", "dest": "bandwidth", "help": "skip the copy bandwidth"}

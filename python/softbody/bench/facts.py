@@ -3,6 +3,8 @@ and the figures' titles state. Each finding is computed from the records, never 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from . import results as R
 
 BACKEND_NAMES = {
@@ -53,7 +55,8 @@ def groups(recs, key) -> dict:
     return {k: sorted(v, key=lambda r: r["points"]) for k, v in out.items()}
 
 
-def _range(xs: list[float], digits: int = 2) -> str:
+def _range(ratios: Iterable[float | None], digits: int = 2) -> str:
+    xs = [x for x in ratios if x is not None]
     lo, hi = f"{min(xs):.{digits}f}", f"{max(xs):.{digits}f}"
     return f"{lo}×" if lo == hi else f"{lo}–{hi}×"
 
@@ -121,8 +124,7 @@ def draw_shares(doc: dict) -> dict[tuple, float]:
 
 
 def graphics_lead(docs: list[dict], label: str) -> str | None:
-    doc = R.document(docs, "graphics", label)
-    if not (shares := draw_shares(doc) if doc else {}):
+    if not (doc := R.document(docs, "graphics", label)) or not (shares := draw_shares(doc)):
         return None
     share = _range([100 * x for x in shares.values()], 0)[:-1]
     drawn = groups([r for r in doc["records"] if r["mode"] == "draw"], lambda r: r["substeps"])

@@ -11,7 +11,7 @@ from functools import partial
 from .. import Config, Simulation, steps_per_pass_options
 from . import hardware
 from .measure import summarise, timed_call
-from .sweeps import Run, Size, engine_point, free_memory, skip, time_points
+from .sweeps import Run, Size, attempt, engine_point, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
 GPU_BACKENDS = ("cuda", "cuda-fast")
@@ -33,7 +33,7 @@ def call_pattern(config: Config, backend: str, n: int) -> dict:
     rec |= {"steps_per_call": CALL_STEPS, "warmup_us_per_step": host_us[0]}
     rec["us_per_step"] = host_us[1:]
     if sim.stream is not None:
-        rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:]]
+        rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:] if e is not None]
     return rec | summarise(host_us[1:], unit="us")
 
 
@@ -59,17 +59,14 @@ def gpu_sweep(
 
     def point(r: int, c: int, b: str, k: int | None):
         make = partial(Simulation, run.grid(r, c), b, steps_per_pass=k)
-        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
-        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
+        timed = engine_point(make, True, steps_per_pass_asked=k, copy_gbps=copy and copy["gbps"])
+        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", timed
 
     points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
     time_points(run, doc, "bench gpu", points, errors=Exception)  # a variant must not sink the run
     doc["calls"] = []
     for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
-        try:
-            doc["calls"].append(call_pattern(run.config, b, n))
-        except Exception as exc:  # noqa: BLE001 - recorded under skipped, the run goes on
-            skip(doc, f"{b} {n}x{n} call pattern", exc)
-        finally:
-            free_memory()
+        pattern = partial(call_pattern, run.config, b, n)
+        if rec := attempt(doc, f"{b} {n}x{n} call pattern", pattern, errors=Exception):
+            doc["calls"].append(rec)
     return doc

@@ -14,11 +14,10 @@ from collections.abc import Callable
 class EglLineRenderer:
     """The viewer's per-frame OpenGL work where Qt cannot run (a GPU server: EGL, no X).
 
-    Per frame, as the viewer: the positions are copied to the host, uploaded into one
-    vertex buffer, every spring is drawn as a line from one static index buffer, and
-    the framebuffer (``width * height * 4`` bytes) is read back so the frame is finished.
-    It leaves out the viewer's strain colours and text readout; the report says which
-    renderer drew each point (``gl_renderer`` ends in "(EGL, no Qt)").
+    Per frame: the positions copied to the host and uploaded into one vertex buffer, every
+    spring drawn as a line from a static index buffer, and the framebuffer read back so
+    that the frame is finished. Without the viewer's strain colours and text readout, so
+    ``gl_renderer`` ends in "(EGL, no Qt)".
     """
 
     VERTEX = """#version 330
@@ -42,7 +41,7 @@ class EglLineRenderer:
         from softbody.viewer import colours
 
         self._np, self._lines, self._sim = np, moderngl.LINES, sim
-        self._ctx = moderngl.create_standalone_context(backend="egl")
+        self._ctx = _egl_context()
         self.gl_renderer = f"{self._ctx.info['GL_RENDERER']} (EGL, no Qt)"
         rows, cols = sim.shape
         self._prog = self._ctx.program(vertex_shader=self.VERTEX, fragment_shader=self.FRAGMENT)
@@ -53,7 +52,7 @@ class EglLineRenderer:
             self._prog, [(self._vbo, "2f", "in_pos")], index_buffer=self._ibo, index_element_size=4
         )
         self._fbo = self._ctx.simple_framebuffer((width, height))
-        self._prog["line_colour"].value = colours.PLAIN_COLOUR
+        self._prog["line_colour"].value = colours.PLAIN_COLOUR  # type: ignore[union-attr]
         self._background = colours.BACKGROUND
 
     def render(self):
@@ -74,40 +73,36 @@ class EglLineRenderer:
         self._ctx.release()
 
 
+def _egl_context():
+    import moderngl
+
+    # moderngl's stub types each keyword setting as a dict
+    return moderngl.create_standalone_context(backend="egl")  # type: ignore[arg-type]
+
+
 def _egl_renderer() -> tuple[Callable | None, str | None]:
     try:
-        import moderngl
-
-        moderngl.create_standalone_context(backend="egl").release()
+        _egl_context().release()
     except Exception as exc:  # noqa: BLE001 - no moderngl, no EGL: the reason is reported
         return None, f"no EGL either ({type(exc).__name__}: {exc})"
     return EglLineRenderer, None
 
 
 def find_offscreen_renderer() -> tuple[Callable | None, str | None]:
-    """(factory, None) when a frame can be drawn offscreen here, else (None, reason).
-
-    The viewer itself where Qt and OpenGL work (``softbody.viewer.app.FrameRenderer``:
-    its window draws and swaps each frame as ``softbody view`` does, counted by the
-    viewer's one frame meter); else the same GL work through EGL (``EglLineRenderer``),
-    which each record names in ``gl_renderer``.
-    """
+    """(factory, None) where a frame can be drawn offscreen here, else (None, reason): the
+    viewer's own frame (``softbody.viewer.app.FrameRenderer``, as ``softbody view`` draws
+    it) where Qt and OpenGL work, else the same GL work through EGL."""
     factory, reason = _viewer_renderer()
     if factory is None:
-        egl, egl_reason = _egl_renderer()
-        if egl is not None:
-            return egl, None
-        reason = f"{reason}; {egl_reason}"
+        factory, egl_reason = _egl_renderer()
+        reason = None if factory else f"{reason}; {egl_reason}"
     return factory, reason
 
 
 def _viewer_renderer() -> tuple[Callable | None, str | None]:
-    """The viewer's own offscreen frame, or the reason it cannot draw here.
-
-    Without a display, Qt's ``offscreen`` platform is tried (set before Qt loads).
-    """
+    """The viewer's own offscreen frame, or the reason it cannot draw here."""
     if not any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")):
-        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"  # set before Qt loads
     try:
         environment = importlib.import_module("softbody.viewer.environment")
         environment.application()  # shares GL contexts, so every point's window draws
@@ -123,35 +118,22 @@ def _viewer_renderer() -> tuple[Callable | None, str | None]:
 
 
 def close_renderer(renderer) -> None:
-    close = getattr(renderer, "close", None)
-    if close is not None:
-        close()
+    getattr(renderer, "close", lambda: None)()
 
 
 def frame_function(sim, substeps: int, mode: str, renderer=None) -> Callable[[int], None]:
-    """``run(n)``: n frames of ``substeps`` steps, each followed by what ``mode`` draws."""
-    if mode == "physics":
-
-        def run(n: int) -> None:
-            for _ in range(n):
-                sim.step(substeps)
-
-    elif mode == "readback":
-
-        def run(n: int) -> None:
-            for _ in range(n):
-                sim.step(substeps)
-                sim.positions  # noqa: B018 - the host copy every viewer makes
-
-    elif mode == "draw":
-        if renderer is None:
-            raise ValueError("mode 'draw' needs a renderer")
-
-        def run(n: int) -> None:
-            for _ in range(n):
-                sim.step(substeps)
-                renderer.render()
-
-    else:
+    """``run(n)``: n frames of ``substeps`` steps, each followed by what ``mode`` draws:
+    nothing, the host copy every viewer makes, or ``renderer``'s frame."""
+    if mode not in ("physics", "readback", "draw"):
         raise ValueError(f"mode={mode!r} is not one of physics, readback, draw")
+    if mode == "draw" and renderer is None:
+        raise ValueError("mode 'draw' needs a renderer")
+    after = {"readback": lambda: sim.positions, "draw": getattr(renderer, "render", None)}.get(mode)
+
+    def run(n: int) -> None:
+        for _ in range(n):
+            sim.step(substeps)
+            if after is not None:
+                after()
+
     return run

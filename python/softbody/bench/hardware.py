@@ -47,7 +47,7 @@ def cpu_info() -> dict[str, object]:
 def gpu_info() -> dict[str, object] | None:
     """The first CUDA device as CuPy sees it (driver from nvidia-smi), or None."""
     try:
-        import cupy
+        import cupy  # type: ignore[import-not-found]
 
         rt = cupy.cuda.runtime
         props = rt.getDeviceProperties(0)
@@ -67,17 +67,18 @@ def software_info() -> dict[str, object]:
     try:
         from .. import _core
 
-        engine = {"version": _core.__version__, "simd": _core.simd_level()}
-        engine["build_commit"] = getattr(_core, "build_commit", None)
+        build = getattr(_core, "build_commit", None)
+        engine = {"version": _core.__version__, "simd": _core.simd_level(), "build_commit": build}
     except (ImportError, AttributeError):
-        engine = None
+        engine = {}
     cupy = sys.modules.get("cupy")
     here = os.path.dirname(__file__)
     commit = _run("git", "-C", here, "rev-parse", "HEAD")
     dirty = _run("git", "-C", here, "status", "--porcelain", "--untracked-files=no")
-    info = {"python": platform.python_version(), "numpy": np.__version__, "engine": engine}
-    info |= {"softbody": softbody.__version__, "backends": softbody.available_backends()}
-    info |= {"cupy": getattr(cupy, "__version__", None), "os": platform.platform(terse=True)}
+    info: dict[str, object] = {"python": platform.python_version(), "numpy": np.__version__}
+    info |= {"engine": engine or None, "softbody": softbody.__version__}
+    info |= {"backends": softbody.available_backends(), "cupy": getattr(cupy, "__version__", None)}
+    info["os"] = platform.platform(terse=True)
     return info | {"git": {"commit": commit, "dirty": dirty is not None} if commit else None}
 
 
@@ -107,21 +108,19 @@ def _bandwidth(nbytes: int, copy, stream=None, **extra) -> dict:
     read + written, as STREAM's copy and the 24 B per point-step count; ``gbps`` from
     the fastest repeat (a bound)."""
     copy()
-    times = [timed_call(copy, stream)[stream is not None] for _ in range(COPY_REPEATS)]
-    stats = {"times_s": times, **summarise(times), "gbps": 2 * nbytes / min(times) / 1e9}
-    return {"bytes": nbytes, **extra, **stats, "gbps_median": 2 * nbytes / stats["median_s"] / 1e9}
+    pairs = [timed_call(copy, stream) for _ in range(COPY_REPEATS)]
+    times = [host if event is None else event for host, event in pairs]
+    st = summarise(times)
+    gbps = {"gbps": 2 * nbytes / min(times) / 1e9, "gbps_median": 2 * nbytes / st["median_s"] / 1e9}
+    return {"bytes": nbytes, **extra, "times_s": times, **st, **gbps}
 
 
 def host_copy_bandwidth(nbytes: int = HOST_COPY_BYTES, threads: int = 1) -> dict:
     """A large NumPy copy, cut into ``threads`` chunks copied in parallel."""
     src = np.ones(nbytes // 8, dtype=np.float64)
-    dsts, srcs = np.array_split(np.zeros_like(src), threads), np.array_split(src, threads)
+    parts = np.array_split(np.zeros_like(src), threads), np.array_split(src, threads)
     with ThreadPoolExecutor(threads) as pool:  # np.copyto releases the GIL
-        return _bandwidth(src.nbytes, partial(_parallel, pool, dsts, srcs), threads=threads)
-
-
-def _parallel(pool: ThreadPoolExecutor, dsts: list, srcs: list) -> None:
-    list(pool.map(np.copyto, dsts, srcs))
+        return _bandwidth(src.nbytes, lambda: list(pool.map(np.copyto, *parts)), threads=threads)
 
 
 def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict:
@@ -134,7 +133,7 @@ def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict:
 
 def device_copy_bandwidth(nbytes: int = DEVICE_COPY_BYTES) -> dict:
     """A device-to-device CuPy copy on a stream of its own, timed with CUDA events."""
-    import cupy
+    import cupy  # type: ignore[import-not-found]
 
     with (stream := cupy.cuda.Stream(non_blocking=True)):
         src = cupy.ones(nbytes // 8, dtype=cupy.float64)

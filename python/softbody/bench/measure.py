@@ -37,7 +37,7 @@ def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | Non
         t0 = time.perf_counter()
         run()
         return time.perf_counter() - t0, None
-    import cupy
+    import cupy  # type: ignore[import-not-found]
 
     start, stop = cupy.cuda.Event(), cupy.cuda.Event()
     t0 = time.perf_counter()
@@ -99,12 +99,12 @@ def measure(
         n = min(MAX_UNITS, n * min(16, max(2, math.ceil(min_repeat_s / 4 / max(t, 1e-7)))))
         t = timed(n)[0]
         warm, spent = warm + n, spent + t
-    units, calls = length(n, t) if calibrate else units, 0
+    size, calls = length(n, t) if units is None else units, 0
     while calls < WARMUP_CALLS or spent < warmup_s:  # warm up at the chosen length
-        t = timed(units)[0]
-        warm, spent, calls = warm + units, spent + t, calls + 1
-        if calibrate and t < 0.8 * min_repeat_s and units < MAX_UNITS:  # warm runs faster
-            units, calls = length(units, t), 0
-    pairs = [timed(units) for _ in range(repeats)]
-    event_s = [e for _, e in pairs] if stream is not None else None
-    return Timing(units, warm, [h for h, _ in pairs], event_s, resets)
+        t = timed(size)[0]
+        warm, spent, calls = warm + size, spent + t, calls + 1
+        if calibrate and t < 0.8 * min_repeat_s and size < MAX_UNITS:  # warm runs faster
+            size, calls = length(size, t), 0
+    pairs = [timed(size) for _ in range(repeats)]
+    event_s = [e for _, e in pairs if e is not None] if stream is not None else None
+    return Timing(size, warm, [h for h, _ in pairs], event_s, resets)

@@ -57,18 +57,18 @@ def _axes(ax, recs: list[dict], ylabel: str) -> None:
     ax.grid(True, which="both", alpha=0.3)
 
 
-def _save(fig, title: str, subtitle: str, path: Path, ncols: int = 2) -> Path:
+def _save(fig, stem: str, docs: list[dict], label: str, subtitle: str, out_dir: Path, ncols=2):
+    """Figure ``stem`` of ``label``, titled by its finding, as ``<stem>-<label>.png``."""
     from matplotlib.container import Container
 
-    entries: dict = {}  # one legend for the figure, below the axes, each label once
+    entries: dict = {}  # one legend for the figure, below the axes, each label once, data first
     for ax in fig.axes:
         for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
             entries.setdefault(text, handle)
-    entries = dict(
-        sorted(entries.items(), key=lambda e: not isinstance(e[1], Container))
-    )  # data first
+    entries = dict(sorted(entries.items(), key=lambda e: not isinstance(e[1], Container)))
     fig.legend(entries.values(), entries, loc="outside lower center", fontsize=8, ncols=ncols)
-    fig.suptitle(f"{title}\n{subtitle}", fontsize=10)
+    fig.suptitle(f"{facts.title(stem, docs, label)}\n{subtitle}", fontsize=10)
+    path = out_dir / f"{stem}-{label}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
     _pyplot().close(fig)
@@ -96,8 +96,7 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax_r, doc, "CPU", "--")
     _axes(ax_t, doc["records"], "time per step (s)")
     _axes(ax_r, doc["records"], "point-steps per second")
-    title = facts.title("cpu", docs, label)
-    return _save(fig, title, facts.machine(doc), out_dir / f"cpu-{label}.png")
+    return _save(fig, "cpu", docs, label, facts.machine(doc), out_dir)
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
@@ -125,8 +124,8 @@ def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:
     _bound(ax, cpu, "CPU", "--")
     _bound(ax, gpu, "GPU", ":")
     _axes(ax, every, "point-steps per second")
-    title = facts.title("engines", docs, label)
-    return _save(fig, title, facts.machine(cpu or gpu or base), out_dir / f"engines-{label}.png")
+    machine = facts.machine(next(filter(None, (cpu, gpu, base))))
+    return _save(fig, "engines", docs, label, machine, out_dir)
 
 
 def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
@@ -149,8 +148,7 @@ def plot_graphics(docs: list[dict], label: str, out_dir: Path) -> Path | None:
         name = facts.engine(recs[0], variant=False)
         ax.set_title(f"{name}, {facts.steps(k, 'frame')}", fontsize=9)
     subtitle = "\n".join(filter(None, [facts.machine(doc), facts.drawn_by(doc)]))
-    title = facts.title("graphics", docs, label)
-    return _save(fig, title, subtitle, out_dir / f"graphics-{label}.png", ncols=3)
+    return _save(fig, "graphics", docs, label, subtitle, out_dir, ncols=3)
 
 
 def plot_all(docs: list[dict], out_dir: str | Path = FIGURES_DIR) -> list[Path]:

@@ -89,8 +89,8 @@ def _engines(docs: list[dict], label: str) -> tuple[str, str] | None:
     by = [F.by_points(recs) for recs in (cpu, exact, fast, base)]
     rows = []
     for p in sorted(set().union(*by)):
-        c, g, f, b = (d.get(p) for d in by)
-        cells = [F.size(c or g or f or b), _m(c) + (f" ({c['threads']})" if c else "")]
+        c, g, f, b = recs = [d.get(p) for d in by]
+        cells = [F.size(next(filter(None, recs))), _m(c) + (f" ({c['threads']})" if c else "")]
         cells += [_m(g), _m(f), _m(b)] + [_num(F.ratio(*x), "x") for x in ((g, c), (f, c), (c, b))]
         rows.append(cells)
     head = ["grid", "CPU best (threads)", "CUDA bit-exact", "CUDA fast mode", "NumPy"]

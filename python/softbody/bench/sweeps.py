@@ -1,6 +1,5 @@
-"""The sweeps' shared loop, and the CPU, NumPy-baseline and graphics sweeps, each driving
-its engine through the ``Simulation`` API (the baseline through the same members).
-"""
+"""The sweeps' shared loop and the CPU, NumPy-baseline, terms and graphics sweeps, each
+driving its engine through the ``Simulation`` API (the baseline through the same members)."""
 
 from __future__ import annotations
 
@@ -12,6 +11,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from itertools import product
+from typing import Any
 
 from .. import Config, Simulation, available_backends
 from ..errors import ConfigError
@@ -89,24 +89,19 @@ class Run:
     def timing(self) -> dict:
         return {k: getattr(self, k) for k in ("units", "repeats", "min_repeat_s", "warmup_s")}
 
-    def document(self, kind: str, **parameters) -> dict:
+    def document(self, kind: str, skipped: Iterable[dict] = (), **parameters) -> dict:
         params = {"config": self.config.to_dict(), **self.timing(), **parameters}
         params["bytes_per_point_step"] = BYTES_PER_POINT_STEP
-        return new_document(kind, params, self.machine or hardware.describe_machine(), self.label)
+        machine = self.machine or hardware.describe_machine()
+        return new_document(kind, params, machine, self.label) | {"skipped": list(skipped)}
 
     def grid(self, rows: int, cols: int) -> Config:
         return self.config.replace(rows=rows, cols=cols)
 
-    def time(self, advance: Callable[[int], None], reset, stream=None) -> measure.Timing:
-        return measure.measure(advance, reset=reset, stream=stream, **self.timing())
-
 
 def point_record(sim, timing: measure.Timing, **fields) -> dict:
-    """A record: what ran, its timing statistics and the derived rates.
-
-    ``timing.units`` are steps, or frames of ``substeps`` steps each (graphics);
-    point-steps/s always counts steps.
-    """
+    """A record: what ran, its timing statistics and the derived rates (``timing.units``
+    are steps, or graphics frames of ``substeps`` steps: point-steps/s counts steps)."""
     rows, cols = sim.shape
     steps = timing.units * fields.get("substeps", 1)
     times = timing.event_s or timing.host_s  # CUDA events where there are any
@@ -129,7 +124,7 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
     return rec
 
 
-def engine_point(make: Callable[[], object], events: bool = False, **fields):
+def engine_point(make: Callable[[], Any], events: bool = False, **fields):
     """A point that times ``sim.step(n)`` of ``make()`` (with CUDA events if ``events``)."""
 
     @contextmanager
@@ -146,28 +141,34 @@ def free_memory() -> None:
         sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
 
 
-def skip(doc: dict, what: str, exc: BaseException) -> None:
-    doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
-    print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
+def attempt(doc: dict, what: str, make: Callable[[], dict], errors=RECOVERABLE) -> dict | None:
+    """``make()``, or None with ``what`` skipped in ``doc`` for the reason it failed. Its
+    grid's memory is freed either way, before the next point."""
+    try:
+        return make()
+    except errors as exc:
+        doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
+        print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
+        return None
+    finally:
+        free_memory()
 
 
 def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE) -> None:
-    """Time each ``(what, point)`` into ``doc``; ``point()`` is a context giving ``(sim,
-    advance, stream, fields)``. A point that fails is skipped with its reason."""
+    """Time each ``(what, point)`` into ``doc``, skipping one that fails; ``point()`` is a
+    context giving ``(sim, advance, stream, fields)``."""
+
+    def record(point) -> dict:
+        with point() as (sim, advance, stream, fields):
+            timing = measure.measure(advance, reset=sim.reset, stream=stream, **run.timing())
+            return point_record(sim, timing, **fields)
+
     for i, (what, point) in enumerate(points, 1):
-        try:
-            with point() as (sim, advance, stream, fields):
-                rec = point_record(sim, run.time(advance, sim.reset, stream), **fields)
-        except errors as exc:
-            skip(doc, what, exc)
-            continue
-        finally:
-            sim = advance = None  # so that the grid's memory can go before the next one
-            free_memory()
-        doc["records"].append(rec)
-        if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
-            rate = rec["point_steps_per_s"] / 1e6
-            print(f"{desc} {i}/{len(points)} {what}: {rate:,.1f} M point-steps/s", file=sys.stderr)
+        if rec := attempt(doc, what, partial(record, point), errors):
+            doc["records"].append(rec)
+            if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
+                rate = f"{rec['point_steps_per_s'] / 1e6:,.1f} M point-steps/s"
+                print(f"{desc} {i}/{len(points)} {what}: {rate}", file=sys.stderr)
 
 
 # --- the sweeps -------------------------------------------------------------------------
@@ -181,8 +182,8 @@ def cpu_sweep(
     cores: int | None = None,
     **settings,
 ) -> dict:
-    """The CPU engine at every grid size, thread count (default: the specification's
-    cores, 2x and 4x cores, and 1) and temporal-blocking depth (default: the engine's)."""
+    """The CPU engine at every grid size, thread count (default: 1, one per core, 2x and 4x
+    cores) and temporal-blocking depth (default: the engine's)."""
     run, cores = Run(**settings), cores or available_cpus()
     sizes, depths, counts = list(sizes), list(steps_per_pass), parse_threads(threads, cores)
     doc = run.document("cpu", sizes=sizes, threads=counts, cores=cores, steps_per_pass=depths)
@@ -191,8 +192,8 @@ def cpu_sweep(
 
     def point(r: int, c: int, t: int, k: int | None):
         make = partial(Simulation, run.grid(r, c), "cpu", threads=t, steps_per_pass=k)
-        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
-        return f"cpu {r}x{c} threads={t} K={k or 'default'}", engine_point(make, **fields)
+        timed = engine_point(make, steps_per_pass_asked=k, copy_gbps=copy and copy["gbps"])
+        return f"cpu {r}x{c} threads={t} K={k or 'default'}", timed
 
     points = [point(r, c, t, k) for (r, c), t, k in product(sizes, counts, depths)]
     time_points(run, doc, "bench cpu", points)
@@ -226,7 +227,7 @@ def term_settings(cfg: Config) -> dict[str, dict]:
     Obstacles lie where the hanging cloth is (their cost is per point, contact or not)."""
     h, w = cfg.rows * cfg.spacing, cfg.cols * cfg.spacing
     circles = tuple((w * (i + 1) / 5, -h / 2, max(h, w) / 12) for i in range(4))
-    one = {
+    one: dict[str, dict[str, object]] = {
         "shear": {"shear_coeff": cfg.spring_coeff / 2},
         "bend": {"bend_coeff": cfg.spring_coeff / 5},
         "tearing": {"tear_strain": 1.0},
@@ -251,8 +252,7 @@ def terms_sweep(
     run, sizes, terms = Run(**settings), list(sizes), parse_terms(terms)
     used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "terms": terms, "threads": threads}
-    doc = run.document("terms", **params)
-    doc["skipped"] += absent
+    doc = run.document("terms", absent, **params)
 
     def point(backend: str, r: int, c: int, term: str):
         cfg = run.grid(r, c)
@@ -276,12 +276,9 @@ def graphics_sweep(
     viewport: tuple[int, int] = (800, 800),
     **settings,
 ) -> dict:
-    """Frames of ``substeps`` steps each, without and with drawing, on every backend.
-
-    Modes: ``physics`` (steps only), ``readback`` (then the positions copied to the host,
-    as any viewer must) and ``draw`` (then one frame rendered offscreen by
-    bench/graphics.py); ``draw`` is skipped, saying why, where no renderer can run.
-    """
+    """Frames of ``substeps`` steps each on every backend: ``physics`` (steps only),
+    ``readback`` (then the positions copied to the host) and ``draw`` (then one frame
+    rendered offscreen; skipped, saying why, where no renderer can run)."""
     from . import graphics
 
     run, sizes, substeps = Run(**settings), list(sizes), list(substeps)
@@ -293,21 +290,20 @@ def graphics_sweep(
     used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "substeps": substeps, "modes": modes}
     params |= {"threads": threads, "viewport": list(viewport)}
-    doc = run.document("graphics", **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
-    doc["skipped"] += absent
-    doc["skipped"] += [{"what": "mode draw", "reason": why}] if why else []
+    absent += [{"what": "mode draw", "reason": why}] if why else []
+    doc = run.document("graphics", absent, **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
 
     @contextmanager
     def frame_point(backend: str, size: Size, k: int, mode: str):
         sim = Simulation(run.grid(*size), backend, threads=threads if backend == "cpu" else None)
-        renderer = factory(sim, width=viewport[0], height=viewport[1]) if mode == "draw" else None
+        width, height = viewport
+        renderer = factory(sim, width=width, height=height) if factory and mode == "draw" else None
         try:
             gl = getattr(renderer, "gl_renderer", None)
             fields = {"mode": mode, "substeps": k, "gl_renderer": gl}
             yield sim, graphics.frame_function(sim, k, mode, renderer), None, fields
         finally:
-            if renderer is not None:
-                graphics.close_renderer(renderer)
+            graphics.close_renderer(renderer)
 
     combos = product(used, sizes, substeps, modes)
     name = "{} {}x{} substeps={} {}".format
