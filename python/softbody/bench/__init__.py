@@ -1,6 +1,2 @@
-"""The benchmark harness: sweeps through the Simulation API, results, figures, report.
-
-``softbody bench cpu|gpu|graphics|baseline`` measure and write JSON + CSV into
-benches/results; ``softbody bench plot`` turns result files into docs/figures (and,
-with ``--doc``, fills the tables of docs/performance.md). See docs/performance.md.
-"""
+"""The benchmark harness behind ``softbody bench`` (bench/cli.py): sweeps through the
+Simulation API, their result files, the figures and the tables of docs/performance.md."""

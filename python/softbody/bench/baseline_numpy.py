@@ -29,12 +29,9 @@ def uniform(seed: int, step: int, shape: tuple[int, int]) -> np.ndarray:
 
 
 class NumpyCloth:
-    """A Config's grid stepped with NumPy; the parts of the Simulation API a benchmark uses.
-
-    The state is the positions and the last step's displacement ``d = p - p_prev``
-    (``v * dt``); the step's float32 constants are the engines' own
-    (``softbody._core.step_constants``, docs/step-contract.md).
-    """
+    """A Config's grid stepped with NumPy, through the members of the Simulation API that a
+    benchmark uses. The state is the positions and the last step's displacement ``d = p -
+    p_prev`` (``v * dt``); the float32 constants are the engines' (``_core.step_constants``)."""
 
     backend, threads, steps_per_pass, stream = "numpy", 1, 1, None
     _v0: np.ndarray | None  # the velocities as set: read back exactly until the first step

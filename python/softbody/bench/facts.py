@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from . import results as R
+from .gpu import GPU_BACKENDS
 
 BACKEND_NAMES = {
     "cpu": "CPU (Rust)",
@@ -14,7 +15,6 @@ BACKEND_NAMES = {
     "numpy": "NumPy baseline",
     "cpu-native": "criterion (native Rust)",
 }
-GPU_BACKENDS = ("cuda", "cuda-fast")
 
 
 def size(rec: dict) -> str:

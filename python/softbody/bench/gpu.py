@@ -1,7 +1,6 @@
-"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x each ``steps_per_pass``
-and the default) at every size, timed by CUDA events on ``sim.stream`` and the host clock;
-and the small-grid call pattern.
-"""
+"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x the default and each
+``steps_per_pass``) at every size, timed by CUDA events on ``sim.stream`` and the host
+clock; and the small-grid call pattern."""
 
 from __future__ import annotations
 
@@ -63,7 +62,7 @@ def gpu_sweep(
         return f"{b} {r}x{c} steps_per_pass={k or 'default'}", timed
 
     points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
-    time_points(run, doc, "bench gpu", points, errors=Exception)  # a variant must not sink the run
+    time_points(run, doc, points, errors=Exception)  # a variant must not sink the run
     doc["calls"] = []
     for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
         pattern = partial(call_pattern, run.config, b, n)

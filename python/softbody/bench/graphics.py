@@ -1,8 +1,6 @@
-"""What a frame costs: the graphics sweep's frame bodies and its lazy link to the viewer.
-
-The viewer (``softbody.viewer``) is imported only when a ``draw`` point runs, so the
-harness works on machines without Qt or OpenGL and says why it did not draw.
-"""
+"""The graphics sweep's frame bodies and its lazy link to the viewer, imported only when a
+``draw`` point runs: without Qt or OpenGL the harness still runs and says why it did not
+draw."""
 
 from __future__ import annotations
 
@@ -12,13 +10,9 @@ from collections.abc import Callable
 
 
 class EglLineRenderer:
-    """The viewer's per-frame OpenGL work where Qt cannot run (a GPU server: EGL, no X).
-
-    Per frame: the positions copied to the host and uploaded into one vertex buffer, every
-    spring drawn as a line from a static index buffer, and the framebuffer read back so
-    that the frame is finished. Without the viewer's strain colours and text readout, so
-    ``gl_renderer`` ends in "(EGL, no Qt)".
-    """
+    """The viewer's per-frame OpenGL work where Qt cannot run (a GPU server: EGL, no X):
+    the positions copied to the host into one vertex buffer, every spring drawn as a line,
+    the framebuffer read back to finish the frame. No strain colours or text readout."""
 
     VERTEX = """#version 330
     uniform vec4 fit;  // x scale, y scale, x offset, y offset
@@ -46,8 +40,7 @@ class EglLineRenderer:
         rows, cols = sim.shape
         self._prog = self._ctx.program(vertex_shader=self.VERTEX, fragment_shader=self.FRAGMENT)
         self._vbo = self._ctx.buffer(reserve=rows * cols * 8, dynamic=True)
-        pairs = spring_pairs(rows, cols).astype(np.uint32)
-        self._ibo = self._ctx.buffer(pairs.tobytes())
+        self._ibo = self._ctx.buffer(spring_pairs(rows, cols).astype(np.uint32).tobytes())
         self._vao = self._ctx.vertex_array(
             self._prog, [(self._vbo, "2f", "in_pos")], index_buffer=self._ibo, index_element_size=4
         )

@@ -68,12 +68,10 @@ def measure(
     reset: Callable[[], None] | None = None,
     stream=None,
 ) -> Timing:
-    """Time ``run(n)``, which advances n steps (or frames) and returns with them done.
-
-    With ``units`` unset, n is chosen so that one repeat takes at least ``min_repeat_s``.
-    ``reset`` puts the state back when a run diverges (that repeat is run again). With a
-    CUDA ``stream``, each repeat is also timed by events on it.
-    """
+    """Time ``run(n)``, which advances n steps (or frames) and returns with them done: n
+    is ``units``, or else chosen so that one repeat takes at least ``min_repeat_s``. A run
+    that diverges is run again after ``reset()``; with a CUDA ``stream``, each repeat is
+    also timed by events on it."""
     if repeats < 1:
         raise ConfigError("repeats", repeats, "at least 1")
     resets = 0

@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from . import facts as F
 from . import results as R
 
 DOC_PATH = Path("docs/performance.md")
+Titled = Callable[[list[dict], str], tuple[str, str] | None]  # (docs, label) -> (title, table)
 _MARKER = re.compile(r"(<!-- bench:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /bench:(?P=name) -->)", re.S)
 BOUND = (
     "The one-pass bound is the copy bandwidth measured in the same run divided by the "
@@ -36,23 +38,19 @@ def _table(head: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
-def _grid_table(columns: dict[str, list[dict]], cell=_m) -> str:
+def _grid_table(columns: dict[str, list[dict]]) -> str:
     """One row per grid size, one column per list of records (a missing size: –)."""
     by = {name: F.by_points(recs) for name, recs in columns.items()}
     sizes = {p: r for col in by.values() for p, r in col.items()}
-    rows = [[F.size(sizes[p])] + [cell(col.get(p)) for col in by.values()] for p in sorted(sizes)]
+    rows = [[F.size(sizes[p])] + [_m(col.get(p)) for col in by.values()] for p in sorted(sizes)]
     return _table(["grid", *columns], rows)
 
 
-def _per_label(make: Callable[[list[dict], str], tuple[str, str] | None], what: str):
+def _per_label(make: Titled, what: str, docs: list[dict]) -> str:
     """A block of one ``(title, table)`` per machine label, from ``make(docs, label)``."""
-
-    def block(docs: list[dict]) -> str:
-        parts = [(lb, part) for lb in R.labels(docs) if (part := make(docs, lb))]
-        text = "\n\n".join(f"`{lb}`, {title}:\n\n{table}" for lb, (title, table) in parts)
-        return text or f"_No {what} results yet._"
-
-    return block
+    parts = [(lb, part) for lb in R.labels(docs) if (part := make(docs, lb))]
+    text = "\n\n".join(f"`{lb}`, {title}:\n\n{table}" for lb, (title, table) in parts)
+    return text or f"_No {what} results yet._"
 
 
 def _machines(docs: list[dict]) -> str:
@@ -112,8 +110,7 @@ def _variants(docs: list[dict], label: str) -> tuple[str, str] | None:
 
 
 def _calls(docs: list[dict], label: str) -> tuple[str, str] | None:
-    calls = (R.document(docs, "gpu", label) or {}).get("calls") or []
-    if not calls:
+    if not (calls := (R.document(docs, "gpu", label) or {}).get("calls")):
         return None
     head = ["backend", "grid", "K", "warm-up call"]
     head += [f"call {i + 1}" for i in range(len(calls[0]["us_per_step"]))] + ["slowest"]
@@ -205,29 +202,24 @@ CAPTION = {
 KINDS = {"cpu": ("cpu",), "engines": ("cpu", "gpu", "baseline"), "graphics": ("graphics",)}
 
 
-def _figure(stem: str):
+def _figure(stem: str, docs: list[dict]) -> str:
     """Each machine's figure ``stem``, with its caption."""
-    kinds, caption = KINDS[stem], CAPTION[stem]
-
-    def block(docs: list[dict]) -> str:
-        labels = [lb for lb in R.labels(docs) if any(R.document(docs, k, lb) for k in kinds)]
-        links = [f"![{F.title(stem, docs, lb)}](figures/{stem}-{lb}.png)" for lb in labels]
-        return "\n\n".join(links) + f"\n\n*{caption}*" if links else "_No figures yet._"
-
-    return block
+    labels = [lb for lb in R.labels(docs) if any(R.document(docs, k, lb) for k in KINDS[stem])]
+    links = [f"![{F.title(stem, docs, lb)}](figures/{stem}-{lb}.png)" for lb in labels]
+    return "\n\n".join(links) + f"\n\n*{CAPTION[stem]}*" if links else "_No figures yet._"
 
 
 BLOCKS: dict[str, Callable[[list[dict]], str]] = {
     "machines": _machines,
     "findings": _findings,
-    "cpu": _per_label(_cpu, "CPU"),
-    "engines": _per_label(_engines, "engine"),
-    "gpu-variants": _per_label(_variants, "GPU variant"),
-    "gpu-calls": _per_label(_calls, "GPU call-pattern"),
-    "graphics": _per_label(_graphics, "graphics"),
-    "terms": _per_label(_terms, "term-cost"),
+    "cpu": partial(_per_label, _cpu, "CPU"),
+    "engines": partial(_per_label, _engines, "engine"),
+    "gpu-variants": partial(_per_label, _variants, "GPU variant"),
+    "gpu-calls": partial(_per_label, _calls, "GPU call-pattern"),
+    "graphics": partial(_per_label, _graphics, "graphics"),
+    "terms": partial(_per_label, _terms, "term-cost"),
     "limits": _limits,
-    **{f"figures-{stem}": _figure(stem) for stem in KINDS},
+    **{f"figures-{stem}": partial(_figure, stem) for stem in KINDS},
 }
 
 

@@ -65,9 +65,7 @@ def read(path: str | Path) -> dict:
 def load_all(paths: Iterable[str | Path] = (RESULTS_DIR,)) -> list[dict]:
     """Every result document in the given files and folders (``*.json``), sorted;
     anything else is skipped with a warning."""
-    files: list[Path] = []
-    for p in map(Path, paths):
-        files.extend(sorted(p.glob("*.json")) if p.is_dir() else [p])
+    files = [f for p in map(Path, paths) for f in (sorted(p.glob("*.json")) if p.is_dir() else [p])]
     docs = []
     for f in files:
         try:

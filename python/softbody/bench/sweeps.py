@@ -135,28 +135,23 @@ def engine_point(make: Callable[[], Any], events: bool = False, **fields):
     return point
 
 
-def free_memory() -> None:
-    gc.collect()
-    if "cupy" in sys.modules:
-        sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
-
-
 def attempt(doc: dict, what: str, make: Callable[[], dict], errors=RECOVERABLE) -> dict | None:
-    """``make()``, or None with ``what`` skipped in ``doc`` for the reason it failed. Its
-    grid's memory is freed either way, before the next point."""
+    """``make()``, or None with ``what`` skipped in ``doc`` for the reason it failed."""
     try:
         return make()
     except errors as exc:
         doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
         print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
         return None
-    finally:
-        free_memory()
+    finally:  # the point's grid goes before the next point's is made
+        gc.collect()
+        if "cupy" in sys.modules:
+            sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
 
 
-def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE) -> None:
-    """Time each ``(what, point)`` into ``doc``, skipping one that fails; ``point()`` is a
-    context giving ``(sim, advance, stream, fields)``."""
+def time_points(run: Run, doc: dict, points: list, errors=RECOVERABLE) -> dict:
+    """Time each ``(what, point)`` into ``doc`` (returned), skipping one that fails;
+    ``point()`` is a context giving ``(sim, advance, stream, fields)``."""
 
     def record(point) -> dict:
         with point() as (sim, advance, stream, fields):
@@ -168,7 +163,8 @@ def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE
             doc["records"].append(rec)
             if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
                 rate = f"{rec['point_steps_per_s'] / 1e6:,.1f} M point-steps/s"
-                print(f"{desc} {i}/{len(points)} {what}: {rate}", file=sys.stderr)
+                print(f"bench {doc['kind']} {i}/{len(points)} {what}: {rate}", file=sys.stderr)
+    return doc
 
 
 # --- the sweeps -------------------------------------------------------------------------
@@ -195,9 +191,7 @@ def cpu_sweep(
         timed = engine_point(make, steps_per_pass_asked=k, copy_gbps=copy and copy["gbps"])
         return f"cpu {r}x{c} threads={t} K={k or 'default'}", timed
 
-    points = [point(r, c, t, k) for (r, c), t, k in product(sizes, counts, depths)]
-    time_points(run, doc, "bench cpu", points)
-    return doc
+    return time_points(run, doc, [point(*s, t, k) for s, t, k in product(sizes, counts, depths)])
 
 
 def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
@@ -207,8 +201,7 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
     points = [
         (f"numpy {r}x{c}", engine_point(partial(NumpyCloth, run.grid(r, c)))) for r, c in sizes
     ]
-    time_points(run, doc, "bench baseline", points)
-    return doc
+    return time_points(run, doc, points)
 
 
 def split_backends(backends: Iterable[str] | None) -> tuple[list[str], list[dict]]:
@@ -261,9 +254,7 @@ def terms_sweep(
         make = partial(Simulation, cfg, backend, threads=t)
         return f"{backend} {r}x{c} {term}", engine_point(make, events=backend != "cpu", terms=term)
 
-    points = [point(b, r, c, t) for b, (r, c), t in product(used, sizes, terms)]
-    time_points(run, doc, "bench terms", points)
-    return doc
+    return time_points(run, doc, [point(b, *s, t) for b, s, t in product(used, sizes, terms)])
 
 
 def graphics_sweep(
@@ -308,5 +299,4 @@ def graphics_sweep(
     combos = product(used, sizes, substeps, modes)
     name = "{} {}x{} substeps={} {}".format
     points = [(name(b, *s, k, m), partial(frame_point, b, s, k, m)) for b, s, k, m in combos]
-    time_points(run, doc, "bench graphics", points, errors=Exception)  # GL/Qt: skip the point
-    return doc
+    return time_points(run, doc, points, errors=Exception)  # GL/Qt: skip the point
