@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from . import hardware
-from .results import BYTES_PER_POINT_STEP, new_document
+from .results import new_document, rates
 
 CRITERION_DIR = Path("target/criterion")
 
@@ -29,10 +29,8 @@ def _record(bench: dict, estimates: dict, full_id: str) -> dict | None:
     rec["spread"] = "95% confidence interval of criterion's median"
     elements = (bench.get("throughput") or {}).get("Elements")  # point-steps per iteration
     if elements:
-        rate, steps = elements / rec["median_s"], elements / (rows * cols)
-        rec |= {"steps": steps, "step_s": rec["median_s"] / steps, "point_steps_per_s": rate}
-        rec |= {"point_steps_per_s_min": elements / hi, "point_steps_per_s_max": elements / lo}
-        rec["effective_gbps"] = rate * BYTES_PER_POINT_STEP / 1e9
+        steps = elements / (rows * cols)
+        rec |= {"steps": steps} | rates(elements, steps, ns * 1e-9, lo, hi)
     return rec
 
 

@@ -24,8 +24,7 @@ class EglLineRenderer:
     out vec4 colour;
     void main() { colour = line_colour; }
     """
-    #: The fitted cloth fills this share of the frame's width and height.
-    FILL = 0.9
+    FILL = 0.9  # the share of the frame's width and height the fitted cloth fills
 
     def __init__(self, sim, width: int, height: int) -> None:
         import moderngl

@@ -36,6 +36,15 @@ def new_document(kind: str, parameters: dict, machine: dict, label: str | None =
     return doc | {"parameters": parameters, "bandwidth": {}, "records": [], "skipped": []}
 
 
+def rates(work: float, steps: float, median_s: float, min_s: float, max_s: float) -> dict:
+    """A record's rates: ``work`` point-steps (``steps`` steps) in the median, fastest and
+    slowest time."""
+    rate = work / median_s
+    rec = {"step_s": median_s / steps, "point_steps_per_s": rate}
+    rec |= {"point_steps_per_s_min": work / max_s, "point_steps_per_s_max": work / min_s}
+    return rec | {"effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9}
+
+
 def write(doc: dict, out_dir: str | Path = RESULTS_DIR) -> tuple[Path, Path]:
     """Write ``<kind>-<label>.json`` and ``.csv`` into out_dir; returns both paths."""
     path = Path(out_dir) / f"{doc['kind']}-{doc['label']}.json"

@@ -18,7 +18,7 @@ from ..errors import ConfigError
 from ..machine import available_cpus
 from . import hardware, measure
 from .baseline_numpy import NumpyCloth
-from .results import BYTES_PER_POINT_STEP, new_document
+from .results import BYTES_PER_POINT_STEP, new_document, rates
 
 Size = tuple[int, int]
 
@@ -106,15 +106,12 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
     steps = timing.units * fields.get("substeps", 1)
     times = timing.event_s or timing.host_s  # CUDA events where there are any
     st, work = measure.summarise(times), rows * cols * steps  # point-steps a repeat
-    rate, warm = work / st["median_s"], timing.warmup_units * steps // timing.units
+    warm = timing.warmup_units * steps // timing.units
     rec = {"backend": sim.backend, "threads": sim.threads, "steps_per_pass": sim.steps_per_pass}
     rec |= fields | {"rows": rows, "cols": cols, "points": rows * cols, "steps": steps}
     rec |= {"repeats": len(times), "warmup_steps": warm, "times_s": times}
     rec |= {"clock": "host" if timing.event_s is None else "cuda-events", **st}
-    rec |= {"step_s": st["median_s"] / steps, "point_steps_per_s": rate}
-    slowest, fastest = work / st["max_s"], work / st["min_s"]
-    rec |= {"point_steps_per_s_min": slowest, "point_steps_per_s_max": fastest}
-    rec |= {"effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9, "resets": timing.resets}
+    rec |= rates(work, steps, st["median_s"], st["min_s"], st["max_s"]) | {"resets": timing.resets}
     if timing.event_s is not None:
         rec["host_times_s"] = timing.host_s
         rec["host_median_s"] = measure.summarise(timing.host_s)["median_s"]
