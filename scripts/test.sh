@@ -17,11 +17,12 @@ ruff check python tests benches scripts
 ruff format --check python tests benches scripts
 clang-format --dry-run --Werror cuda/*.cu tests/host_emulation/*.h tests/host_emulation/*.cpp
 python -m mypy.stubtest softbody._core
-# The facade and the engines it creates: the Engine Protocol is the contract they keep.
+# The facade and the engines it creates (the Engine Protocol is the contract they keep),
+# and the benchmark harness.
 python -m mypy --follow-imports=silent python/softbody/simulation.py python/softbody/backends/__init__.py \
     python/softbody/backends/base.py python/softbody/backends/cpu.py python/softbody/stability.py \
     python/softbody/machine.py python/softbody/savefile.py python/softbody/config.py \
-    python/softbody/errors.py python/softbody/grid.py
+    python/softbody/errors.py python/softbody/grid.py python/softbody/bench/
 
 echo "== cargo test"
 cargo test --release

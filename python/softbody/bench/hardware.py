@@ -19,7 +19,7 @@ from ..machine import available_cpus, cpu_model
 from .measure import summarise, timed_call
 
 MIB = 1 << 20
-HOST_COPY_BYTES = 512 * MIB  # per array: beyond any last-level cache (some VMs report 300 MB)
+HOST_COPY_BYTES = 512 * MIB  # per array: beyond any last-level cache
 DEVICE_COPY_BYTES = 1024 * MIB  # beyond the H100's 50 MB L2 many times over
 COPY_REPEATS = 5
 
@@ -47,7 +47,7 @@ def cpu_info() -> dict[str, object]:
 def gpu_info() -> dict[str, object] | None:
     """The first CUDA device as CuPy sees it (driver from nvidia-smi), or None."""
     try:
-        import cupy  # type: ignore[import-not-found]
+        import cupy  # type: ignore[import-not-found, import-untyped]
 
         rt = cupy.cuda.runtime
         props = rt.getDeviceProperties(0)
@@ -133,7 +133,7 @@ def host_bandwidth(cores: int, nbytes: int = HOST_COPY_BYTES) -> dict:
 
 def device_copy_bandwidth(nbytes: int = DEVICE_COPY_BYTES) -> dict:
     """A device-to-device CuPy copy on a stream of its own, timed with CUDA events."""
-    import cupy  # type: ignore[import-not-found]
+    import cupy  # type: ignore[import-not-found, import-untyped]
 
     with (stream := cupy.cuda.Stream(non_blocking=True)):
         src = cupy.ones(nbytes // 8, dtype=cupy.float64)

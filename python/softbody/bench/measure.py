@@ -37,7 +37,7 @@ def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | Non
         t0 = time.perf_counter()
         run()
         return time.perf_counter() - t0, None
-    import cupy  # type: ignore[import-not-found]
+    import cupy  # type: ignore[import-not-found, import-untyped]
 
     start, stop = cupy.cuda.Event(), cupy.cuda.Event()
     t0 = time.perf_counter()
