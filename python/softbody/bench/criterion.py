@@ -49,5 +49,4 @@ def criterion_document(
         raise ConfigError("--dir", str(root), "criterion results (run cargo bench --bench step)")
     machine = machine or hardware.describe_machine()
     doc = new_document("criterion", {"source": str(root)}, machine, label)
-    doc["records"] = [r for r in recs if r]
-    return doc
+    return doc | {"records": [r for r in recs if r]}

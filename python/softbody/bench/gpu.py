@@ -48,7 +48,7 @@ def gpu_sweep(
     """Every variant of ``backends`` at every size, plus the call pattern on the small
     grids; raises BackendUnavailableError where one of them cannot run."""
     backends = list(backends)
-    for b in backends:  # raises BackendUnavailableError, saying why, where one cannot run
+    for b in backends:  # says why where one cannot run
         Simulation(Config(rows=2, cols=2), backend=b)
     run, sizes = Run(**settings), list(sizes)
     table = {b: variants(b) for b in backends}
