@@ -32,14 +32,12 @@ def uniform(seed: int, step: int, shape: tuple[int, int]) -> np.ndarray:
 
 
 class NumpyCloth:
-    """A Config's grid stepped with NumPy; the parts of the Simulation API a benchmark uses.
-
-    The state is the positions and the last step's displacement ``d = p - p_prev``
-    (``v * dt``); the step's float32 constants are the engines' own
-    (``softbody._core.step_constants``, docs/step-contract.md).
-    """
+    """A Config's grid stepped with NumPy, through the members of the Simulation API that a
+    benchmark uses. The state is the positions and the last step's displacement ``d = p -
+    p_prev`` (``v * dt``); the float32 constants are the engines' (``_core.step_constants``)."""
 
     backend, threads, steps_per_pass, stream = "numpy", 1, 1, None
+    _v0: np.ndarray | None  # the velocities as set: read back exactly until the first step
 
     def __init__(self, config: Config | None = None, positions=None, velocities=None) -> None:
         self.config = cfg = Config() if config is None else config
@@ -52,7 +50,7 @@ class NumpyCloth:
             self._d = np.asarray(vel, np.float32) * self._constants()["dt"]
             if self._p.shape != (*self.shape, 2) or self._d.shape != self._p.shape:
                 raise StateError(f"positions and velocities must have shape {(*self.shape, 2)}")
-            self._v0 = np.array(vel, np.float32)  # read back exactly until the first step
+            self._v0 = np.array(vel, np.float32)
 
     def reset(self) -> None:
         """Back to the rest grid, at rest, with no user forces."""
@@ -74,7 +72,7 @@ class NumpyCloth:
         return self._v0.copy() if self._v0 is not None else self._d / self._constants()["dt"]
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
-        self._forces[row, col] += np.float32((fx, fy))
+        self._forces[row, col] += np.array((fx, fy), np.float32)
 
     def clear_forces(self) -> None:
         self._forces[:] = 0

@@ -1,7 +1,6 @@
-"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x each ``steps_per_pass``
-and the default) at every size, timed by CUDA events on ``sim.stream`` and the host clock;
-and the small-grid call pattern.
-"""
+"""The GPU sweep: every CUDA variant (``cuda``, ``cuda-fast`` x the default and each
+``steps_per_pass``) at every size, timed by CUDA events on ``sim.stream`` and the host
+clock; and the small-grid call pattern."""
 
 from __future__ import annotations
 
@@ -11,7 +10,7 @@ from functools import partial
 from .. import Config, Simulation, steps_per_pass_options
 from . import hardware
 from .measure import summarise, timed_call
-from .sweeps import Run, Size, engine_point, free_memory, skip, time_points
+from .sweeps import Run, Size, attempt, engine_point, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
 GPU_BACKENDS = ("cuda", "cuda-fast")
@@ -33,7 +32,7 @@ def call_pattern(config: Config, backend: str, n: int) -> dict:
     rec |= {"steps_per_call": CALL_STEPS, "warmup_us_per_step": host_us[0]}
     rec["us_per_step"] = host_us[1:]
     if sim.stream is not None:
-        rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:]]
+        rec["event_us_per_step"] = [1e6 * e / CALL_STEPS for _, e in times[1:] if e is not None]
     return rec | summarise(host_us[1:], unit="us")
 
 
@@ -49,7 +48,7 @@ def gpu_sweep(
     """Every variant of ``backends`` at every size, plus the call pattern on the small
     grids; raises BackendUnavailableError where one of them cannot run."""
     backends = list(backends)
-    for b in backends:  # raises BackendUnavailableError, saying why, where one cannot run
+    for b in backends:  # says why where one cannot run
         Simulation(Config(rows=2, cols=2), backend=b)
     run, sizes = Run(**settings), list(sizes)
     table = {b: variants(b) for b in backends}
@@ -59,17 +58,14 @@ def gpu_sweep(
 
     def point(r: int, c: int, b: str, k: int | None):
         make = partial(Simulation, run.grid(r, c), b, steps_per_pass=k)
-        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
-        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", engine_point(make, True, **fields)
+        timed = engine_point(make, True, steps_per_pass_asked=k, copy_gbps=copy and copy["gbps"])
+        return f"{b} {r}x{c} steps_per_pass={k or 'default'}", timed
 
     points = [point(*s, b, k) for s in sizes for b in backends for k in table[b]]
-    time_points(run, doc, "bench gpu", points, errors=Exception)  # a variant must not sink the run
+    time_points(run, doc, points, errors=Exception)  # a variant must not sink the run
     doc["calls"] = []
     for b, n in [(b, n) for b in backends for n in CALL_SIZES] if calls else []:
-        try:
-            doc["calls"].append(call_pattern(run.config, b, n))
-        except Exception as exc:  # noqa: BLE001 - recorded under skipped, the run goes on
-            skip(doc, f"{b} {n}x{n} call pattern", exc)
-        finally:
-            free_memory()
+        pattern = partial(call_pattern, run.config, b, n)
+        if rec := attempt(doc, f"{b} {n}x{n} call pattern", pattern, errors=Exception):
+            doc["calls"].append(rec)
     return doc

@@ -1,6 +1,5 @@
-"""The sweeps' shared loop, and the CPU, NumPy-baseline and graphics sweeps, each driving
-its engine through the ``Simulation`` API (the baseline through the same members).
-"""
+"""The sweeps' shared loop and the CPU, NumPy-baseline, terms and graphics sweeps, each
+driving its engine through the ``Simulation`` API (the baseline through the same members)."""
 
 from __future__ import annotations
 
@@ -12,13 +11,14 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from itertools import product
+from typing import Any
 
 from .. import Config, Simulation, available_backends
 from ..errors import ConfigError
 from ..machine import available_cpus
 from . import hardware, measure
 from .baseline_numpy import NumpyCloth
-from .results import BYTES_PER_POINT_STEP, new_document
+from .results import BYTES_PER_POINT_STEP, new_document, rates
 
 Size = tuple[int, int]
 
@@ -89,37 +89,29 @@ class Run:
     def timing(self) -> dict:
         return {k: getattr(self, k) for k in ("units", "repeats", "min_repeat_s", "warmup_s")}
 
-    def document(self, kind: str, **parameters) -> dict:
+    def document(self, kind: str, skipped: Iterable[dict] = (), **parameters) -> dict:
         params = {"config": self.config.to_dict(), **self.timing(), **parameters}
         params["bytes_per_point_step"] = BYTES_PER_POINT_STEP
-        return new_document(kind, params, self.machine or hardware.describe_machine(), self.label)
+        machine = self.machine or hardware.describe_machine()
+        return new_document(kind, params, machine, self.label) | {"skipped": list(skipped)}
 
     def grid(self, rows: int, cols: int) -> Config:
         return self.config.replace(rows=rows, cols=cols)
 
-    def time(self, advance: Callable[[int], None], reset, stream=None) -> measure.Timing:
-        return measure.measure(advance, reset=reset, stream=stream, **self.timing())
-
 
 def point_record(sim, timing: measure.Timing, **fields) -> dict:
-    """A record: what ran, its timing statistics and the derived rates.
-
-    ``timing.units`` are steps, or frames of ``substeps`` steps each (graphics);
-    point-steps/s always counts steps.
-    """
+    """A record: what ran, its timing statistics and the derived rates (``timing.units``
+    are steps, or graphics frames of ``substeps`` steps: point-steps/s counts steps)."""
     rows, cols = sim.shape
     steps = timing.units * fields.get("substeps", 1)
     times = timing.event_s or timing.host_s  # CUDA events where there are any
     st, work = measure.summarise(times), rows * cols * steps  # point-steps a repeat
-    rate, warm = work / st["median_s"], timing.warmup_units * steps // timing.units
+    warm = timing.warmup_units * steps // timing.units
     rec = {"backend": sim.backend, "threads": sim.threads, "steps_per_pass": sim.steps_per_pass}
     rec |= fields | {"rows": rows, "cols": cols, "points": rows * cols, "steps": steps}
     rec |= {"repeats": len(times), "warmup_steps": warm, "times_s": times}
     rec |= {"clock": "host" if timing.event_s is None else "cuda-events", **st}
-    rec |= {"step_s": st["median_s"] / steps, "point_steps_per_s": rate}
-    slowest, fastest = work / st["max_s"], work / st["min_s"]
-    rec |= {"point_steps_per_s_min": slowest, "point_steps_per_s_max": fastest}
-    rec |= {"effective_gbps": rate * BYTES_PER_POINT_STEP / 1e9, "resets": timing.resets}
+    rec |= rates(work, steps, st["median_s"], st["min_s"], st["max_s"]) | {"resets": timing.resets}
     if timing.event_s is not None:
         rec["host_times_s"] = timing.host_s
         rec["host_median_s"] = measure.summarise(timing.host_s)["median_s"]
@@ -129,7 +121,7 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
     return rec
 
 
-def engine_point(make: Callable[[], object], events: bool = False, **fields):
+def engine_point(make: Callable[[], Any], events: bool = False, **fields):
     """A point that times ``sim.step(n)`` of ``make()`` (with CUDA events if ``events``)."""
 
     @contextmanager
@@ -140,34 +132,36 @@ def engine_point(make: Callable[[], object], events: bool = False, **fields):
     return point
 
 
-def free_memory() -> None:
-    gc.collect()
-    if "cupy" in sys.modules:
-        sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
+def attempt(doc: dict, what: str, make: Callable[[], dict], errors=RECOVERABLE) -> dict | None:
+    """``make()``, or None with ``what`` skipped in ``doc`` for the reason it failed."""
+    try:
+        return make()
+    except errors as exc:
+        doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
+        print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
+        return None
+    finally:  # the point's grid goes before the next point's is made
+        gc.collect()
+        if "cupy" in sys.modules:
+            sys.modules["cupy"].get_default_memory_pool().free_all_blocks()
 
 
-def skip(doc: dict, what: str, exc: BaseException) -> None:
-    doc["skipped"].append({"what": what, "reason": f"{type(exc).__name__}: {exc}"})
-    print(f"skipped {what}: {doc['skipped'][-1]['reason']}", file=sys.stderr)
+def time_points(run: Run, doc: dict, points: list, errors=RECOVERABLE) -> dict:
+    """Time each ``(what, point)`` into ``doc`` (returned), skipping one that fails;
+    ``point()`` is a context giving ``(sim, advance, stream, fields)``."""
 
+    def record(point) -> dict:
+        with point() as (sim, advance, stream, fields):
+            timing = measure.measure(advance, reset=sim.reset, stream=stream, **run.timing())
+            return point_record(sim, timing, **fields)
 
-def time_points(run: Run, doc: dict, desc: str, points: list, errors=RECOVERABLE) -> None:
-    """Time each ``(what, point)`` into ``doc``; ``point()`` is a context giving ``(sim,
-    advance, stream, fields)``. A point that fails is skipped with its reason."""
     for i, (what, point) in enumerate(points, 1):
-        try:
-            with point() as (sim, advance, stream, fields):
-                rec = point_record(sim, run.time(advance, sim.reset, stream), **fields)
-        except errors as exc:
-            skip(doc, what, exc)
-            continue
-        finally:
-            sim = advance = None  # so that the grid's memory can go before the next one
-            free_memory()
-        doc["records"].append(rec)
-        if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
-            rate = rec["point_steps_per_s"] / 1e6
-            print(f"{desc} {i}/{len(points)} {what}: {rate:,.1f} M point-steps/s", file=sys.stderr)
+        if rec := attempt(doc, what, partial(record, point), errors):
+            doc["records"].append(rec)
+            if run.progress:  # a line a point: readable in logs, unlike a redrawn bar
+                rate = f"{rec['point_steps_per_s'] / 1e6:,.1f} M point-steps/s"
+                print(f"bench {doc['kind']} {i}/{len(points)} {what}: {rate}", file=sys.stderr)
+    return doc
 
 
 # --- the sweeps -------------------------------------------------------------------------
@@ -181,8 +175,8 @@ def cpu_sweep(
     cores: int | None = None,
     **settings,
 ) -> dict:
-    """The CPU engine at every grid size, thread count (default: the specification's
-    cores, 2x and 4x cores, and 1) and temporal-blocking depth (default: the engine's)."""
+    """The CPU engine at every grid size, thread count (default: 1, one per core, 2x and 4x
+    cores) and temporal-blocking depth (default: the engine's)."""
     run, cores = Run(**settings), cores or available_cpus()
     sizes, depths, counts = list(sizes), list(steps_per_pass), parse_threads(threads, cores)
     doc = run.document("cpu", sizes=sizes, threads=counts, cores=cores, steps_per_pass=depths)
@@ -191,12 +185,10 @@ def cpu_sweep(
 
     def point(r: int, c: int, t: int, k: int | None):
         make = partial(Simulation, run.grid(r, c), "cpu", threads=t, steps_per_pass=k)
-        fields = {"steps_per_pass_asked": k, "copy_gbps": copy and copy["gbps"]}
-        return f"cpu {r}x{c} threads={t} K={k or 'default'}", engine_point(make, **fields)
+        timed = engine_point(make, steps_per_pass_asked=k, copy_gbps=copy and copy["gbps"])
+        return f"cpu {r}x{c} threads={t} K={k or 'default'}", timed
 
-    points = [point(r, c, t, k) for (r, c), t, k in product(sizes, counts, depths)]
-    time_points(run, doc, "bench cpu", points)
-    return doc
+    return time_points(run, doc, [point(*s, t, k) for s, t, k in product(sizes, counts, depths)])
 
 
 def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
@@ -206,8 +198,7 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
     points = [
         (f"numpy {r}x{c}", engine_point(partial(NumpyCloth, run.grid(r, c)))) for r, c in sizes
     ]
-    time_points(run, doc, "bench baseline", points)
-    return doc
+    return time_points(run, doc, points)
 
 
 def split_backends(backends: Iterable[str] | None) -> tuple[list[str], list[dict]]:
@@ -226,7 +217,7 @@ def term_settings(cfg: Config) -> dict[str, dict]:
     Obstacles lie where the hanging cloth is (their cost is per point, contact or not)."""
     h, w = cfg.rows * cfg.spacing, cfg.cols * cfg.spacing
     circles = tuple((w * (i + 1) / 5, -h / 2, max(h, w) / 12) for i in range(4))
-    one = {
+    one: dict[str, dict[str, object]] = {
         "shear": {"shear_coeff": cfg.spring_coeff / 2},
         "bend": {"bend_coeff": cfg.spring_coeff / 5},
         "tearing": {"tear_strain": 1.0},
@@ -251,8 +242,7 @@ def terms_sweep(
     run, sizes, terms = Run(**settings), list(sizes), parse_terms(terms)
     used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "terms": terms, "threads": threads}
-    doc = run.document("terms", **params)
-    doc["skipped"] += absent
+    doc = run.document("terms", absent, **params)
 
     def point(backend: str, r: int, c: int, term: str):
         cfg = run.grid(r, c)
@@ -261,9 +251,7 @@ def terms_sweep(
         make = partial(Simulation, cfg, backend, threads=t)
         return f"{backend} {r}x{c} {term}", engine_point(make, events=backend != "cpu", terms=term)
 
-    points = [point(b, r, c, t) for b, (r, c), t in product(used, sizes, terms)]
-    time_points(run, doc, "bench terms", points)
-    return doc
+    return time_points(run, doc, [point(b, *s, t) for b, s, t in product(used, sizes, terms)])
 
 
 def graphics_sweep(
@@ -276,12 +264,9 @@ def graphics_sweep(
     viewport: tuple[int, int] = (800, 800),
     **settings,
 ) -> dict:
-    """Frames of ``substeps`` steps each, without and with drawing, on every backend.
-
-    Modes: ``physics`` (steps only), ``readback`` (then the positions copied to the host,
-    as any viewer must) and ``draw`` (then one frame rendered offscreen by
-    bench/graphics.py); ``draw`` is skipped, saying why, where no renderer can run.
-    """
+    """Frames of ``substeps`` steps each on every backend: ``physics`` (steps only),
+    ``readback`` (then the positions copied to the host) and ``draw`` (then one frame
+    rendered offscreen; skipped, saying why, where no renderer can run)."""
     from . import graphics
 
     run, sizes, substeps = Run(**settings), list(sizes), list(substeps)
@@ -293,24 +278,22 @@ def graphics_sweep(
     used, absent = split_backends(backends)
     params = {"sizes": sizes, "backends": used, "substeps": substeps, "modes": modes}
     params |= {"threads": threads, "viewport": list(viewport)}
-    doc = run.document("graphics", **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
-    doc["skipped"] += absent
-    doc["skipped"] += [{"what": "mode draw", "reason": why}] if why else []
+    absent += [{"what": "mode draw", "reason": why}] if why else []
+    doc = run.document("graphics", absent, **params, qt_platform=os.environ.get("QT_QPA_PLATFORM"))
 
     @contextmanager
     def frame_point(backend: str, size: Size, k: int, mode: str):
         sim = Simulation(run.grid(*size), backend, threads=threads if backend == "cpu" else None)
-        renderer = factory(sim, width=viewport[0], height=viewport[1]) if mode == "draw" else None
+        width, height = viewport
+        renderer = factory(sim, width=width, height=height) if factory and mode == "draw" else None
         try:
             gl = getattr(renderer, "gl_renderer", None)
             fields = {"mode": mode, "substeps": k, "gl_renderer": gl}
             yield sim, graphics.frame_function(sim, k, mode, renderer), None, fields
         finally:
-            if renderer is not None:
-                graphics.close_renderer(renderer)
+            graphics.close_renderer(renderer)
 
     combos = product(used, sizes, substeps, modes)
     name = "{} {}x{} substeps={} {}".format
     points = [(name(b, *s, k, m), partial(frame_point, b, s, k, m)) for b, s, k, m in combos]
-    time_points(run, doc, "bench graphics", points, errors=Exception)  # GL/Qt: skip the point
-    return doc
+    return time_points(run, doc, points, errors=Exception)  # GL/Qt: skip the point
