@@ -41,8 +41,10 @@ struct Phys {
     float rest_length;
     float neg_damp_gain;  // -damping_coeff * dt / (2 m)
     float neg_spring_gain_rest;  // -spring_coeff * rest_length * gain
+    float velocity_limit;  // the least |n - m| whose velocity (n - m) / dt overflows float32
+    int reserved;
 };
-static_assert(sizeof(Phys) == 40, "Phys: rust/contract.rs");
+static_assert(sizeof(Phys) == 48, "Phys: rust/contract.rs");
 #ifndef __CUDACC_RTC__
 static_assert(__builtin_offsetof(Phys, seed) == 0, "Phys::seed");
 static_assert(__builtin_offsetof(Phys, rows) == 8, "Phys::rows");
@@ -53,6 +55,8 @@ static_assert(__builtin_offsetof(Phys, spring_gain) == 24, "Phys::spring_gain");
 static_assert(__builtin_offsetof(Phys, rest_length) == 28, "Phys::rest_length");
 static_assert(__builtin_offsetof(Phys, neg_damp_gain) == 32, "Phys::neg_damp_gain");
 static_assert(__builtin_offsetof(Phys, neg_spring_gain_rest) == 36, "Phys::neg_spring_gain_rest");
+static_assert(__builtin_offsetof(Phys, velocity_limit) == 40, "Phys::velocity_limit");
+static_assert(__builtin_offsetof(Phys, reserved) == 44, "Phys::reserved");
 #endif
 
 // What changes between batches, in device memory so that a captured graph replays for any step number, gravity switch, force scale and buffer rotation.
@@ -111,7 +115,7 @@ struct Extended {
     float drift_y;  // gravity_step + wind_drag * wind.y * gain
     float floor_y;  // the floor's height, or -infinity
     float keep;  // 1 - friction
-    int reserved;
+    float velocity_limit;  // the least |n - m| whose velocity (n - m) / dt overflows float32
     float circles[16][4];  // x, y, radius, radius^2
 };
 static_assert(sizeof(Extended) == 352, "Extended: rust/contract.rs");
@@ -136,7 +140,7 @@ static_assert(__builtin_offsetof(Extended, wind_x) == 76, "Extended::wind_x");
 static_assert(__builtin_offsetof(Extended, drift_y) == 80, "Extended::drift_y");
 static_assert(__builtin_offsetof(Extended, floor_y) == 84, "Extended::floor_y");
 static_assert(__builtin_offsetof(Extended, keep) == 88, "Extended::keep");
-static_assert(__builtin_offsetof(Extended, reserved) == 92, "Extended::reserved");
+static_assert(__builtin_offsetof(Extended, velocity_limit) == 92, "Extended::velocity_limit");
 static_assert(__builtin_offsetof(Extended, circles) == 96, "Extended::circles");
 #endif
 

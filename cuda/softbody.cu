@@ -28,8 +28,8 @@
 //   extended_kernel  the extended step (shear, bend, tearing, wind, obstacles): one
 //                    step per launch, one thread per point; exact arithmetic only.
 //
-// Divergence: a kernel that produces a non-finite coordinate for a point it owns
-// records it in `status` (see each kernel); later work of the batch then writes
+// Divergence: a kernel that produces a non-finite coordinate or velocity for a point it
+// owns (step_finite) records it in `status` (see each kernel); later work of the batch then writes
 // nothing, so the buffers holding the state before the failed step stay intact.
 
 #ifndef SOFTBODY_FAST
@@ -66,10 +66,15 @@ __device__ __forceinline__ float uniform_pm1(unsigned long long base, int index,
     return (float)(unsigned int)(z >> 40) * 5.9604644775390625e-8f * 2.0f - 1.0f;
 }
 
-__device__ __forceinline__ bool finite2(float2 v) {
-    // A bit test rather than isfinite(): correct under any fast-math setting.
-    const unsigned int exp = 0x7f800000u;
-    return ((__float_as_uint(v.x) & exp) != exp) && ((__float_as_uint(v.y) & exp) != exp);
+// True when the step from m (finite) to n keeps every coordinate and the velocity
+// (n - m) / dt finite: |n - m| < limit (Phys::velocity_limit, the least difference whose
+// velocity overflows float32), which a non-finite n fails too. The magnitudes are
+// compared as bit patterns (NaN's lie above infinity's), correct under any fast-math
+// setting.
+__device__ __forceinline__ bool step_finite(float2 n, float2 m, float limit) {
+    const unsigned int lim = __float_as_uint(limit);
+    return ((__float_as_uint(n.x - m.x) & 0x7fffffffu) < lim) &
+           ((__float_as_uint(n.y - m.y) & 0x7fffffffu) < lim);
 }
 
 // --- the contract's arithmetic (rust/step.rs, term for term) --------------------------------
@@ -180,9 +185,8 @@ __device__ __forceinline__ bool earlier_op_diverged(const int* status, int op) {
 // pinned or pushed points) run fused_general, which tests everything.
 //
 // Divergence: status[0] = op + 1 of a diverging launch, status[1 + t] = 1 for its step
-// t. fused_general flags the step of a non-finite point exactly; fused_steady tests the
-// last level only and flags the launch's last step: a non-finite position stays
-// non-finite in every later step (p + anything is), and the host replays the steps
+// t. fused_general flags the step of a diverging point exactly; fused_steady tests every
+// level's owned points but flags the launch's last step, and the host replays the steps
 // before the flagged one one at a time, so it still finds the exact step.
 template <int K, int P>
 struct FusedRing {
@@ -271,11 +275,12 @@ __device__ __forceinline__ void fused_steady(const Phys& Ph, FusedRing<K, P>& s,
             pull(below, dn, m, e);
             const float2 n = advance(m, d, e);
             s.carried[t][j] = below;
+            const bool owned = ((a.owned >> j) & 1u) && r >= a.R0 && r < a.R1;
+            if (owned && !step_finite(n, m, Ph.velocity_limit)) hit = true;
             if (t < K) {
                 s.row[t < K ? t : 0][Q0][j] = n;
             } else if ((a.owned >> j) & 1u) {
                 const int gi = r * cols + a.x0 + j;
-                hit = hit || !finite2(n);
                 if (!bad) {
                     a.out_cur[gi] = n;
                     if (K > 1) a.out_prev[gi] = m;
@@ -353,7 +358,8 @@ __device__ __forceinline__ void fused_general(const Phys& Ph, FusedRing<K, P>& s
                     e.y = __fmaf_rn(Ph.gain, f.y, e.y);
                 }
                 out[j] = (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
-                if (((a.owned >> j) & 1u) && r >= a.R0 && r < a.R1 && !finite2(out[j])) {
+                if (((a.owned >> j) & 1u) && r >= a.R0 && r < a.R1 &&
+                    !step_finite(out[j], m, Ph.velocity_limit)) {
                     a.status[0] = a.op + 1;
                     a.status[1 + (t - 1)] = 1;
                     bad = true;
@@ -528,7 +534,7 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
         e.y = __fmaf_rn(Ph.gain, f.y, e.y);
     }
     const float2 n = (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
-    if (!finite2(n)) {
+    if (!step_finite(n, m, Ph.velocity_limit)) {
         status[0] = op + 1;
         status[1] = 1;
         return;  // the step is not committed: nothing it wrote is read
@@ -696,7 +702,7 @@ __global__ void __launch_bounds__(NT)
                     const int gi = (y0 + s / W) * cols + (x0 + s % W);
                     np[e] = shared_step<EXT>(Ph, c, sp, base, tile, s, W, gi, f, p[e], q[e]);
                 }
-                if ((f & E_INTERIOR) && !finite2(np[e])) bad = true;
+                if ((f & E_INTERIOR) && !step_finite(np[e], p[e], Ph.velocity_limit)) bad = true;
             }
             if (bad) {
                 status[0] = 1;
@@ -849,7 +855,7 @@ __global__ void SOFTBODY_CLUSTER_DIMS(CB) __launch_bounds__(NT)
                     const int gi = r0 * cols + s;
                     n = shared_step<EXT>(Ph, c, sp, base, now, li, cols, gi, f, m, q[e]);
                 }
-                if (!finite2(n)) bad = true;
+                if (!step_finite(n, m, Ph.velocity_limit)) bad = true;
                 q[e] = m;
                 p[e] = n;
                 next[li] = n;
@@ -974,7 +980,7 @@ __device__ __forceinline__ unsigned char tears(const Extended& X, const float2* 
 // bits, writes out and broken_out (when tearing). A pinned point keeps cur; a pushed one
 // adds its force last (rust/extended/band.rs band(): the same bits as computing it plainly
 // and overwriting). Launch `op` of a batch: it writes nothing once an earlier launch of
-// the batch diverged; a non-finite new position sets status[0] = op + 1 (the host then
+// the batch diverged; a non-finite new position or velocity sets status[0] = op + 1 (the host then
 // does not commit this step, exactly like the CPU).
 template <bool EXT, bool VEL>
 __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
@@ -1042,7 +1048,7 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
     float2 n = advance(p, d, e);
     if (X.features & TERM_OBSTACLES) n = contact(X, p, n);
     if (flags & SPECIAL_PINNED) n = p;
-    if (!finite2(n)) status[0] = op + 1;
+    if (!step_finite(n, p, X.velocity_limit)) status[0] = op + 1;
     out[i] = n;
     if (tear) broken_out[i] = tears(X, cur, broken, r, c, i, p, shear, bend);
 }

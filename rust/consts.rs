@@ -31,6 +31,9 @@ pub struct StepConsts {
     pub gravity_step: f32,
     /// external_magnitude * dt^2 / (2 m), m: scale of the random displacement.
     pub external_gain: f32,
+    /// The least |p_t - p_{t-1}| (m) whose velocity (p_t - p_{t-1}) / dt overflows
+    /// float32: a step that moves a coordinate this far diverges, like a non-finite one.
+    pub velocity_limit: f32,
     pub seed: u64,
 }
 
@@ -52,12 +55,13 @@ impl StepConsts {
                 0.0
             },
             external_gain: (external_magnitude * gain) as f32,
+            velocity_limit: velocity_limit(p.dt as f32),
             seed: p.seed,
         }
     }
 
     /// The named float32 values, in a fixed order (for the Python side).
-    pub fn named(&self) -> [(&'static str, f32); 8] {
+    pub fn named(&self) -> [(&'static str, f32); 9] {
         [
             ("dt", self.dt),
             ("gain", self.gain),
@@ -67,7 +71,26 @@ impl StepConsts {
             ("neg_damp_gain", self.neg_damp_gain),
             ("gravity_step", self.gravity_step),
             ("external_gain", self.external_gain),
+            ("velocity_limit", self.velocity_limit),
         ]
+    }
+}
+
+/// The smallest float32 d with d / dt = infinity in float32 (correctly rounded): d / dt
+/// rounds to infinity exactly when d / dt >= 2^128 - 2^103 (halfway between the largest
+/// float32 and 2^128), so the limit is that bound times dt (exact in float64), rounded
+/// up to a float32; infinity when no finite d gets there (dt >= 1).
+pub fn velocity_limit(dt: f32) -> f32 {
+    let overflow = (2f64.powi(25) - 1.0) * 2f64.powi(103);
+    let bound = overflow * f64::from(dt);
+    if bound > f64::from(f32::MAX) {
+        return f32::INFINITY;
+    }
+    let t = bound as f32;
+    if f64::from(t) < bound {
+        t.next_up()
+    } else {
+        t
     }
 }
 

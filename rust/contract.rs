@@ -319,6 +319,9 @@ contract_struct!(
         neg_damp_gain: f32,
         /// -spring_coeff * rest_length * gain
         neg_spring_gain_rest: f32,
+        /// the least |n - m| whose velocity (n - m) / dt overflows float32
+        velocity_limit: f32,
+        reserved: i32,
     }
 );
 
@@ -384,7 +387,8 @@ contract_struct!(
         floor_y: f32,
         /// 1 - friction
         keep: f32,
-        reserved: i32,
+        /// the least |n - m| whose velocity (n - m) / dt overflows float32
+        velocity_limit: f32,
         /// x, y, radius, radius^2
         circles: [[f32; 4]; MAX_CIRCLES],
     }
@@ -403,6 +407,8 @@ impl Phys {
             rest_length: k.rest_length,
             neg_damp_gain: k.neg_damp_gain,
             neg_spring_gain_rest: k.neg_spring_gain_rest,
+            velocity_limit: k.velocity_limit,
+            reserved: 0,
         }
     }
 }
@@ -452,7 +458,7 @@ impl Extended {
             drift_y: e.drift_y,
             floor_y: e.floor,
             keep: e.keep,
-            reserved: 0,
+            velocity_limit: k.velocity_limit,
             circles,
         }
     }

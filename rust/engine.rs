@@ -331,8 +331,8 @@ impl Engine {
     }
 
     /// Runs up to `n` steps; returns how many completed. Fewer than `n` means the next
-    /// step would have produced a non-finite position: it was not committed, and the
-    /// state is the one before it.
+    /// step would have produced a non-finite position or velocity: it was not committed,
+    /// and the state is the one before it.
     pub fn step(&mut self, n: u64, controls: StepControls) -> u64 {
         let grid = &mut self.grid;
         if grid.bands().len() > 1 {

@@ -157,8 +157,13 @@ pub fn user_force(k: &StepConsts, (fx, fy): (f32, f32), e: (f32, f32)) -> (f32, 
     (fma(k.gain, fx, e.0), fma(k.gain, fy, e.1))
 }
 
-/// True when every value is finite (a branch-free fold, so it vectorises).
+/// True when a step from `cur` to `new` kept every coordinate finite and every velocity
+/// `(new - cur) / dt` finite: |new - cur| < `limit` (StepConsts::velocity_limit) for each,
+/// which a non-finite new value fails too (`cur` is finite). A branch-free fold, so it
+/// vectorises.
 #[inline(always)]
-pub fn all_finite(values: &[f32]) -> bool {
-    values.iter().fold(true, |ok, v| ok & v.is_finite())
+pub fn step_is_finite(new: &[f32], cur: &[f32], limit: f32) -> bool {
+    new.iter()
+        .zip(cur)
+        .fold(true, |ok, (n, c)| ok & ((n - c).abs() < limit))
 }

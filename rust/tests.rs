@@ -39,7 +39,8 @@ fn bits(points: &[Vec2]) -> Vec<(u32, u32)> {
         .collect()
 }
 
-/// The contract, point by point: (prev, cur) -> next, or None if a point is non-finite.
+/// The contract, point by point: (prev, cur) -> next, or None if a point or its velocity
+/// is non-finite.
 struct Reference {
     p: Params,
     prev: Vec<Vec2>,
@@ -92,7 +93,14 @@ impl Reference {
                 next[i] = Vec2::new(x, y);
             }
         }
-        if !next.iter().all(|q| q.is_finite()) {
+        // A diverging step: a non-finite position, or a velocity (p_t - p_{t-1}) / dt
+        // that overflows (by the division itself, not the engines' threshold).
+        let dt = self.p.dt as f32;
+        let finite = next.iter().zip(&self.cur).all(|(n, c)| {
+            let v = (*n - *c) / dt;
+            n.is_finite() && v.is_finite()
+        });
+        if !finite {
             return false;
         }
         self.prev = std::mem::replace(&mut self.cur, next);
@@ -608,4 +616,76 @@ fn extra_constants_are_named_in_their_fields_order() {
     assert_eq!(named[0].0, "shear_gain");
     assert_eq!(named[11], ("keep", 0.75));
     assert_eq!(c.circles, vec![[1.0, -2.0, 3.0, 9.0]]);
+}
+
+#[test]
+fn the_velocity_limit_is_the_least_step_whose_velocity_overflows() {
+    for dt in [
+        1e-6f32,
+        1e-4,
+        0.003,
+        0.01,
+        0.0123,
+        0.5,
+        0.999_999_9,
+        1.0,
+        f32::MIN_POSITIVE,
+    ] {
+        let t = crate::consts::velocity_limit(dt);
+        if t.is_finite() {
+            assert!((t / dt).is_infinite(), "dt={dt}: {t} / dt is finite");
+            assert!(
+                (t.next_down() / dt).is_finite(),
+                "dt={dt}: below {t} overflows"
+            );
+        } else {
+            assert!(
+                (f32::MAX / dt).is_finite(),
+                "dt={dt}: a finite step overflows"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_step_whose_velocity_overflows_diverges() {
+    // One free point pushed by a force: its positions stay finite (below 1e34 m) while
+    // its velocity (p - p_prev) / dt passes float32's largest, 3.4e38 m/s, at dt = 1e-6 s.
+    let p = Params {
+        rows: 1,
+        cols: 1,
+        mass: 1e-20,
+        dt: 1e-6,
+        gravity: 0.0,
+        damping_coeff: 0.0,
+        ..Params::default()
+    };
+    let c = StepControls {
+        first_step: 0,
+        gravity_enabled: false,
+        external_magnitude: 0.0,
+    };
+    let force = (1e24f32, 0.0f32);
+    let mut e = Engine::new(p, Some(1), None).unwrap();
+    e.set_forces(&[0], &[Vec2::new(force.0, force.1)]).unwrap();
+    let start = e.positions().to_vec();
+    e.set_positions_pair(&start, &start).unwrap();
+    let mut reference = Reference::rest(p);
+    reference.forces[0] = Some(force);
+    let mut steps: u64 = 0;
+    while steps < 100 && reference.step(steps, c) {
+        steps += 1;
+    }
+    assert!(
+        (1..100).contains(&steps),
+        "the reference diverged at step {steps}"
+    );
+    assert_eq!(e.step(100, c), steps, "the engine diverged at another step");
+    assert_eq!(e.positions(), &reference.cur[..]);
+    assert!(e.positions().iter().all(|q| q.x.abs() < 1e34));
+    let v = e.velocities().unwrap();
+    assert!(
+        v.iter().all(|q| q.is_finite()),
+        "the kept state has infinite velocities"
+    );
 }

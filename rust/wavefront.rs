@@ -107,7 +107,7 @@ fn interleave(x: &[f32], y: &[f32], dst: &mut [Vec2]) {
 }
 
 /// Runs one band. Returns the first level (1-based step of the pass) at which a row the
-/// band owns holds a non-finite coordinate, or None when every level is finite.
+/// band owns holds a non-finite coordinate or velocity, or None when every level is finite.
 #[inline(always)]
 pub fn band<const EXT: bool, const VEL: bool>(
     inp: PassInput<'_>,
@@ -174,6 +174,7 @@ pub fn band<const EXT: bool, const VEL: bool>(
                 prev,
                 springs_up: carried.then_some(&level.springs[..]),
             };
+            let mid = src.row(r); // level t-1: where the step starts, for the check
             let s = r % 3;
             let (ox, oy) = (&mut level.x[s], &mut level.y[s]);
             let scratch = RowScratch {
@@ -191,7 +192,10 @@ pub fn band<const EXT: bool, const VEL: bool>(
             let (ox, oy) = (&level.x[s], &level.y[s]);
 
             if (r0..r1).contains(&r) {
-                if !(step::all_finite(ox) & step::all_finite(oy)) {
+                let limit = k.velocity_limit;
+                if !(step::step_is_finite(ox, mid.x, limit)
+                    & step::step_is_finite(oy, mid.y, limit))
+                {
                     first_bad = Some(first_bad.map_or(t, |b| b.min(t)));
                 }
                 let dst = (r - r0) * cols..(r - r0 + 1) * cols;

@@ -2,6 +2,7 @@ import signal
 
 import numpy as np
 import pytest
+import softbody
 from softbody.machine import available_cpus
 
 
@@ -37,3 +38,31 @@ def sigint_raises():
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, previous)
+
+
+def assert_diverges_alike(sims: dict, pre_steps: int, compare, inexact: tuple = ()) -> dict:
+    """After ``pre_steps``, every simulation diverges within one big step() call (not at
+    once), the exact ones at the same step as ``sims["cpu"]``, each keeping the state
+    from before it (``compare(cpu, others, when)`` checks the exact ones' bits); a
+    second call fails at the same step and moves nothing. Returns the failing steps."""
+    for sim in sims.values():
+        sim.step(pre_steps)
+    failed = {}
+    for label, sim in sims.items():
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(1000)
+        failed[label] = info.value.step
+        assert sim.step_count == info.value.step
+    assert failed["cpu"] > pre_steps + 2, failed  # diverged in the big call, not at once
+    exact = {k: v for k, v in failed.items() if k not in inexact}
+    assert set(exact.values()) == {failed["cpu"]}, failed
+    cpu = sims["cpu"]
+    compare(cpu, {k: s for k, s in sims.items() if k in exact and k != "cpu"}, "after divergence")
+    for label, sim in sims.items():
+        assert np.isfinite(sim.positions).all() and np.isfinite(sim.velocities).all(), label
+        before = sim.positions
+        with pytest.raises(softbody.SimulationDiverged) as info:
+            sim.step(5)
+        assert info.value.step == failed[label]
+        assert np.array_equal(bits(before), bits(sim.positions)), f"{label} moved"
+    return failed

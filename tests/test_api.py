@@ -234,6 +234,30 @@ def test_save_writes_exactly_the_path_given_and_load_checks_the_file(tmp_path):
         softbody.Simulation.load(tmp_path / "other.npz")
 
 
+def test_a_step_whose_velocity_overflows_is_a_divergence():
+    # Finite positions (below 1e34 m) whose velocity (p - p_prev) / dt passes float32's
+    # largest (3.4e38 m/s): one free point pushed hard, dt = 1e-6 s, no damping.
+    cfg = softbody.Config(
+        rows=1, cols=1, pin="none", mass=1e-20, dt=1e-6, gravity=0.0, damping_coeff=0.0
+    )
+    sim = softbody.Simulation(cfg)
+    sim.apply_force(0, 0, 1e24, 0.0)
+    sim.step(5)
+    x5 = sim.positions[0, 0, 0]
+    sim.step(1)
+    x6, v6 = sim.positions[0, 0, 0], sim.velocities[0, 0, 0]
+    # The next step, by the specification's formula in float32: finite, its velocity not.
+    gain = np.float32(dict(softbody._core.step_constants(cfg, False, 0.0))["gain"])
+    with np.errstate(over="ignore"):
+        x7 = x6 + ((x6 - x5) + gain * np.float32(1e24))
+        assert np.isfinite(x7) and np.isinf((x7 - x6) / np.float32(cfg.dt))
+    with pytest.raises(softbody.SimulationDiverged) as info:
+        sim.step(10)
+    assert info.value.step == 6 and sim.step_count == 6
+    assert sim.positions[0, 0, 0] == x6 and sim.velocities[0, 0, 0] == v6
+    assert np.isfinite(sim.velocities).all()
+
+
 def test_divergence_leaves_exactly_the_last_committed_state():
     cfg = softbody.Config(rows=6, cols=6, spring_coeff=1e9, dt=1.0, pin="none")
     pos = softbody.Simulation(cfg).positions

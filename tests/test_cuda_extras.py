@@ -17,6 +17,7 @@ import types
 import numpy as np
 import pytest
 import softbody
+from conftest import assert_diverges_alike
 from reference import Reference
 from softbody import _core, contract
 from softbody.backends import cuda
@@ -216,27 +217,8 @@ def test_tearing_matches_step_by_step():
 @pytest.mark.parametrize("pre_steps", [0, 3])
 def test_divergence_is_reported_at_the_same_step(terms, pre_steps):
     cfg = config(terms, rows=24, cols=31, spring_coeff=2000.0, dt=0.1, external_magnitude=0.0)
-    cpu = softbody.Simulation(cfg)
-    gpus = cuda_engines(cfg)
-    sims = {"cpu": cpu, **gpus}
-    for sim in sims.values():
-        sim.step(pre_steps)
-    failed = {}
-    for label, sim in sims.items():
-        with pytest.raises(softbody.SimulationDiverged) as info:
-            sim.step(1000)
-        failed[label] = info.value.step
-        assert sim.step_count == info.value.step
-    assert failed["cpu"] > pre_steps + 2, failed  # diverged in the big call, not at once
-    assert set(failed.values()) == {failed["cpu"]}, failed
-    compare(cpu, gpus, "after divergence")
-    assert np.isfinite(cpu.positions).all()
-    for label, sim in sims.items():
-        before = sim.positions
-        with pytest.raises(softbody.SimulationDiverged) as info:
-            sim.step(5)
-        assert info.value.step == failed[label]
-        assert_same_bits(before, sim.positions, f"{label} after a second failure")
+    sims = {"cpu": softbody.Simulation(cfg), **cuda_engines(cfg)}
+    assert_diverges_alike(sims, pre_steps, compare)
 
 
 @pytest.mark.gpu

@@ -19,6 +19,7 @@ import time
 import numpy as np
 import pytest
 import softbody
+from conftest import assert_diverges_alike
 from reference import Reference
 from softbody.backends import cuda, cuda_loader
 
@@ -113,30 +114,31 @@ def test_parity_with_cpu_2000_steps(rows, cols, pin):
 @pytest.mark.parametrize("pre_steps", [0, 1, 3])
 def test_divergence_is_reported_at_the_same_step(rows, cols, pre_steps):
     cfg = softbody.Config(rows=rows, cols=cols, spring_coeff=2000.0, dt=0.1, seed=2)
-    cpu = softbody.Simulation(cfg, backend="cpu")
-    gpus = exact_engines(cfg)
-    fast = softbody.Simulation(cfg, backend="cuda-fast")
-    sims = {"cpu": cpu, **gpus, "fast": fast}
+    sims = {
+        "cpu": softbody.Simulation(cfg, backend="cpu"),
+        **exact_engines(cfg),
+        "fast": softbody.Simulation(cfg, backend="cuda-fast"),
+    }
+    assert_diverges_alike(sims, pre_steps, compare, inexact=("fast",))
+
+
+@pytest.mark.gpu
+@needs_cuda
+def test_a_velocity_overflow_is_a_divergence_at_the_same_step():
+    # One free point pushed by a force: its positions stay finite while its velocity
+    # (p - p_prev) / dt overflows float32 (3.4e38 m/s) at dt = 1e-6 s, in step 6.
+    cfg = softbody.Config(
+        rows=1, cols=1, pin="none", mass=1e-20, dt=1e-6, gravity=0.0, damping_coeff=0.0
+    )
+    sims = {"cpu": softbody.Simulation(cfg), **exact_engines(cfg)}
     for sim in sims.values():
-        sim.step(pre_steps)
-    failed = {}
-    for label, sim in sims.items():
+        sim.apply_force(0, 0, 1e24, 0.0)
         with pytest.raises(softbody.SimulationDiverged) as info:
-            sim.step(1000)
-        failed[label] = info.value.step
-        assert sim.step_count == info.value.step
-    assert failed["cpu"] > pre_steps + 2, failed  # diverged in the big call, not at once
-    parity = {k: v for k, v in failed.items() if k != "fast"}
-    assert set(parity.values()) == {failed["cpu"]}, failed
-    compare(cpu, gpus, "after divergence")
-    assert np.isfinite(fast.positions).all()
-    # The state was kept: the same step fails again, and nothing moved.
-    for label, sim in sims.items():
-        before = sim.positions
-        with pytest.raises(softbody.SimulationDiverged) as info:
-            sim.step(5)
-        assert info.value.step == failed[label]
-        assert_same_bits(before, sim.positions, f"{label} after a second failure")
+            sim.step(100)
+        assert info.value.step == 6
+        assert np.isfinite(sim.velocities).all() and np.abs(sim.positions).max() < 1e34
+    cpu = sims.pop("cpu")
+    compare(cpu, sims, "after a velocity overflow")
 
 
 @pytest.mark.gpu

@@ -49,7 +49,7 @@ class BackendUnavailableError(SoftbodyError, RuntimeError):
 
 
 class SimulationDiverged(SoftbodyError, RuntimeError):
-    """A step produced a non-finite position; the state is kept from before it."""
+    """A step produced a non-finite position or velocity; the state is kept from before it."""
 
     def __init__(self, step: int, message: str) -> None:
         self.step = step

@@ -379,7 +379,7 @@ class Simulation:
         The engine runs whole chunks of steps without returning to Python; Ctrl-C is
         answered between chunks (within about ``CHUNK_SECONDS``) with KeyboardInterrupt,
         ``step_count`` and the state then being those of the last completed step.
-        A non-finite position raises :class:`SimulationDiverged`, keeping the state
+        A non-finite position or velocity raises :class:`SimulationDiverged`, keeping the state
         from before the step that produced it.
         """
         if type(n) is not int or not 0 < n <= MAX_STEPS_PER_CALL:  # the common case first
@@ -590,7 +590,7 @@ class Simulation:
 
     def _divergence_message(self) -> str:
         return (
-            f"step {self._step_count} (counted from 0) produced a non-finite position; "
+            f"step {self._step_count} (counted from 0) produced a non-finite position or velocity; "
             f"the state is kept as it was after {self._step_count} steps. "
             f"{stability.divergence_advice(self._config)}."
         )

@@ -10,7 +10,7 @@ use super::{ExtInput, Features};
 
 /// One band of rows [r0, r1) of one step into `out` (its rows of the next positions)
 /// and `out_broken` (its rows of the next broken bits, when tearing); true when every
-/// new position is finite. Inlined into simd.rs's wrappers, so it is compiled with their
+/// new position and velocity is finite. Inlined into simd.rs's wrappers, so it is compiled with their
 /// target features (else every fused multiply-add is a libm call).
 #[inline(always)]
 pub fn band<const EXT: bool, const VEL: bool>(
@@ -79,6 +79,10 @@ fn band_with<
             tears_row::<SHEAR, BEND>(&inp, r, o);
         }
     }
-    out.iter()
-        .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+    // Every coordinate and velocity finite (step::step_is_finite, point by point).
+    let limit = inp.k.velocity_limit;
+    let cur = &inp.cur[base..base + out.len()];
+    out.iter().zip(cur).fold(true, |ok, (n, c)| {
+        ok & ((n.x - c.x).abs() < limit) & ((n.y - c.y).abs() < limit)
+    })
 }
