@@ -24,7 +24,8 @@
 //                    (at most one per multiprocessor), K steps per pass in shared
 //                    memory, a grid-wide barrier between passes.
 //   velocity_kernel  v = (cur - prev) / dt for reading, IEEE-rounded in both modes.
-//   set_control      writes the control block before a batch (one thread).
+//   set_control      writes the control block and resets the status words before a
+//                    batch (one thread).
 //   extended_kernel  the extended step (shear, bend, tearing, wind, obstacles): one
 //                    step per launch, one thread per point; exact arithmetic only.
 //
@@ -1041,9 +1042,16 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
     if (tear) broken_out[i] = tears(X, cur, broken, r, c, i, p, shear, bend);
 }
 
-// Writes the control block (one thread), so no host copy precedes a graph launch.
-__global__ void set_control(Control* ctrl, const Control value) {
-    if (threadIdx.x == 0 && blockIdx.x == 0) *ctrl = value;
+// Prepares a batch (one thread), so no host copy or memset precedes its launches:
+// writes the control block and clears `status_words` status words (status[1] starts at
+// `first_bad`: the one-launch kernels keep the minimum diverging step there) and
+// `barrier_words` words of the grid barrier.
+__global__ void set_control(Control* ctrl, const Control value, int* status, int status_words,
+                            int first_bad, unsigned int* barrier, int barrier_words) {
+    if (threadIdx.x != 0 || blockIdx.x != 0) return;
+    *ctrl = value;
+    for (int i = 0; i < status_words; ++i) status[i] = i == 1 ? first_bad : 0;
+    for (int i = 0; i < barrier_words; ++i) barrier[i] = 0u;
 }
 
 }  // namespace softbody

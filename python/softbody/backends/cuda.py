@@ -541,13 +541,35 @@ class CudaEngine:
             self._consts[key] = found
         return found
 
-    def _set_control(self, step0: int, consts: dict[str, float], perm: tuple[int, ...]) -> None:
+    def _set_control(
+        self,
+        step0: int,
+        consts: dict[str, float],
+        perm: tuple[int, ...],
+        *,
+        one_launch: bool = False,
+    ) -> None:
+        """One launch ahead of a batch: writes the control block and resets the status
+        words; for a resident launch (``one_launch``) also the first diverging step
+        (none yet) and the grid barrier. Stream order puts it before the batch."""
         value = np.zeros(1, dtype=CONTROL_DTYPE)
         value["step0"] = step0
         value["gravity_step"] = consts["gravity_step"]
         value["external_gain"] = consts["external_gain"]
         value["perm"] = perm
-        self._kernels["control"]((1, 1, 1), (1, 1, 1), (self._ctrl, value))
+        self._kernels["control"](
+            (1, 1, 1),
+            (1, 1, 1),
+            (
+                self._ctrl,
+                value,
+                self._status,
+                np.int32(STATUS_WORDS),
+                np.int32(_NO_STEP if one_launch else 0),
+                self._barrier,
+                np.int32(self._barrier.size if one_launch else 0),
+            ),
+        )
 
     def _read_status(self) -> np.ndarray:
         status = np.frombuffer(self._status_host, dtype=np.int32, count=STATUS_WORDS)
@@ -561,7 +583,6 @@ class CudaEngine:
         perm = (self._prev, self._cur, free[0], free[1])
         graph = self._graph(m, self._velocity_mode, k, ops, ext)
         self._set_control(step0, consts, perm)
-        self._status.fill(0)
         graph.launch(stream=self._stream)
         hit = first_divergence(ops, self._read_status())
         if hit is None:
@@ -639,10 +660,9 @@ class CudaEngine:
         rows, cols = self._shape[:2]
         free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
         a, b = (free[0], free[1]), (free[2], free[3])
-        self._set_control(step0, consts, (self._prev, self._cur, free[0], free[1]))
         cluster = isinstance(shape, cuda_loader.ClusterShape)
         try:
-            self._launch_resident(m, ext)
+            self._launch_resident(m, step0, consts, ext)
         except self._cp.cuda.driver.CUDADriverError:
             if not cluster or shape.blocks <= cuda_loader.PORTABLE_CLUSTER:
                 raise
@@ -681,17 +701,17 @@ class CudaEngine:
         self._prev, self._cur = a if last_pass % 2 == 0 else b
         return m
 
-    def _launch_resident(self, m: int, ext: bool) -> None:
+    def _launch_resident(self, m: int, step0: int, consts: dict, ext: bool) -> None:
         """One launch of the resident shape for m steps, from (prev, cur) into the free
         buffers: the cluster kernel writes the first free pair, the tiles ping-pong
-        between the first and the second; the status words are reset first."""
+        between the first and the second; after the launch that prepares it."""
         shape = self._resident
         assert shape is not None
         rows, cols = self._shape[:2]
         bufs = self._bufs
         free = [b for b in range(len(bufs)) if b not in (self._prev, self._cur)]
-        self._status.fill(0)
-        self._status[1:2].fill(_NO_STEP)
+        perm = (self._prev, self._cur, free[0], free[1])
+        self._set_control(step0, consts, perm, one_launch=True)
         inputs = (self._phys, bufs[self._prev], bufs[self._cur], bufs[free[0]], bufs[free[1]])
         if isinstance(shape, cuda_loader.ClusterShape):
             self._kernels[("resident", ext)](
@@ -700,7 +720,6 @@ class CudaEngine:
                 (*inputs, self._specials, self._ctrl, np.int64(m), self._status),
             )
             return
-        self._barrier.fill(0)
         self._kernels[("resident", ext)](
             (-(-cols // shape.tx) * -(-rows // shape.ty), 1, 1),
             (shape.threads, 1, 1),
@@ -876,16 +895,13 @@ class CudaEngine:
         was."""
         cp = self._cp
         consts = self._constants(True, 0.0)
-        free = [b for b in range(len(self._bufs)) if b not in (self._prev, self._cur)]
         start, end = cp.cuda.Event(), cp.cuda.Event()
         with self._device, self._stream:
-            self._set_control(0, consts, (self._prev, self._cur, free[0], free[1]))
-            self._launch_resident(1, False)
+            self._launch_resident(1, 0, consts, False)
             start.record(self._stream)
-            self._launch_resident(m, False)
+            self._launch_resident(m, 0, consts, False)
             end.record(self._stream)
             end.synchronize()
-            self._status.fill(0)
         return cp.cuda.get_elapsed_time(start, end) / 1e3  # ms
 
     def __repr__(self) -> str:
