@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import softbody
 from reference import Reference
-from softbody.backends import cuda, cuda_loader
+from softbody.backends import cuda, cuda_loader, cuda_lru, cuda_plan
 
 REASON = cuda.unavailable_reason()
 needs_cuda = pytest.mark.skipif(REASON is not None, reason=f"CUDA backend unavailable: {REASON}")
@@ -432,10 +432,41 @@ def test_resident_path_takes_grids_that_fit_the_card():
         assert not shape.fits(shape.blocks * (shape.threads * shape.per_thread + 1), 1)
 
 
+def test_the_path_follows_the_config_the_grid_and_the_card():
+    card = cuda_plan.Card(0, "a card", 132, cuda_loader.CLUSTER_CAPABILITY)
+    small, big = softbody.Config(rows=64, cols=64), softbody.Config(rows=1024, cols=1024)
+    path = cuda_plan.choose_path(small, "parity", None, card)
+    assert path.kind == "resident" and path.buffers == 6 and path.compile_mode == "parity"
+    assert list(path.candidates) == cuda_plan.resident_shapes(64, 64, 132, card.capability)
+    # (the depth of its graphs: the first step after set_state, or where it cannot go on)
+    assert path.graph_depth == cuda_loader.default_depth(64, 64, "parity")
+    explicit = cuda_plan.choose_path(small, "fast", 2, card)
+    assert (explicit.kind, explicit.graph_depth, explicit.candidates) == ("graphs", 2, ())
+    assert explicit.compile_mode == "fast" and explicit.buffers == 4
+    assert cuda_plan.choose_path(big, "parity", None, card).kind == "graphs"
+    extended = cuda_plan.choose_path(small.replace(shear_coeff=1.0), "fast", None, card)
+    assert extended.kind == "extended" and extended.compile_mode == cuda_loader.EXTENDED_MODE
+    assert extended.kernel_names == cuda_loader.extended_kernel_names()
+    assert extended.buffers == 3
+
+
+def test_the_cache_drops_the_least_recently_used_entry():
+    cache: cuda_lru.LRU[str, int] = cuda_lru.LRU(2)
+    cache.put("a", 1)
+    cache.put("b", 2)
+    assert cache.get("a") == 1  # "b" is now the oldest
+    cache.put("c", 3)
+    assert "b" not in cache and len(cache) == 2
+    assert cache.get_or_make("d", lambda: 4) == 4 and "a" not in cache
+    assert cache.get_or_make("d", lambda: 5) == 4
+    cache.clear()
+    assert len(cache) == 0 and cache.get("d") is None
+
+
 def _one_shape(monkeypatch, shape) -> None:
     """Every engine made after this runs small grids with ``shape`` (the kernel tables
     stay, so the compiled module is the same)."""
-    monkeypatch.setattr(cuda, "resident_shapes", lambda *args, **kwargs: [shape])
+    monkeypatch.setattr(cuda_plan, "resident_shapes", lambda *args, **kwargs: [shape])
 
 
 RESIDENT_VARIANTS = [*cuda_loader.CLUSTER_SHAPES, *cuda_loader.RESIDENT_SHAPES]
@@ -454,7 +485,7 @@ def test_every_resident_shape_matches_the_cpu(monkeypatch, shape):
     cfg = softbody.Config(rows=rows, cols=cols, pin="top", external_magnitude=0.003, seed=5)
     cpu = softbody.Simulation(cfg, backend="cpu")
     gpu = softbody.Simulation(cfg, backend="cuda")
-    assert gpu.engine.resident and gpu.engine._resident == shape
+    assert gpu.engine.resident and gpu.engine.resident_shape == shape
     for sim in (cpu, gpu):
         sim.step(333)
         sim.apply_force(rows - 2, cols // 2, 0.04, 0.02)
@@ -500,14 +531,14 @@ def test_engines_name_the_kernel_that_runs():
     assert resident.kernel == "resident"
     # Where a cluster and tiles both fit (and the card takes the cluster's size), the
     # engine timed both and took the faster.
-    capability = int(resident._device.compute_capability)
-    candidates = cuda.resident_shapes(40, 40, resident._multiprocessors, capability)
-    assert resident._resident in candidates
+    card = resident.card
+    candidates = cuda.resident_shapes(40, 40, card.multiprocessors, card.capability)
+    assert resident.resident_shape in candidates
     times = resident.resident_times
     assert len(times) in (0, 2) and set(times) <= set(candidates)
     if times:
-        assert resident._resident == min(times, key=times.__getitem__)
-    cluster = isinstance(resident._resident, cuda_loader.ClusterShape)
+        assert resident.resident_shape == min(times, key=times.__getitem__)
+    cluster = isinstance(resident.resident_shape, cuda_loader.ClusterShape)
     assert ("one cluster of" in repr(resident)) == cluster
     per_mass = softbody.Simulation(cfg, backend="cuda", steps_per_pass=1)
     assert per_mass.engine.kernel == "per-mass" and "one thread per mass" in repr(per_mass.engine)

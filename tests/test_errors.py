@@ -179,7 +179,7 @@ def test_a_divergence_says_which_term_to_change_and_which_way():
 
 
 # Files other engineers own raise their own errors; see their issues.
-_NOT_CHECKED_HERE = ("viewer", "bench", "backends/cuda.py", "backends/cuda_loader.py")
+_NOT_CHECKED_HERE = ("viewer", "bench", "backends/cuda")  # the CUDA backend's modules
 _BUILTIN_ERRORS = {
     "ValueError",
     "RuntimeError",

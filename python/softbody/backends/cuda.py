@@ -39,31 +39,54 @@ reference (tests/test_cuda_parity.py).
 from __future__ import annotations
 
 import functools
-from collections import OrderedDict
-from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _core, contract
 from ..config import Config
 from ..errors import ConfigError, StateError
-from . import cuda_loader
+from . import cuda_loader, cuda_plan
+from .cuda_lru import LRU
+from .cuda_plan import (
+    CHUNK_STEPS,
+    NO_STEP,
+    RESIDENT_CHUNK,
+    STATUS_WORDS,
+    Card,
+    Op,
+    ResidentKind,
+    first_divergence,
+    graph_steps,
+    plan_ops,
+    resident_shapes,
+)
+
+__all__ = [
+    "CHUNK_STEPS",
+    "CONTROL_DTYPE",
+    "EXTENDED_DTYPE",
+    "PHYS_DTYPE",
+    "RESIDENT_CHUNK",
+    "SPECIALS_DTYPE",
+    "STATUS_WORDS",
+    "Card",
+    "CudaEngine",
+    "Op",
+    "first_divergence",
+    "graph_steps",
+    "plan_ops",
+    "possible_broken_bits",
+    "resident_shapes",
+    "unavailable_reason",
+]
 
 INSTALL_HINT = "pip install 'softbody[cuda]' (CUDA 12 drivers) or 'softbody[cuda13]' (CUDA 13)"
-#: Most steps one captured graph holds; the host reads the status word once per graph.
-CHUNK_STEPS = 1024
 #: CU_FUNC_ATTRIBUTE_NON_PORTABLE_CLUSTER_SIZE_ALLOWED: a kernel may launch clusters
 #: larger than cuda_loader.PORTABLE_CLUSTER.
 NON_PORTABLE_CLUSTER_ATTRIBUTE = 14
-#: Most steps one resident launch runs (the host checks for divergence in between).
-RESIDENT_CHUNK = 1 << 16
 #: Captured graphs kept per engine (least recently used dropped first): room for every
 #: length of graph_steps in each of the four variants.
 GRAPH_CACHE_SIZE = 48
-#: Status words: graphs: [0] = op+1 of the op that diverged, [1 + t] = its step t;
-#: resident: [0] = diverged, [1] = first diverging step, [2] = barrier timed out.
-STATUS_WORDS = 1 + max(cuda_loader.STEPS_PER_PASS)
-_NO_STEP = np.iinfo(np.int32).max
 #: The index of the special list's unused entries (after every point: it stays sorted).
 _NO_POINT = np.iinfo(np.int32).max
 
@@ -96,91 +119,6 @@ def unavailable_reason() -> str | None:
     except Exception as exc:
         return f"NVRTC (CUDA's run-time compiler) did not load ({exc}); reinstall CuPy"
     return None
-
-
-# --- the plan of a batch of steps (pure Python, no GPU) ---------------------------------
-@dataclass(frozen=True)
-class Op:
-    """One launch: a step ("vstep" reads the velocity buffer) or K fused steps.
-
-    Buffers are logical slots 0-3 of the batch (the state starts in 0, 1); the control
-    block maps them to buffers.
-    """
-
-    kind: str
-    steps: int
-    offset: int  # steps before this op within its batch
-    prev: int
-    cur: int
-    out_prev: int  # the slot of the new previous positions (== cur for one step)
-    out_cur: int
-
-
-@functools.lru_cache(maxsize=64)
-def graph_steps(remaining: int) -> int:
-    """Steps of the next graph: the largest power of two not above ``remaining`` or
-    ``CHUNK_STEPS``. Graph lengths then never depend on how a call was cut up."""
-    return 1 << (min(remaining, CHUNK_STEPS).bit_length() - 1)
-
-
-def plan_ops(
-    n: int, velocity_first: bool, steps_per_pass: int
-) -> tuple[tuple[Op, ...], tuple[int, int]]:
-    """The ops of n steps from slots (0, 1); returns them and the final (prev, cur)."""
-    ops: list[Op] = []
-    prev, cur = 0, 1
-    done = 0
-    while done < n:
-        free = sorted({0, 1, 2, 3} - {prev, cur})
-        vel = velocity_first and done == 0
-        k = 1 if vel else min(steps_per_pass, n - done)
-        k = max(s for s in cuda_loader.STEPS_PER_PASS if s <= k)
-        if k == 1:
-            ops.append(Op("vstep" if vel else "step", 1, done, prev, cur, cur, free[0]))
-            prev, cur = cur, free[0]
-        else:
-            ops.append(Op("fused", k, done, prev, cur, free[0], free[1]))
-            prev, cur = free[0], free[1]
-        done += k
-    return tuple(ops), (prev, cur)
-
-
-def first_divergence(ops: tuple[Op, ...], status: np.ndarray) -> tuple[int, int] | None:
-    """(op index, inner step) of the first non-finite step named by ``status``, or None."""
-    if int(status[0]) == 0:
-        return None
-    j = int(status[0]) - 1
-    if not 0 <= j < len(ops):
-        raise RuntimeError(f"CUDA status word names op {j} of {len(ops)}")
-    hits = np.flatnonzero(status[1 : 1 + ops[j].steps])
-    return j, int(hits[0]) if hits.size else 0
-
-
-ResidentKind = cuda_loader.ResidentShape | cuda_loader.ClusterShape
-
-
-def resident_shapes(
-    rows: int,
-    cols: int,
-    multiprocessors: int,
-    capability: int = 0,
-    max_cluster: int = 1 << 30,
-) -> list[ResidentKind]:
-    """The one-launch shapes a grid may run with: the first cluster shape of at most
-    ``max_cluster`` blocks that holds it (where the card has clusters), and the first
-    resident tile that covers it with at most one block per SM. Empty for big grids."""
-    out: list[ResidentKind] = []
-    if capability >= cuda_loader.CLUSTER_CAPABILITY:
-        fit = [
-            c for c in cuda_loader.CLUSTER_SHAPES if c.blocks <= max_cluster and c.fits(rows, cols)
-        ]
-        out += fit[:1]
-    tiles = [
-        t
-        for t in cuda_loader.RESIDENT_SHAPES
-        if -(-rows // t.ty) * -(-cols // t.tx) <= multiprocessors
-    ]
-    return out + tiles[:1]
 
 
 #: Seconds per step of each one-launch shape a (device, grid, mode) could take, where it
@@ -216,9 +154,6 @@ class CudaEngine:
         self._cp = cupy
         self._cfg = cfg
         self._mode = mode
-        # Any term beyond the specification: the extended step (its own kernel, one step
-        # per launch, exact arithmetic in both modes); nothing below changes otherwise.
-        self._extended = cfg.has_extras
         self._tear = cfg.tear_strain is not None
         self._shape = (cfg.rows, cfg.cols, 2)
         self._points = cfg.rows * cfg.cols
@@ -227,29 +162,28 @@ class CudaEngine:
         name = props["name"]
         self._device_name = name.decode() if isinstance(name, bytes) else str(name)
         self._multiprocessors = int(props["multiProcessorCount"])
-        candidates = (
-            []
-            if steps_per_pass is not None or self._extended
-            else resident_shapes(
-                cfg.rows,
-                cfg.cols,
-                self._multiprocessors,
-                int(self._device.compute_capability),
-            )
+        self._card = Card(
+            self._device.id,
+            self._device_name,
+            self._multiprocessors,
+            int(self._device.compute_capability),
         )
+        path = cuda_plan.choose_path(cfg, mode, steps_per_pass, self._card)
+        self._extended = path.kind == "extended"
+        candidates = list(path.candidates)
         shape = candidates[0] if candidates else None
         self._resident: ResidentKind | None = shape
         #: Seconds per step the candidate one-launch shapes took (empty: not timed).
         self.resident_times: dict[ResidentKind, float] = {}
-        self._graph_depth = steps_per_pass or cuda_loader.default_depth(cfg.rows, cfg.cols, mode)
+        self._graph_depth = path.graph_depth
         self._steps_per_pass = (
             1 if self._extended else shape.depth if shape is not None else self._graph_depth
         )
-        self._graphs: OrderedDict[tuple, object] = OrderedDict()
+        self._graphs: LRU[tuple, object] = LRU(GRAPH_CACHE_SIZE)
         self.graph_captures = 0  # how many graphs this engine has captured (for benchmarks)
-        self._consts: dict[tuple[bool, float], dict[str, float]] = {}
+        self._consts: LRU[tuple[bool, float], dict[str, float]] = LRU(64)
         self._phys = np.frombuffer(_core.phys_struct(cfg), dtype=PHYS_DTYPE).copy()
-        self._ext_structs: dict[tuple[bool, float], np.ndarray] = {}
+        self._ext_structs: LRU[tuple[bool, float], np.ndarray] = LRU(64)
         with self._device:
             self._kernels = (
                 self._load_extended_kernels() if self._extended else self._load_kernels()
@@ -258,7 +192,7 @@ class CudaEngine:
             with self._stream:
                 # Six buffers let a resident run keep its input while it ping-pongs; the
                 # extended step rotates three (prev, cur, out).
-                count = 6 if shape is not None else 3 if self._extended else 4
+                count = path.buffers
                 self._bufs = [cupy.empty(self._shape, dtype=cupy.float32) for _ in range(count)]
                 self._buf_table = cupy.asarray(
                     np.array([b.data.ptr for b in self._bufs], dtype=np.uint64)
@@ -320,6 +254,16 @@ class CudaEngine:
     def resident(self) -> bool:
         """True when step(n) runs all its steps in one launch (small grids)."""
         return self._resident is not None
+
+    @property
+    def resident_shape(self) -> ResidentKind | None:
+        """The cluster or tile shape of the one-launch path, None off it."""
+        return self._resident
+
+    @property
+    def card(self) -> Card:
+        """The device as the plan sees it."""
+        return self._card
 
     @property
     def kernel(self) -> str:
@@ -532,14 +476,9 @@ class CudaEngine:
 
     def _constants(self, gravity: bool, ext: float) -> dict[str, float]:
         """The step's float32 constants, from the native module (the one place)."""
-        key = (gravity, ext)
-        found = self._consts.get(key)
-        if found is None:
-            found = dict(_core.step_constants(self._cfg, gravity, ext))
-            if len(self._consts) > 64:
-                self._consts.clear()
-            self._consts[key] = found
-        return found
+        return self._consts.get_or_make(
+            (gravity, ext), lambda: dict(_core.step_constants(self._cfg, gravity, ext))
+        )
 
     def _set_control(
         self,
@@ -565,7 +504,7 @@ class CudaEngine:
                 value,
                 self._status,
                 np.int32(STATUS_WORDS),
-                np.int32(_NO_STEP if one_launch else 0),
+                np.int32(NO_STEP if one_launch else 0),
                 self._barrier,
                 np.int32(self._barrier.size if one_launch else 0),
             ),
@@ -603,7 +542,6 @@ class CudaEngine:
         key = (m, velocity, k, ext, self._spec_version)
         graph = self._graphs.get(key)
         if graph is not None:
-            self._graphs.move_to_end(key)
             return graph
         rows, cols = self._shape[:2]
         stream = self._stream
@@ -648,10 +586,7 @@ class CudaEngine:
             raise
         graph = stream.end_capture()
         self.graph_captures += 1
-        self._graphs[key] = graph
-        while len(self._graphs) > GRAPH_CACHE_SIZE:
-            self._graphs.popitem(last=False)
-        return graph
+        return self._graphs.put(key, graph)
 
     def _advance_resident(self, m: int, step0: int, consts: dict, ext: bool) -> int:
         """m steps in one launch; on divergence replay up to the diverging step."""
@@ -668,7 +603,7 @@ class CudaEngine:
                 raise
             # The card cannot schedule the cluster (nothing ran): a portable shape.
             self._take_resident(
-                resident_shapes(
+                cuda_plan.resident_shapes(
                     rows,
                     cols,
                     self._multiprocessors,
@@ -795,15 +730,12 @@ class CudaEngine:
 
     def _extended_struct(self, gravity: bool, external: float) -> np.ndarray:
         """The Extended struct of these controls (cached per gravity switch and scale)."""
-        key = (gravity, external)
-        found = self._ext_structs.get(key)
-        if found is None:
-            raw = _core.extended_struct(self._cfg, gravity, external)
-            found = np.frombuffer(raw, dtype=EXTENDED_DTYPE).copy()
-            if len(self._ext_structs) > 64:
-                self._ext_structs.clear()
-            self._ext_structs[key] = found
-        return found
+        return self._ext_structs.get_or_make(
+            (gravity, external),
+            lambda: np.frombuffer(
+                _core.extended_struct(self._cfg, gravity, external), dtype=EXTENDED_DTYPE
+            ).copy(),
+        )
 
     def _load_extended_kernels(self) -> dict:
         """The extended step's module: always compiled exact (EXTENDED_MODE)."""
