@@ -1,5 +1,6 @@
 """Type stubs of the native CPU engine (rust/python.rs)."""
 
+import os
 from typing import Protocol, final
 
 import numpy as np
@@ -61,6 +62,12 @@ __all__ = [
     "source_hash",
     "step_constants",
     "extra_constants",
+    "contract",
+    "cuda_contract_header",
+    "hash_checkout",
+    "possible_broken_bits",
+    "phys_struct",
+    "extended_struct",
 ]
 
 __version__: str
@@ -127,3 +134,13 @@ def step_constants(
 def extra_constants(
     config: _ExtendedParams, gravity_enabled: bool
 ) -> tuple[list[tuple[str, float]], list[list[float]]]: ...
+def contract() -> dict[str, dict]: ...
+def cuda_contract_header() -> str: ...
+def hash_checkout(root: str | os.PathLike[str]) -> str: ...
+def possible_broken_bits(
+    rows: int, cols: int, shear: bool, bend: bool
+) -> npt.NDArray[np.uint8]: ...
+def phys_struct(config: _Params) -> bytes: ...
+def extended_struct(
+    config: _ExtendedParams, gravity_enabled: bool, external_magnitude: float
+) -> bytes: ...
