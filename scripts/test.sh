@@ -22,7 +22,8 @@ python -m mypy.stubtest softbody._core
 python -m mypy --follow-imports=silent python/softbody/simulation.py python/softbody/backends/__init__.py \
     python/softbody/backends/base.py python/softbody/backends/cpu.py python/softbody/stability.py \
     python/softbody/machine.py python/softbody/savefile.py python/softbody/config.py \
-    python/softbody/errors.py python/softbody/grid.py python/softbody/bench/
+    python/softbody/errors.py python/softbody/grid.py python/softbody/contract.py \
+    python/softbody/bench/
 
 echo "== cargo test"
 cargo test --release
