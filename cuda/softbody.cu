@@ -29,6 +29,10 @@
 //   extended_kernel  the extended step (shear, bend, tearing, wind, obstacles): one
 //                    step per launch, one thread per point; exact arithmetic only.
 //
+// Template flags: EXT, the random external force is on (its scale is not zero); VEL, the
+// step is the first after set_state and reads explicit velocities. The extended step's
+// terms (shear, bend, tearing, wind, obstacles) are TERM_* bits of Extended::features.
+//
 // Divergence: a kernel that produces a non-finite coordinate or velocity for a point it
 // owns (step_finite) records it in `status` (see each kernel); later work of the batch then writes
 // nothing, so the buffers holding the state before the failed step stay intact.
@@ -919,8 +923,9 @@ __device__ __forceinline__ float length2(float2 p, float2 q) {
 
 // rust/extended/point.rs spring(): the pull of the spring to point j (a torn one adds
 // fma(0, q-p, e)).
-__device__ __forceinline__ void ext_spring(const float2* __restrict__ cur, float2 p, float2& e,
-                                           int j, bool intact, float gain, float neg_gain_rest) {
+__device__ __forceinline__ void extended_spring(const float2* __restrict__ cur, float2 p, float2& e,
+                                                int j, bool intact, float gain,
+                                                float neg_gain_rest) {
     const float2 o = cur[j];
     const float s = intact ? family_scale(gain, neg_gain_rest, length2(p, o)) : 0.0f;
     pull(s, o, p, e);
@@ -1011,33 +1016,35 @@ __global__ void __launch_bounds__(SOFTBODY_EXTENDED_BLOCK)
 #define SOFTBODY_INTACT(j, bit) (!tear || (broken[(j)] & (bit)) == 0)
     const float sg = X.spring_gain;
     const float sgr = X.neg_spring_gain_rest;
-    if (c > 0) ext_spring(cur, p, e, i - 1, SOFTBODY_INTACT(i - 1, TORN_RIGHT), sg, sgr);
-    if (c + 1 < cols) ext_spring(cur, p, e, i + 1, SOFTBODY_INTACT(i, TORN_RIGHT), sg, sgr);
-    if (r > 0) ext_spring(cur, p, e, i - cols, SOFTBODY_INTACT(i - cols, TORN_DOWN), sg, sgr);
-    if (r + 1 < rows) ext_spring(cur, p, e, i + cols, SOFTBODY_INTACT(i, TORN_DOWN), sg, sgr);
+    if (c > 0) extended_spring(cur, p, e, i - 1, SOFTBODY_INTACT(i - 1, TORN_RIGHT), sg, sgr);
+    if (c + 1 < cols) extended_spring(cur, p, e, i + 1, SOFTBODY_INTACT(i, TORN_RIGHT), sg, sgr);
+    if (r > 0) extended_spring(cur, p, e, i - cols, SOFTBODY_INTACT(i - cols, TORN_DOWN), sg, sgr);
+    if (r + 1 < rows) extended_spring(cur, p, e, i + cols, SOFTBODY_INTACT(i, TORN_DOWN), sg, sgr);
     if (shear) {
         const float g = X.shear_gain;
         const float ngr = X.neg_shear_gain_rest;
         if (r > 0 && c > 0)
-            ext_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, TORN_DOWN_RIGHT), g,
-                       ngr);
+            extended_spring(cur, p, e, i - cols - 1, SOFTBODY_INTACT(i - cols - 1, TORN_DOWN_RIGHT),
+                            g, ngr);
         if (r > 0 && c + 1 < cols)
-            ext_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, TORN_DOWN_LEFT), g,
-                       ngr);
+            extended_spring(cur, p, e, i - cols + 1, SOFTBODY_INTACT(i - cols + 1, TORN_DOWN_LEFT),
+                            g, ngr);
         if (r + 1 < rows && c > 0)
-            ext_spring(cur, p, e, i + cols - 1, SOFTBODY_INTACT(i, TORN_DOWN_LEFT), g, ngr);
+            extended_spring(cur, p, e, i + cols - 1, SOFTBODY_INTACT(i, TORN_DOWN_LEFT), g, ngr);
         if (r + 1 < rows && c + 1 < cols)
-            ext_spring(cur, p, e, i + cols + 1, SOFTBODY_INTACT(i, TORN_DOWN_RIGHT), g, ngr);
+            extended_spring(cur, p, e, i + cols + 1, SOFTBODY_INTACT(i, TORN_DOWN_RIGHT), g, ngr);
     }
     if (bend) {
         const float g = X.bend_gain;
         const float ngr = X.neg_bend_gain_rest;
-        if (c > 1) ext_spring(cur, p, e, i - 2, SOFTBODY_INTACT(i - 2, TORN_RIGHT2), g, ngr);
-        if (c + 2 < cols) ext_spring(cur, p, e, i + 2, SOFTBODY_INTACT(i, TORN_RIGHT2), g, ngr);
+        if (c > 1) extended_spring(cur, p, e, i - 2, SOFTBODY_INTACT(i - 2, TORN_RIGHT2), g, ngr);
+        if (c + 2 < cols)
+            extended_spring(cur, p, e, i + 2, SOFTBODY_INTACT(i, TORN_RIGHT2), g, ngr);
         if (r > 1)
-            ext_spring(cur, p, e, i - 2 * cols, SOFTBODY_INTACT(i - 2 * cols, TORN_DOWN2), g, ngr);
+            extended_spring(cur, p, e, i - 2 * cols, SOFTBODY_INTACT(i - 2 * cols, TORN_DOWN2), g,
+                            ngr);
         if (r + 2 < rows)
-            ext_spring(cur, p, e, i + 2 * cols, SOFTBODY_INTACT(i, TORN_DOWN2), g, ngr);
+            extended_spring(cur, p, e, i + 2 * cols, SOFTBODY_INTACT(i, TORN_DOWN2), g, ngr);
     }
 #undef SOFTBODY_INTACT
     const unsigned char flags = sp.mask[i];

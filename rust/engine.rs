@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::alloc;
 use crate::consts::{ExtraConsts, StepConsts};
 use crate::error::CoreError;
-use crate::extended::{ExtInput, Features};
+use crate::extended::{ExtendedInput, Features};
 use crate::extras::Extras;
 use crate::params::Params;
 use crate::simd::Simd;
@@ -425,7 +425,7 @@ impl Grid {
         for done in 0..n {
             let st = &mut self.state;
             let velocity = st.vel.is_some();
-            let inp = ExtInput {
+            let inp = ExtendedInput {
                 k: &k,
                 x: &x,
                 f,

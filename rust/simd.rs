@@ -7,7 +7,7 @@
 
 use glam::Vec2;
 
-use crate::extended::{self, ExtInput};
+use crate::extended::{self, ExtendedInput};
 use crate::wavefront::{self, BandOut, PassInput, Scratch};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,7 +92,7 @@ impl Simd {
         self,
         ext: bool,
         vel: bool,
-        inp: ExtInput<'_>,
+        inp: ExtendedInput<'_>,
         rows: (usize, usize),
         out: &mut [Vec2],
         out_broken: &mut [u8],
@@ -107,7 +107,7 @@ impl Simd {
 
     fn extended_with<const EXT: bool, const VEL: bool>(
         self,
-        inp: ExtInput<'_>,
+        inp: ExtendedInput<'_>,
         (r0, r1): (usize, usize),
         out: &mut [Vec2],
         out_broken: &mut [u8],
@@ -126,7 +126,7 @@ impl Simd {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn extended_fma<const EXT: bool, const VEL: bool>(
-    inp: ExtInput<'_>,
+    inp: ExtendedInput<'_>,
     r0: usize,
     r1: usize,
     out: &mut [Vec2],

@@ -67,7 +67,8 @@ fn spring_from(k: &StepConsts, qx: f32, qy: f32, px: f32, py: f32, e: (f32, f32)
 }
 
 /// The displacement increment of damper, gravity and the random force, given this
-/// point's last displacement (dx, dy).
+/// point's last displacement (dx, dy). `EXT`: the random external force is on (the
+/// flag means that in every step function of both engines).
 #[inline(always)]
 pub fn body<const EXT: bool>(
     k: &StepConsts,

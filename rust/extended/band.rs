@@ -6,7 +6,7 @@ use glam::Vec2;
 
 use super::point::point;
 use super::row::{contact_row, row, tears_row};
-use super::{ExtInput, Features};
+use super::{ExtendedInput, Features};
 
 /// One band of rows [r0, r1) of one step into `out` (its rows of the next positions)
 /// and `out_broken` (its rows of the next broken bits, when tearing); true when every
@@ -14,7 +14,7 @@ use super::{ExtInput, Features};
 /// target features (else every fused multiply-add is a libm call).
 #[inline(always)]
 pub fn band<const EXT: bool, const VEL: bool>(
-    inp: ExtInput<'_>,
+    inp: ExtendedInput<'_>,
     r0: usize,
     r1: usize,
     out: &mut [Vec2],
@@ -33,7 +33,13 @@ pub fn band<const EXT: bool, const VEL: bool>(
     }
 }
 
-type BandArgs<'a, 'o> = (ExtInput<'a>, usize, usize, &'o mut [Vec2], &'o mut [u8]);
+type BandArgs<'a, 'o> = (
+    ExtendedInput<'a>,
+    usize,
+    usize,
+    &'o mut [Vec2],
+    &'o mut [u8],
+);
 
 #[inline(always)]
 fn band_with<
@@ -47,7 +53,7 @@ fn band_with<
 ) -> bool {
     let cols = inp.k.cols;
     let base = r0 * cols;
-    let plain = ExtInput {
+    let plain = ExtendedInput {
         f: Features {
             obstacles: false,
             ..inp.f

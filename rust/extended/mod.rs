@@ -66,7 +66,7 @@ pub struct Features {
 
 /// What one step reads.
 #[derive(Clone, Copy)]
-pub struct ExtInput<'a> {
+pub struct ExtendedInput<'a> {
     pub k: &'a StepConsts,
     pub x: &'a ExtraConsts,
     pub f: Features,
@@ -79,7 +79,7 @@ pub struct ExtInput<'a> {
     pub specials: &'a [Special],
 }
 
-impl ExtInput<'_> {
+impl ExtendedInput<'_> {
     /// Whether the spring `bit` that point i owns is broken (never without tearing).
     #[inline(always)]
     fn torn(&self, i: usize, bit: u8) -> bool {

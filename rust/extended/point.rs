@@ -4,7 +4,7 @@
 
 use glam::Vec2;
 
-use super::{length2, pull_from, ExtInput, DOWN, DOWN2, DOWN_LEFT, DOWN_RIGHT, RIGHT, RIGHT2};
+use super::{length2, pull_from, ExtendedInput, DOWN, DOWN2, DOWN_LEFT, DOWN_RIGHT, RIGHT, RIGHT2};
 use crate::consts::ExtraConsts;
 use crate::row::displacement;
 use crate::step::{self, fma};
@@ -14,7 +14,7 @@ use crate::step::{self, fma};
 /// before the springs, shared by `point` and the vectorised rows.
 #[inline(always)]
 pub(super) fn body<const EXT: bool, const VEL: bool>(
-    inp: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
     i: usize,
     p: Vec2,
     q: Vec2,
@@ -38,7 +38,7 @@ pub(super) fn body<const EXT: bool, const VEL: bool>(
 /// compiled without the caller's target features (its FMAs would become libm calls).
 #[inline(always)]
 fn spring(
-    inp: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
     p: Vec2,
     e: &mut (f32, f32),
     j: usize,
@@ -52,7 +52,7 @@ fn spring(
 /// One point's new position, every term in the contract's order.
 #[inline(always)]
 pub(super) fn point<const EXT: bool, const VEL: bool>(
-    inp: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
     r: usize,
     c: usize,
     user: Option<(f32, f32)>,
@@ -154,7 +154,7 @@ pub(super) fn contact(x: &ExtraConsts, p: Vec2, mut n: Vec2) -> Vec2 {
 /// The broken bits of point (r, c) after this step: its own springs that are intact and
 /// longer than their family's limit now break (their force is zero from the next step).
 #[inline(always)]
-pub(super) fn tears(inp: &ExtInput<'_>, r: usize, c: usize) -> u8 {
+pub(super) fn tears(inp: &ExtendedInput<'_>, r: usize, c: usize) -> u8 {
     let (rows, cols) = (inp.k.rows, inp.k.cols);
     let i = r * cols + c;
     let old = inp.broken[i];

@@ -5,7 +5,7 @@
 use glam::Vec2;
 
 use super::point::{body, point, tears};
-use super::{length2, pull_from, ExtInput};
+use super::{length2, pull_from, ExtendedInput};
 use super::{DOWN, DOWN2, DOWN_LEFT, DOWN_RIGHT, RIGHT, RIGHT2};
 use crate::consts::ExtraConsts;
 use crate::step::{self, fma};
@@ -23,7 +23,7 @@ struct Hood<'a> {
 }
 
 impl<'a> Hood<'a> {
-    fn new(inp: &ExtInput<'a>, r: usize, lo: usize, hi: usize, bend: bool) -> Self {
+    fn new(inp: &ExtendedInput<'a>, r: usize, lo: usize, hi: usize, bend: bool) -> Self {
         let cols = inp.k.cols;
         let at = |rr: usize, dc: isize| -> &'a [Vec2] {
             let s = (rr * cols + lo).wrapping_add_signed(dc);
@@ -79,7 +79,7 @@ fn interior<
     const BEND: bool,
     const TEAR: bool,
 >(
-    inp: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
     h: &Hood<'_>,
     first: usize,
     out: &mut [Vec2],
@@ -133,8 +133,8 @@ pub(super) fn row<
     const BEND: bool,
     const TEAR: bool,
 >(
-    inp: &ExtInput<'_>,
-    plain: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
+    plain: &ExtendedInput<'_>,
     r: usize,
     out: &mut [Vec2],
 ) {
@@ -188,7 +188,7 @@ pub(super) fn contact_row(x: &ExtraConsts, cur: &[Vec2], out: &mut [Vec2]) {
 /// columns without bounds tests or branches, so that loop vectorises.
 #[inline(always)]
 pub(super) fn tears_row<const SHEAR: bool, const BEND: bool>(
-    inp: &ExtInput<'_>,
+    inp: &ExtendedInput<'_>,
     r: usize,
     out: &mut [u8],
 ) {

@@ -14,7 +14,7 @@ fn noise(seed: &mut u64) -> f32 {
     ((*seed >> 40) as f32) / 16_777_216.0 - 0.5
 }
 
-fn reference<const EXT: bool, const VEL: bool>(inp: &ExtInput<'_>) -> (Vec<Vec2>, Vec<u8>) {
+fn reference<const EXT: bool, const VEL: bool>(inp: &ExtendedInput<'_>) -> (Vec<Vec2>, Vec<u8>) {
     let (rows, cols) = (inp.k.rows, inp.k.cols);
     let mut out = Vec::new();
     let mut bits = Vec::new();
@@ -33,7 +33,7 @@ fn reference<const EXT: bool, const VEL: bool>(inp: &ExtInput<'_>) -> (Vec<Vec2>
     (out, bits)
 }
 
-fn check<const EXT: bool, const VEL: bool>(inp: ExtInput<'_>) {
+fn check<const EXT: bool, const VEL: bool>(inp: ExtendedInput<'_>) {
     let n = inp.k.rows * inp.k.cols;
     let (want, want_bits) = reference::<EXT, VEL>(&inp);
     let mut out = vec![Vec2::ZERO; n];
@@ -126,7 +126,7 @@ fn vectorised_rows_match_the_per_point_formula() {
                 tear: mask & 4 != 0,
                 obstacles: mask & 8 != 0,
             };
-            let inp = ExtInput {
+            let inp = ExtendedInput {
                 k: &k,
                 x: &xc,
                 f,
