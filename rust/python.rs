@@ -140,7 +140,7 @@ impl PyEngine {
             .map(|t| scalar("threads", t, "None or an integer >= 1"))
             .transpose()?;
         let depth = steps_per_pass
-            .map(|d| scalar("steps_per_pass", d, "None or an integer in [1, 32]"))
+            .map(|d| scalar("steps_per_pass", d, "None or a positive integer"))
             .transpose()?;
         let engine = Engine::new(params, count, depth).map_err(|e| match e {
             // Name the value as the caller passed it, not as its float32 rounding.
