@@ -45,7 +45,9 @@ const MIN_BAND_ROWS: usize = 16;
 const MIN_BAND_POINTS: usize = 1 << 13;
 
 pub struct Engine {
-    pool: rayon::ThreadPool,
+    /// None where one thread runs it, or where its steps run in a caller's pool (an
+    /// ensemble member, `step_here`): no idle workers to start.
+    pool: Option<rayon::ThreadPool>,
     threads: usize,
     grid: Grid,
 }
@@ -92,35 +94,30 @@ impl Engine {
         steps_per_pass: Option<usize>,
     ) -> Result<Self, CoreError> {
         params.validate()?;
-        if let Some(d) = steps_per_pass {
-            if !(1..=MAX_DEPTH).contains(&d) {
-                return Err(CoreError::InvalidParam {
-                    field: "steps_per_pass",
-                    value: d.to_string(),
-                    allowed: format!("an integer in [1, {MAX_DEPTH}]"),
-                });
-            }
-        }
-        let threads = match threads {
-            Some(0) => {
-                return Err(CoreError::InvalidParam {
-                    field: "threads",
-                    value: "0".into(),
-                    allowed: "at least 1".into(),
-                })
-            }
-            Some(t) => t,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        check_depth(steps_per_pass)?;
+        let threads = thread_count(threads)?;
+        let pool = if threads > 1 {
+            Some(thread_pool(threads)?)
+        } else {
+            None
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("softbody-{i}"))
-            .build()
-            .map_err(|_| CoreError::InvalidParam {
-                field: "threads",
-                value: threads.to_string(),
-                allowed: "a count the operating system can start".into(),
-            })?;
+        Self::build(params, threads, steps_per_pass, pool)
+    }
+
+    /// A grid without a pool of its own, cut into bands as for `bands_for` threads:
+    /// `step_here` runs it in the caller's pool (an ensemble's).
+    pub(crate) fn member(params: Params, bands_for: usize) -> Result<Self, CoreError> {
+        Self::build(params, bands_for.max(1), None, None)
+    }
+
+    fn build(
+        params: Params,
+        threads: usize,
+        steps_per_pass: Option<usize>,
+        pool: Option<rayon::ThreadPool>,
+    ) -> Result<Self, CoreError> {
+        params.validate()?;
+        check_depth(steps_per_pass)?;
         let n = params.points();
         let zero = || alloc::try_vec(Vec2::ZERO, n);
         Ok(Engine {
@@ -335,12 +332,59 @@ impl Engine {
     /// and the state is the one before it.
     pub fn step(&mut self, n: u64, controls: StepControls) -> u64 {
         let grid = &mut self.grid;
-        if grid.bands().len() > 1 {
-            self.pool.install(|| grid.steps(n, controls))
-        } else {
-            // One band covers the grid: no hand-off to the pool at all.
-            grid.steps(n, controls)
+        match &self.pool {
+            Some(pool) if grid.bands().len() > 1 => pool.install(|| grid.steps(n, controls)),
+            // One band covers the grid: no hand-off to a pool at all.
+            _ => grid.steps(n, controls),
         }
+    }
+
+    /// `step` with any bands run in the current rayon pool (the caller's), not the
+    /// engine's own.
+    pub(crate) fn step_here(&mut self, n: u64, controls: StepControls) -> u64 {
+        self.grid.steps(n, controls)
+    }
+
+    /// Bands one pass cuts this grid into.
+    pub(crate) fn band_count(&self) -> usize {
+        self.grid.bands().len()
+    }
+}
+
+fn check_depth(steps_per_pass: Option<usize>) -> Result<(), CoreError> {
+    match steps_per_pass {
+        Some(d) if !(1..=MAX_DEPTH).contains(&d) => Err(CoreError::InvalidParam {
+            field: "steps_per_pass",
+            value: d.to_string(),
+            allowed: format!("an integer in [1, {MAX_DEPTH}]"),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// A pool of `threads` named workers, or the error naming the count.
+pub(crate) fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, CoreError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("softbody-{i}"))
+        .build()
+        .map_err(|_| CoreError::InvalidParam {
+            field: "threads",
+            value: threads.to_string(),
+            allowed: "a count the operating system can start".into(),
+        })
+}
+
+/// The worker count asked for (`None`: one per core), or the error naming it.
+pub(crate) fn thread_count(threads: Option<usize>) -> Result<usize, CoreError> {
+    match threads {
+        Some(0) => Err(CoreError::InvalidParam {
+            field: "threads",
+            value: "0".into(),
+            allowed: "at least 1".into(),
+        }),
+        Some(t) => Ok(t),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
     }
 }
 

@@ -7,6 +7,7 @@ pub mod alloc;
 pub mod consts;
 pub mod contract;
 pub mod engine;
+pub mod ensemble;
 pub mod error;
 mod extended;
 pub mod extras;
@@ -25,12 +26,15 @@ mod wavefront;
 mod py_errors;
 #[cfg(feature = "python")]
 mod python;
+#[cfg(feature = "python")]
+mod python_ensemble;
 
 #[cfg(test)]
 mod tests;
 
 pub use consts::StepConsts;
 pub use engine::{Engine, StepControls};
+pub use ensemble::Ensemble;
 pub use error::CoreError;
 pub use extras::{Circle, Extras};
 pub use params::Params;

@@ -34,7 +34,7 @@ use crate::py_errors::{ConfigError, StateError};
 
 /// A scalar argument, or a `ConfigError` naming it (instead of PyO3's `TypeError` or
 /// `OverflowError`).
-fn scalar<'py, T: FromPyObjectOwned<'py>>(
+pub(crate) fn scalar<'py, T: FromPyObjectOwned<'py>>(
     name: &'static str,
     obj: &Bound<'py, PyAny>,
     allowed: &'static str,
@@ -44,7 +44,7 @@ fn scalar<'py, T: FromPyObjectOwned<'py>>(
 }
 
 /// A NumPy array argument of exactly this dtype and dimension count, or a `StateError`.
-fn array<'py, T: Element, D: numpy::ndarray::Dimension>(
+pub(crate) fn array<'py, T: Element, D: numpy::ndarray::Dimension>(
     what: &'static str,
     obj: &Bound<'py, PyAny>,
     expected: &'static str,
@@ -56,7 +56,7 @@ fn array<'py, T: Element, D: numpy::ndarray::Dimension>(
         .map_err(|_| StateError::new_err(format!("{what} is being written elsewhere")))
 }
 
-fn check_shape(what: &'static str, got: &[usize], want: &[usize]) -> PyResult<()> {
+pub(crate) fn check_shape(what: &'static str, got: &[usize], want: &[usize]) -> PyResult<()> {
     if got == want {
         Ok(())
     } else {
@@ -76,7 +76,7 @@ struct PyEngine {
 }
 
 /// The points of a checked grid array, without a copy (`Vec2` is two `f32`s).
-fn points<'a>(a: &'a PyReadonlyArray<'_, f32, Ix3>) -> PyResult<&'a [Vec2]> {
+pub(crate) fn points<'a>(a: &'a PyReadonlyArray<'_, f32, Ix3>) -> PyResult<&'a [Vec2]> {
     let flat = a
         .as_slice()
         .map_err(|_| StateError::new_err("the array must be C-contiguous"))?;
@@ -341,7 +341,7 @@ fn field<'py, T: FromPyObjectOwned<'py>>(
 }
 
 /// The specification's parameters, read by name from a configuration object.
-fn params_of(config: &Bound<'_, PyAny>) -> PyResult<Params> {
+pub(crate) fn params_of(config: &Bound<'_, PyAny>) -> PyResult<Params> {
     const SIDE: &str = "a positive integer";
     const REAL: &str = "a finite float32 number";
     Ok(Params {
@@ -517,6 +517,7 @@ fn extended_struct<'py>(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
+    m.add_class::<crate::python_ensemble::PyEnsemble>()?;
     m.add_class::<crate::fair_lock::FairLock>()?;
     m.add_function(wrap_pyfunction!(cuda_source, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .backends import available_backends, steps_per_pass_options
 from .config import PIN_MODES, Config
+from .ensemble import Ensemble
 from .errors import (
     BackendUnavailableError,
     ConfigError,
@@ -21,6 +22,7 @@ __all__ = [
     "BackendUnavailableError",
     "Config",
     "ConfigError",
+    "Ensemble",
     "OutOfMemoryError",
     "SimulationDiverged",
     "Simulation",

@@ -188,6 +188,9 @@ def read(path: str | os.PathLike) -> Saved:
 
 
 class _Reader:
+    members = MEMBERS  # the rule of each member (a subclass reads another kind of file)
+    max_scalar_bytes = _MAX_SCALAR_BYTES
+
     def __init__(self, path, archive: zipfile.ZipFile, size: int) -> None:
         self.path = path
         self.archive = archive
@@ -267,7 +270,7 @@ class _Reader:
 
     def header(self, key: str, cfg: Config | None) -> tuple[tuple[int, ...], bool, np.dtype]:
         """The member's .npy header, checked against its rule (and the grid of cfg)."""
-        rule = MEMBERS[key]
+        rule = self.members[key]
         with self.open(key) as fp:
             try:
                 version = np.lib.format.read_magic(fp)
@@ -282,15 +285,11 @@ class _Reader:
                 raise self.fail(f"{key} is not a valid .npy array: {exc}") from None
         if dtype.kind not in rule.kinds or (rule.itemsize and dtype.itemsize != rule.itemsize):
             raise self.fail(f"{key} has dtype {dtype}, expected {_describe(rule)}")
-        if rule.shape == "scalar":
-            want: tuple[int, ...] = ()
-        else:
-            assert cfg is not None
-            want = cfg.shape if rule.shape in ("grid", "bits") else (*cfg.shape, 2)
+        want = self.shape_of(rule, cfg)
         if tuple(shape) != want:
             raise self.fail(f"{key} has shape {tuple(shape)}, expected {want}")
         nbytes = math.prod(want) * dtype.itemsize
-        if rule.shape == "scalar" and nbytes > _MAX_SCALAR_BYTES:
+        if rule.shape == "scalar" and nbytes > self.max_scalar_bytes:
             raise self.fail(f"{key} holds {nbytes} bytes, more than a scalar needs")
         if self.infos[key].file_size != offset + nbytes:
             raise self.fail(
@@ -298,6 +297,13 @@ class _Reader:
                 f"its header says {nbytes}"
             )
         return want, fortran, dtype
+
+    def shape_of(self, rule: Member, cfg) -> tuple[int, ...]:
+        """The shape a member of this rule must have (in the grid of cfg)."""
+        if rule.shape == "scalar":
+            return ()
+        assert cfg is not None
+        return cfg.shape if rule.shape in ("grid", "bits") else (*cfg.shape, 2)
 
     def data(self, key: str, shape: tuple[int, ...], fortran: bool, dtype: np.dtype) -> np.ndarray:
         """The member's array, read after its header was checked."""
@@ -311,7 +317,7 @@ class _Reader:
                 raise self.fail(f"{key} cannot be read: {exc}") from None
         if len(raw) != nbytes or extra:
             raise self.fail(f"{key} holds {len(raw)} bytes of data, expected {nbytes}")
-        rule = MEMBERS[key]
+        rule = self.members[key]
         if rule.kinds == "b" and np.frombuffer(raw, np.uint8).max(initial=0) > 1:
             raise self.fail(f"{key} holds bytes other than 0 and 1 in a bool array")
         arr = np.frombuffer(raw, dtype).reshape(shape, order="F" if fortran else "C")
