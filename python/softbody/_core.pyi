@@ -1,6 +1,7 @@
 """Type stubs of the native CPU engine (rust/python.rs)."""
 
 import os
+from collections.abc import Sequence
 from typing import Protocol, final
 
 import numpy as np
@@ -54,6 +55,7 @@ class _ExtendedParams(_Params, _Extras, Protocol): ...
 
 __all__ = [
     "Engine",
+    "Ensemble",
     "FairLock",
     "__version__",
     "build_commit",
@@ -111,6 +113,50 @@ class Engine:
     ) -> int:
         """Runs up to n steps with the GIL released; returns how many completed (fewer:
         the next one would have produced a non-finite position)."""
+
+@final
+class Ensemble:
+    """B grids of one shape stepped together (rust/ensemble.rs); driven by
+    softbody.Ensemble. ``member`` arguments are indices in [0, B); errors name the
+    member. Members start at the origin, gravity on, no random force; only the
+    specification's fields of each config are read."""
+
+    def __new__(cls, configs: Sequence[_Params], threads: int | None = None) -> Ensemble: ...
+    def __len__(self) -> int: ...
+    @property
+    def threads(self) -> int: ...
+    def positions(self) -> npt.NDArray[np.float32]: ...
+    def velocities(self) -> npt.NDArray[np.float32]: ...
+    def previous_positions(self, member: int) -> npt.NDArray[np.float32] | None: ...
+    def set_state(
+        self,
+        member: int,
+        positions: npt.NDArray[np.float32],
+        velocities: npt.NDArray[np.float32],
+    ) -> None: ...
+    def set_positions_pair(
+        self,
+        member: int,
+        previous: npt.NDArray[np.float32],
+        positions: npt.NDArray[np.float32],
+    ) -> None: ...
+    def set_pinned(self, member: int, pinned: npt.NDArray[np.bool_]) -> None: ...
+    def set_forces(
+        self, member: int, indices: npt.NDArray[np.int64], forces: npt.NDArray[np.float32]
+    ) -> None: ...
+    def set_controls(
+        self,
+        member: int,
+        step_count: int,
+        gravity_enabled: bool,
+        external_magnitude: float,
+        diverged: int | None,
+    ) -> None: ...
+    def step_counts(self) -> npt.NDArray[np.uint64]: ...
+    def diverged(self) -> list[tuple[int, int]]: ...
+    def step(self, n: int) -> list[tuple[int, int]]:
+        """Up to n steps of every running member, the GIL released; returns
+        [(member, step)] for the members this call froze."""
 
 @final
 class FairLock:
