@@ -718,8 +718,6 @@ def test_every_error_the_bench_raises_is_a_softbody_error():
     import softbody.errors as errors
 
     for path in Path(bench.__file__).parent.glob("*.py"):
-        if path.name == "graphics.py":  # TODO(viewer): frame_function's two ValueErrors
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
                 name = getattr(node.exc.func, "id", getattr(node.exc.func, "attr", None))

@@ -15,8 +15,7 @@ from ..contract import RNG_MIX1, RNG_MIX2
 from ..contract import RNG_STEP_MUL as STEP_MUL
 from ..errors import SimulationDiverged, StateError
 
-# The contract's counter-based random force (docs/step-contract.md, SplitMix64), in
-# wrapping uint64 arithmetic.
+# The contract's counter-based random force (SplitMix64), in wrapping uint64 arithmetic.
 MIX1, MIX2, U64 = np.uint64(RNG_MIX1), np.uint64(RNG_MIX2), (1 << 64) - 1
 
 

@@ -23,6 +23,7 @@ examples:
   softbody bench gpu                                # every CUDA variant, 64^2..8192^2
   softbody bench graphics --substeps 1,10
   softbody bench baseline
+  softbody bench ensemble --threads 2               # 256 x 32^2, 64 x 128^2 vs a loop
   softbody bench terms                              # shear, bend, tearing, wind, obstacles
   softbody bench plot --doc docs/performance.md     # every figure and table from benches/results
 
@@ -93,6 +94,8 @@ def cmd_sweep(args) -> int:
     for c in doc.get("calls", []):
         calls = ", ".join(f"{x:.2f}" for x in c["us_per_step"])
         print(f"  {c['backend']} {c['rows']}x{c['cols']} calls of step(n): {calls} us/step")
+    for q in doc.get("ratios", []):
+        print(f"  {q['members']} x {q['rows']}^2, n={q['steps']}: ensemble/loop {q['ratio']:.2f}x")
     for s in doc["skipped"]:
         print(f"skipped {s['what']}: {s['reason']}", file=sys.stderr)
     print(f"wrote {json_path} and {csv_path}")
@@ -117,7 +120,6 @@ def cmd_plot(args) -> int:
     return 0
 
 
-# --- parser -----------------------------------------------------------------------------
 def _sweep(sub, name: str, text: str, sweep, sizes, unit: str = "steps"):
     """A sweep's parser with the options every sweep shares; returns its add_argument.
     Every option reaches ``sweep`` as the keyword its ``dest`` names."""
@@ -178,6 +180,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     terms = ",".join(sweeps.TERMS)
     a("--terms", type=_usage(sweeps.parse_terms), default=list(sweeps.TERMS), help=terms)
     a("--threads", type=int, help="CPU threads (default: one per core)")
+
+    text = "softbody.Ensemble against a loop of Simulation.step; sizes are BxN: B cloths of N^2"
+    a = _sweep(sub, "ensemble", text, sweeps.ensemble_sweep, sweeps.ENSEMBLE_SIZES)
+    a("--threads", type=int, default=2, help="threads of both (default 2)")
 
     _sweep(sub, "baseline", "the plain NumPy step", sweeps.baseline_sweep, sweeps.CPU_SIZES)
 

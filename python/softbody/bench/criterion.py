@@ -25,8 +25,7 @@ def _record(bench: dict, estimates: dict, full_id: str) -> dict | None:
     rec = {"backend": "cpu-native", "id": full_id, "threads": threads and int(threads.group(1))}
     rec |= {"rows": rows, "cols": cols, "points": rows * cols, "median_s": ns * 1e-9}
     lo, hi = (interval.get(f"{b}_bound", ns) * 1e-9 for b in ("lower", "upper"))
-    rec |= {"min_s": lo, "max_s": hi}
-    rec["spread"] = "95% confidence interval of criterion's median"
+    rec |= {"min_s": lo, "max_s": hi, "spread": "95% confidence interval of criterion's median"}
     elements = (bench.get("throughput") or {}).get("Elements")  # point-steps per iteration
     if elements:
         steps = elements / (rows * cols)

@@ -14,8 +14,7 @@ from .sweeps import Run, Size, attempt, engine_point, time_points
 
 GPU_SIZES: tuple[Size, ...] = tuple((n, n) for n in (64, 128, 256, 512, 1024, 2048, 4096, 8192))
 GPU_BACKENDS = ("cuda", "cuda-fast")
-#: The call pattern of a user on a small grid: a fresh simulation, one
-#: warm-up call, then CALLS calls of step(CALL_STEPS), each timed on its own.
+#: A user's calls on a small fresh grid: one warm-up, then CALLS of step(CALL_STEPS), each timed.
 CALL_SIZES, CALL_STEPS, CALLS = (64, 256), 2000, 5
 
 

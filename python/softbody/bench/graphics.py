@@ -1,12 +1,13 @@
 """The graphics sweep's frame bodies and its lazy link to the viewer, imported only when a
-``draw`` point runs: without Qt or OpenGL the harness still runs and says why it did not
-draw."""
+``draw`` point runs: without Qt or OpenGL the harness still runs and says why it did not."""
 
 from __future__ import annotations
 
 import importlib
 import os
 from collections.abc import Callable
+
+from ..errors import ConfigError
 
 
 class EglLineRenderer:
@@ -109,17 +110,11 @@ def _viewer_renderer() -> tuple[Callable | None, str | None]:
     return app.FrameRenderer, None
 
 
-def close_renderer(renderer) -> None:
-    getattr(renderer, "close", lambda: None)()
-
-
 def frame_function(sim, substeps: int, mode: str, renderer=None) -> Callable[[int], None]:
     """``run(n)``: n frames of ``substeps`` steps, each followed by what ``mode`` draws:
     nothing, the host copy every viewer makes, or ``renderer``'s frame."""
-    if mode not in ("physics", "readback", "draw"):
-        raise ValueError(f"mode={mode!r} is not one of physics, readback, draw")
-    if mode == "draw" and renderer is None:
-        raise ValueError("mode 'draw' needs a renderer")
+    if mode not in ("physics", "readback", "draw") or (mode == "draw" and renderer is None):
+        raise ConfigError("mode", mode, "physics, readback, or draw with a renderer")
     after = {"readback": lambda: sim.positions, "draw": getattr(renderer, "render", None)}.get(mode)
 
     def run(n: int) -> None:

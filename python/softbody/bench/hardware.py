@@ -102,7 +102,6 @@ def describe_machine() -> dict[str, object]:
     return {"label": machine_label(cpu, gpu), "hardware": hardware, "software": software_info()}
 
 
-# --- copy bandwidth ---------------------------------------------------------------
 def _bandwidth(nbytes: int, copy, stream=None, **extra) -> dict:
     """Times ``copy()`` after one untimed call (pages in, starts workers): GB/s of bytes
     read + written, as STREAM's copy and the 24 B per point-step count; ``gbps`` from

@@ -13,8 +13,7 @@ from ..errors import ConfigError, SimulationDiverged
 
 MIN_REPEAT_S = 0.2  # each timed repeat runs at least this long
 WARMUP_S = 0.2  # untimed running before the first timed repeat
-#: Untimed calls at the chosen length, at least: the first may still capture the CUDA
-#: graphs of that length (or page memory in); the next shows the steady state.
+#: Untimed calls at the chosen length, at least: the first may still capture CUDA graphs.
 WARMUP_CALLS = 2
 REPEATS = 5
 MAX_UNITS = 10_000_000  # cap on steps (or frames) per repeat

@@ -14,7 +14,7 @@ from pathlib import Path
 from ..errors import ConfigError
 
 SCHEMA = "softbody-bench/1"
-KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion", "terms")
+KINDS = ("cpu", "gpu", "graphics", "baseline", "criterion", "terms", "ensemble")
 RESULTS_DIR = Path("benches/results")
 BYTES_PER_POINT_STEP = 24  # read prev + cur, write next: 3 x float2 (docs/performance.md)
 
@@ -84,7 +84,6 @@ def load_all(paths: Iterable[str | Path] = (RESULTS_DIR,)) -> list[dict]:
     return sorted(docs, key=lambda d: (d["label"], KINDS.index(d["kind"])))
 
 
-# --- queries --------------------------------------------------------------------------
 def labels(docs: Iterable[dict]) -> list[str]:
     return sorted({d["label"] for d in docs})
 
@@ -106,9 +105,7 @@ def is_default(rec: dict) -> bool:
 
 def best_per_size(recs: Iterable[dict]) -> list[dict]:
     """The fastest record at each grid size (e.g. the best thread count), by size."""
-    best: dict[int, dict] = {}
-    for rec in sorted(recs, key=lambda r: r["point_steps_per_s"]):
-        best[rec["points"]] = rec  # the fastest comes last
+    best = {r["points"]: r for r in sorted(recs, key=lambda r: r["point_steps_per_s"])}
     return [best[p] for p in sorted(best)]
 
 

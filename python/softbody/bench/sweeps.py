@@ -1,5 +1,5 @@
-"""The sweeps' shared loop and the CPU, NumPy-baseline, terms and graphics sweeps, each
-driving its engine through the ``Simulation`` API (the baseline through the same members)."""
+"""The sweeps' shared loop and the CPU, NumPy-baseline, terms, graphics and ensemble sweeps,
+each driving its engine through the public API (the baseline through Simulation's members)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from itertools import product
+from types import SimpleNamespace
 from typing import Any
 
-from .. import Config, Simulation, available_backends
+from .. import Config, Ensemble, Simulation, available_backends
 from ..errors import ConfigError
 from ..machine import available_cpus
 from . import hardware, measure
@@ -29,10 +30,10 @@ SUBSTEPS = (1, 10)
 RECOVERABLE = (MemoryError, RuntimeError, ValueError)
 GRAPHICS_MODES = ("physics", "readback", "draw")
 TERMS_SIZES: tuple[Size, ...] = ((256, 256), (1024, 1024))
+ENSEMBLE_SIZES: tuple[Size, ...] = ((256, 32), (64, 128))  # (B, N): B cloths of N x N
 TERMS = ("none", "shear", "bend", "tearing", "wind", "floor", "circles", "all")
 
 
-# --- the command line's lists ------------------------------------------------------------
 def parse_sizes(text: str) -> list[Size]:
     """``"64,128,256x512"`` or the doubling range ``"64..4096"`` -> [(rows, cols), ...]."""
     sizes: list[Size] = []
@@ -72,7 +73,6 @@ def parse_terms(text: str | Iterable[str]) -> list[str]:
     return names
 
 
-# --- one point --------------------------------------------------------------------------
 @dataclass
 class Run:
     """What every sweep shares: the Config, the timing options and the machine stamp."""
@@ -116,8 +116,7 @@ def point_record(sim, timing: measure.Timing, **fields) -> dict:
         rec["host_times_s"] = timing.host_s
         rec["host_median_s"] = measure.summarise(timing.host_s)["median_s"]
     if "substeps" in fields:
-        rec["frames"] = timing.units
-        rec["fps"] = timing.units / st["median_s"]
+        rec |= {"frames": timing.units, "fps": timing.units / st["median_s"]}
     return rec
 
 
@@ -164,7 +163,6 @@ def time_points(run: Run, doc: dict, points: list, errors=RECOVERABLE) -> dict:
     return doc
 
 
-# --- the sweeps -------------------------------------------------------------------------
 def cpu_sweep(
     sizes: Iterable[Size] = CPU_SIZES,
     threads: str | Iterable[int] = "1,1x,2x,4x",
@@ -195,15 +193,12 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
     """The plain NumPy step at every grid size (one thread, as NumPy runs)."""
     run, sizes = Run(**settings), list(sizes)
     doc = run.document("baseline", sizes=sizes)
-    points = [
-        (f"numpy {r}x{c}", engine_point(partial(NumpyCloth, run.grid(r, c)))) for r, c in sizes
-    ]
-    return time_points(run, doc, points)
+    point = {(r, c): engine_point(partial(NumpyCloth, run.grid(r, c))) for r, c in sizes}
+    return time_points(run, doc, [(f"numpy {r}x{c}", p) for (r, c), p in point.items()])
 
 
 def split_backends(backends: Iterable[str] | None) -> tuple[list[str], list[dict]]:
-    """The backends asked for (default: cpu and cuda) that run here, and a skipped entry
-    for each that does not."""
+    """The backends asked for (default: cpu, cuda) that run here; a skipped entry per other."""
     wanted, have = list(backends or ("cpu", "cuda")), available_backends()
     absent = [
         {"what": f"backend {b}", "reason": "not available here"} for b in wanted if b not in have
@@ -291,9 +286,30 @@ def graphics_sweep(
             fields = {"mode": mode, "substeps": k, "gl_renderer": gl}
             yield sim, graphics.frame_function(sim, k, mode, renderer), None, fields
         finally:
-            graphics.close_renderer(renderer)
+            getattr(renderer, "close", lambda: None)()
 
     combos = product(used, sizes, substeps, modes)
     name = "{} {}x{} substeps={} {}".format
     points = [(name(b, *s, k, m), partial(frame_point, b, s, k, m)) for b, s, k, m in combos]
     return time_points(run, doc, points, errors=Exception)  # GL/Qt: skip the point
+
+
+def ensemble_sweep(sizes: Iterable[Size] = ENSEMBLE_SIZES, threads: int = 2, **settings) -> dict:
+    """``softbody.Ensemble`` of B cloths of N² (``sizes``: (B, N)) against ``for s in sims:
+    s.step(n)`` on ``threads`` threads, in one run with one n (the ensemble's calibrated)."""
+    run, sizes = Run(**settings), list(sizes)
+    doc = run.document("ensemble", sizes=sizes, threads=threads) | {"ratios": []}
+    for b, n in sizes:
+        cfgs = [run.grid(n, n).replace(seed=i) for i in range(b)]
+        ens, sims = Ensemble(cfgs, threads=threads), [Simulation(c, threads=threads) for c in cfgs]
+        units, rate, loop = run.units, {}, lambda k, sims=sims: [s.step(k) for s in sims]
+        who = SimpleNamespace(backend="cpu", threads=threads, steps_per_pass=None, shape=(b * n, n))
+        for mode, step in (("ensemble", ens.step), ("loop", loop)):
+            timing = measure.measure(step, **(run.timing() | {"units": units}))
+            units = timing.units  # the loop runs the ensemble's n
+            rec = point_record(who, timing, mode=mode, members=b)
+            doc["records"].append(rec | {"rows": n, "cols": n})
+            rate[mode] = rec["point_steps_per_s"]
+        ratio = rate["ensemble"] / rate["loop"]
+        doc["ratios"].append({"members": b, "rows": n, "cols": n, "steps": units, "ratio": ratio})
+    return doc
