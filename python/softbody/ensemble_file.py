@@ -71,9 +71,11 @@ class _Reader(savefile._Reader):
     members = MEMBERS
     max_scalar_bytes = 1 << 26  # the configs' JSON, a few kB per member
 
-    def shape_of(self, rule: savefile.Member, cfg) -> tuple[int, ...]:
+    def shape_of(self, rule: savefile.Member, cfg: object) -> tuple[int, ...]:
+        """The shape of a member of this rule; cfg is (members, rows, cols)."""
         if rule.shape == "scalar":
             return ()
+        assert isinstance(cfg, tuple)
         count, rows, cols = cfg
         return {"vector": (count,), "grid": (count, rows, cols)}.get(
             rule.shape, (count, rows, cols, 2)

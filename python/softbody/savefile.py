@@ -268,7 +268,7 @@ class _Reader:
         except _BROKEN as exc:
             raise self.fail(f"{key} cannot be read: {exc}") from None
 
-    def header(self, key: str, cfg: Config | None) -> tuple[tuple[int, ...], bool, np.dtype]:
+    def header(self, key: str, cfg: object) -> tuple[tuple[int, ...], bool, np.dtype]:
         """The member's .npy header, checked against its rule (and the grid of cfg)."""
         rule = self.members[key]
         with self.open(key) as fp:
@@ -298,11 +298,11 @@ class _Reader:
             )
         return want, fortran, dtype
 
-    def shape_of(self, rule: Member, cfg) -> tuple[int, ...]:
-        """The shape a member of this rule must have (in the grid of cfg)."""
+    def shape_of(self, rule: Member, cfg: object) -> tuple[int, ...]:
+        """The shape a member of this rule must have (in the grid of cfg, a Config)."""
         if rule.shape == "scalar":
             return ()
-        assert cfg is not None
+        assert isinstance(cfg, Config)
         return cfg.shape if rule.shape in ("grid", "bits") else (*cfg.shape, 2)
 
     def data(self, key: str, shape: tuple[int, ...], fortran: bool, dtype: np.dtype) -> np.ndarray:

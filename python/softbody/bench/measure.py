@@ -30,7 +30,7 @@ def summarise(samples, unit: str = "s") -> dict[str, float]:
     return {f"{k}_{unit}": v for k, v in stats.items()} | {"spread": spread}
 
 
-def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | None]:
+def timed_call(run: Callable[[], object], stream=None) -> tuple[float, float | None]:
     """(host seconds, seconds by CUDA events on ``stream`` or None) of one ``run()``."""
     if stream is None:
         t0 = time.perf_counter()
@@ -58,7 +58,7 @@ class Timing(NamedTuple):
 
 
 def measure(
-    run: Callable[[int], None],
+    run: Callable[[int], object],
     *,
     units: int | None = None,
     repeats: int = REPEATS,

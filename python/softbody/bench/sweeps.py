@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from functools import partial
 from itertools import product
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, cast
 
 from .. import Config, Ensemble, Simulation, available_backends
 from ..errors import ConfigError
@@ -86,7 +86,7 @@ class Run:
     progress: bool = True
     machine: dict | None = None
 
-    def timing(self) -> dict:
+    def timing(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in ("units", "repeats", "min_repeat_s", "warmup_s")}
 
     def document(self, kind: str, skipped: Iterable[dict] = (), **parameters) -> dict:
@@ -298,14 +298,14 @@ def ensemble_sweep(sizes: Iterable[Size] = ENSEMBLE_SIZES, threads: int = 2, **s
     """``softbody.Ensemble`` of B cloths of N² (``sizes``: (B, N)) against ``for s in sims:
     s.step(n)`` on ``threads`` threads, in one run with one n (the ensemble's calibrated)."""
     run, sizes = Run(**settings), list(sizes)
-    doc = run.document("ensemble", sizes=sizes, threads=threads) | {"ratios": []}
+    doc: dict = run.document("ensemble", sizes=sizes, threads=threads) | {"ratios": []}
     for b, n in sizes:
         cfgs = [run.grid(n, n).replace(seed=i) for i in range(b)]
         ens, sims = Ensemble(cfgs, threads=threads), [Simulation(c, threads=threads) for c in cfgs]
         units, rate, loop = run.units, {}, lambda k, sims=sims: [s.step(k) for s in sims]
         who = SimpleNamespace(backend="cpu", threads=threads, steps_per_pass=None, shape=(b * n, n))
         for mode, step in (("ensemble", ens.step), ("loop", loop)):
-            timing = measure.measure(step, **(run.timing() | {"units": units}))
+            timing = measure.measure(step, **cast(dict, run.timing() | {"units": units}))
             units = timing.units  # the loop runs the ensemble's n
             rec = point_record(who, timing, mode=mode, members=b)
             doc["records"].append(rec | {"rows": n, "cols": n})
