@@ -13,8 +13,7 @@ from ..errors import ConfigError, SimulationDiverged
 
 MIN_REPEAT_S = 0.2  # each timed repeat runs at least this long
 WARMUP_S = 0.2  # untimed running before the first timed repeat
-#: Untimed calls at the chosen length, at least: the first may still capture the CUDA
-#: graphs of that length (or page memory in); the next shows the steady state.
+#: Untimed calls at the chosen length, at least: the first may still capture CUDA graphs.
 WARMUP_CALLS = 2
 REPEATS = 5
 MAX_UNITS = 10_000_000  # cap on steps (or frames) per repeat
@@ -31,7 +30,7 @@ def summarise(samples, unit: str = "s") -> dict[str, float]:
     return {f"{k}_{unit}": v for k, v in stats.items()} | {"spread": spread}
 
 
-def timed_call(run: Callable[[], None], stream=None) -> tuple[float, float | None]:
+def timed_call(run: Callable[[], object], stream=None) -> tuple[float, float | None]:
     """(host seconds, seconds by CUDA events on ``stream`` or None) of one ``run()``."""
     if stream is None:
         t0 = time.perf_counter()
@@ -59,7 +58,7 @@ class Timing(NamedTuple):
 
 
 def measure(
-    run: Callable[[int], None],
+    run: Callable[[int], object],
     *,
     units: int | None = None,
     repeats: int = REPEATS,
