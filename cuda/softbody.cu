@@ -23,6 +23,8 @@
 //   resident_kernel  all n steps of a small grid in one launch: one block per tile
 //                    (at most one per multiprocessor), K steps per pass in shared
 //                    memory, a grid-wide barrier between passes.
+//   ensemble_kernel  one step of many grids of one shape (an Ensemble's members), each
+//                    with its own constants, in one launch: point_kernel's arithmetic.
 //   velocity_kernel  v = (cur - prev) / dt for reading, IEEE-rounded in both modes.
 //   set_control      writes the control block and resets the status words before a
 //                    batch (one thread).
@@ -492,6 +494,27 @@ __global__ void __launch_bounds__(32 * WARPS)
 // --- the specification's design: one thread per mass, one step per launch ----------------------
 // Each point reads its neighbours and evaluates its four springs from its own side (the
 // same bits as sharing them: a spring's scale depends on its squared length only).
+
+// Point i (row r, column c) of a grid whose positions are cur: m = cur[i], d its last
+// displacement, `flags` its SPECIAL_* bits and u its user force (read where it has one).
+// The next position, before the divergence check.
+template <bool EXT>
+__device__ __forceinline__ float2 point_step(const Phys& Ph, const float2* __restrict__ cur, int i,
+                                             int r, int c, float2 m, float2 d, float gravity_step,
+                                             float ext_gain, unsigned long long base,
+                                             unsigned char flags, float2 u) {
+    float2 e = body<EXT>(Ph, gravity_step, ext_gain, base, i, d);
+    if (c > 0) spring_from(Ph, cur[i - 1], m, e);
+    if (c + 1 < Ph.cols) spring_from(Ph, cur[i + 1], m, e);
+    if (r > 0) spring_from(Ph, cur[i - Ph.cols], m, e);
+    if (r + 1 < Ph.rows) spring_from(Ph, cur[i + Ph.cols], m, e);
+    if (flags & SPECIAL_FORCED) {
+        e.x = __fmaf_rn(Ph.gain, u.x, e.x);
+        e.y = __fmaf_rn(Ph.gain, u.y, e.y);
+    }
+    return (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
+}
+
 // The arguments are fused_kernel's for one step (out_prev is the input's cur).
 template <bool EXT, bool VEL>
 __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
@@ -500,10 +523,9 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
                  const Specials sp, const Control* __restrict__ ctrl, int step_offset, int op,
                  int* status, int unused) {
     const Phys& Ph = phys;
-    const int rows = Ph.rows;
     const int cols = Ph.cols;
     const int i = (int)blockIdx.x * SOFTBODY_POINT_BLOCK + (int)threadIdx.x;
-    if (i >= rows * cols) return;
+    if (i >= Ph.rows * cols) return;
     if (earlier_op_diverged(status, op)) return;
     const int r = i / cols;
     const int c = i - r * cols;
@@ -514,35 +536,66 @@ __global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
     const float2 m = cur[i];
     const float2 d = displacement<VEL>(Ph, m, prev[i]);
     const unsigned long long base = EXT ? rng_base(Ph.seed, step) : 0ull;
-    float2 e = body<EXT>(Ph, ctrl->gravity_step, ctrl->external_gain, base, i, d);
-    if (c > 0) {
-        const float2 o = cur[i - 1];
-        spring_from(Ph, o, m, e);
-    }
-    if (c + 1 < cols) {
-        const float2 o = cur[i + 1];
-        spring_from(Ph, o, m, e);
-    }
-    if (r > 0) {
-        const float2 o = cur[i - cols];
-        spring_from(Ph, o, m, e);
-    }
-    if (r + 1 < rows) {
-        const float2 o = cur[i + cols];
-        spring_from(Ph, o, m, e);
-    }
-    unsigned char flags = 0;
-    if (sp.row_flags[r]) flags = sp.mask[i];
-    if (flags & SPECIAL_FORCED) {
-        const float2 f = lookup_force(sp.index, sp.force, sp.count, i);
-        e.x = __fmaf_rn(Ph.gain, f.x, e.x);
-        e.y = __fmaf_rn(Ph.gain, f.y, e.y);
-    }
-    const float2 n = (flags & SPECIAL_PINNED) ? m : advance(m, d, e);
+    const unsigned char flags = sp.row_flags[r] ? sp.mask[i] : 0;
+    const float2 u = (flags & SPECIAL_FORCED) ? lookup_force(sp.index, sp.force, sp.count, i)
+                                              : make_float2(0.0f, 0.0f);
+    const float2 n = point_step<EXT>(Ph, cur, i, r, c, m, d, ctrl->gravity_step,
+                                     ctrl->external_gain, base, flags, u);
     if (!step_finite(n, m, Ph.velocity_limit)) {
         status[0] = op + 1;
         status[1] = 1;
         return;  // the step is not committed: nothing it wrote is read
+    }
+    out[i] = n;
+}
+
+// --- many grids of one shape, one launch per step for all of them (an Ensemble) ---------------
+// Block x steps member b = x / blocks_per_member, one thread per point, with the member's
+// own Phys, Control (step0, gravity, random force), MEMBER_* flags, special mask and user
+// forces (dense: members x points). Its positions rotate through three slots of `pos`
+// ([3][members][points]) by its own step count s: prev in slot s mod 3, cur in s+1, the
+// step writes s+2. A frozen member's count stops, so its last finite pair stays where it
+// is and nothing writes it again. status[b]: 0 while member b runs, -1 when it was frozen
+// before the batch, op + 1 when launch op found a step of it not finite (every thread that
+// finds one stores the same value; a thread of the same launch that sees it early writes
+// nothing, as the step is not committed anyway).
+__global__ void __launch_bounds__(SOFTBODY_POINT_BLOCK)
+    ensemble_kernel(const Phys* __restrict__ phys, const Control* __restrict__ ctrl,
+                    const unsigned char* __restrict__ member_flags, float2* pos,
+                    const float2* __restrict__ vel, const unsigned char* __restrict__ mask,
+                    const float2* __restrict__ force, int* status, int members,
+                    int blocks_per_member, int op) {
+    const int b = (int)blockIdx.x / blocks_per_member;
+    const Phys& Ph = phys[b];
+    const int cols = Ph.cols;
+    const int points = Ph.rows * cols;
+    const int i =
+        ((int)blockIdx.x - b * blocks_per_member) * SOFTBODY_POINT_BLOCK + (int)threadIdx.x;
+    if (i >= points) return;
+    if (*(volatile const int*)(status + b) != 0) return;
+    const int r = i / cols;
+    const int c = i - r * cols;
+    const Control& k = ctrl[b];
+    const unsigned long long step = k.step0 + (unsigned long long)op;
+    const size_t slot = (size_t)members * (size_t)points;
+    const size_t at = (size_t)b * (size_t)points;
+    const float2* __restrict__ cur = pos + (size_t)((step + 1ull) % 3ull) * slot + at;
+    const float2* __restrict__ prev = pos + (size_t)(step % 3ull) * slot + at;
+    float2* out = pos + (size_t)((step + 2ull) % 3ull) * slot + at;
+    const unsigned char mf = member_flags[b];
+    const float2 m = cur[i];
+    const float2 d = (op == 0 && (mf & MEMBER_VEL)) ? displacement<true>(Ph, m, vel[at + i])
+                                                    : displacement<false>(Ph, m, prev[i]);
+    const unsigned char flags = mask[at + i];
+    const float2 u = (flags & SPECIAL_FORCED) ? force[at + i] : make_float2(0.0f, 0.0f);
+    const float2 n = (mf & MEMBER_EXT)
+                         ? point_step<true>(Ph, cur, i, r, c, m, d, k.gravity_step, k.external_gain,
+                                            rng_base(Ph.seed, step), flags, u)
+                         : point_step<false>(Ph, cur, i, r, c, m, d, k.gravity_step,
+                                             k.external_gain, 0ull, flags, u);
+    if (!step_finite(n, m, Ph.velocity_limit)) {
+        status[b] = op + 1;
+        return;
     }
     out[i] = n;
 }

@@ -29,6 +29,11 @@ pub const MAX_FORCE: f64 = 1e30;
 pub const SPECIAL_PINNED: u8 = 1;
 pub const SPECIAL_FORCED: u8 = 2;
 
+/// Bits of a CUDA ensemble member's flag byte: its random force is on; its first step of
+/// the batch reads explicit velocities (the first after set_state).
+pub const MEMBER_EXT: u8 = 1;
+pub const MEMBER_VEL: u8 = 2;
+
 /// Bits of the extended step's `features` word: which terms beyond the specification run.
 pub const TERM_SHEAR: i32 = 1;
 pub const TERM_BEND: i32 = 2;
@@ -83,6 +88,8 @@ pub fn constants() -> Vec<(&'static str, Value, &'static str)> {
             Int(SPECIAL_FORCED.into()),
             "unsigned char",
         ),
+        ("MEMBER_EXT", Int(MEMBER_EXT.into()), "unsigned char"),
+        ("MEMBER_VEL", Int(MEMBER_VEL.into()), "unsigned char"),
         ("TERM_SHEAR", Int(TERM_SHEAR.into()), "int"),
         ("TERM_BEND", Int(TERM_BEND.into()), "int"),
         ("TERM_TEAR", Int(TERM_TEAR.into()), "int"),

@@ -1,5 +1,7 @@
 """softbody.Ensemble: each member bit-identical to an independent Simulation of its Config
-driven by the same calls, for every thread count; divergence, copies, save/load, errors."""
+driven by the same calls, on the CPU for every thread count and on "cuda" (a GPU, or the
+host emulation: tests/host_emulation/run_parity.sh); divergence, copies, save/load,
+errors. The independent Simulations run on the CPU: "cuda" is bit-identical to it."""
 
 from __future__ import annotations
 
@@ -9,6 +11,20 @@ import softbody
 from softbody import ConfigError, Ensemble, SimulationDiverged, StateError
 
 SHAPE = (12, 10)
+_CUDA = "cuda" in softbody.available_backends()
+_NEEDS_CUDA = pytest.mark.skipif(
+    not _CUDA, reason="no CUDA device (GPU machine, or tests/host_emulation/run_parity.sh)"
+)
+
+
+def cuda(*rest):
+    """A parameter set whose first value is backend "cuda", skipped without one."""
+    return pytest.param("cuda", *rest, marks=_NEEDS_CUDA, id="-".join(["cuda", *map(str, rest)]))
+
+
+CUDA = cuda()
+#: (backend, threads) of the ensemble under test.
+ENGINES = [("cpu", 1), ("cpu", 2), ("cpu", 3), ("cpu", 4), cuda(None)]
 
 
 def bits(a: np.ndarray) -> np.ndarray:
@@ -78,10 +94,10 @@ def step_sim(sim: softbody.Simulation, n: int) -> None:
         pass
 
 
-@pytest.mark.parametrize("threads", [1, 2, 3, 4])
-def test_members_match_independent_simulations(threads):
+@pytest.mark.parametrize(("backend", "threads"), ENGINES)
+def test_members_match_independent_simulations(backend, threads):
     cfgs = configs()
-    ens = Ensemble(cfgs, threads=threads)
+    ens = Ensemble(cfgs, backend=backend, threads=threads)
     drive(ens, None)
     for b, cfg in enumerate(cfgs):
         sim = softbody.Simulation(cfg, threads=1)
@@ -109,12 +125,12 @@ def unstable(shape=SHAPE) -> tuple[softbody.Config, np.ndarray]:
     return cfg, pos
 
 
-@pytest.mark.parametrize("threads", [1, 2, 4])
-def test_one_member_diverges_the_others_go_on(threads):
+@pytest.mark.parametrize(("backend", "threads"), [("cpu", 1), ("cpu", 2), ("cpu", 4), cuda(None)])
+def test_one_member_diverges_the_others_go_on(backend, threads):
     cfgs = configs()
     bad, pos = unstable()
     cfgs[2] = bad
-    ens = Ensemble(cfgs, threads=threads)
+    ens = Ensemble(cfgs, backend=backend, threads=threads)
     ens.set_state(2, pos)
     froze = ens.step(300)
     sim = softbody.Simulation(bad)
@@ -133,11 +149,34 @@ def test_one_member_diverges_the_others_go_on(threads):
         assert_same(ens, b, other)
 
 
-def test_member_copy_continues_like_the_member():
+@pytest.mark.parametrize(("backend", "threads"), [("cpu", 2), cuda(None)])
+def test_a_member_whose_velocity_overflows_freezes(backend, threads):
+    # Finite positions whose velocity (p - p_prev) / dt passes float32's largest: member
+    # 1 is one hard-pushed light point (test_api.py has the closed form); member 0 the
+    # same grid at rest, which goes on.
+    cfg = softbody.Config(
+        rows=1, cols=1, pin="none", mass=1e-20, dt=1e-6, gravity=0.0, damping_coeff=0.0
+    )
+    ens = Ensemble([cfg.replace(mass=1.0), cfg], backend=backend, threads=threads)
+    sim = softbody.Simulation(cfg)
+    for target in (ens, sim):
+        args = (1,) if target is ens else ()
+        target.apply_force(*args, 0, 0, 1e24, 0.0)
+    with pytest.raises(SimulationDiverged) as info:
+        sim.step(100)
+    assert ens.step(100) == {1: info.value.step} == {1: 6}
+    assert_same(ens, 1, sim)
+    assert np.all(np.isfinite(ens.velocities))
+    assert ens.step_counts.tolist() == [100, 6]
+
+
+@pytest.mark.parametrize("backend", ["cpu", CUDA])
+def test_member_copy_continues_like_the_member(backend):
     cfgs = configs()
-    ens = Ensemble(cfgs, threads=2)
+    ens = Ensemble(cfgs, backend=backend, threads=2)
     drive(ens, None)
     copy = ens[3]
+    assert copy.backend == backend
     assert copy.config == cfgs[3] and copy.gravity_enabled is True
     assert copy.external_magnitude == 0.04
     copy.step(31)
@@ -147,11 +186,15 @@ def test_member_copy_continues_like_the_member():
         ens[5]
 
 
-def test_save_load_round_trip_is_bit_exact_and_continues(tmp_path):
+@pytest.mark.parametrize(
+    ("backend", "into"),
+    [("cpu", "cpu"), cuda("cpu"), pytest.param("cpu", "cuda", marks=_NEEDS_CUDA)],
+)
+def test_save_load_round_trip_is_bit_exact_and_continues(tmp_path, backend, into):
     cfgs = configs()
     bad, pos = unstable()
     cfgs[4] = bad
-    ens = Ensemble(cfgs, threads=2)
+    ens = Ensemble(cfgs, backend=backend, threads=2)
     sims = [softbody.Simulation(c) for c in cfgs]
     ens.set_state(4, pos)
     sims[4].set_state(pos)
@@ -171,7 +214,7 @@ def test_save_load_round_trip_is_bit_exact_and_continues(tmp_path):
     sims[0].set_state(sims[0].positions, sims[0].velocities * 0.5)
     path = tmp_path / "ens.npz"
     ens.save(path)
-    back = Ensemble.load(path, threads=3)
+    back = Ensemble.load(path, threads=3, backend=into)
     for name in ("positions", "velocities", "pinned", "forces", "step_counts"):
         assert np.array_equal(bits(getattr(back, name)), bits(getattr(ens, name))), name
     assert np.array_equal(back.gravity_enabled, ens.gravity_enabled)
@@ -194,8 +237,8 @@ def test_bad_inputs_name_member_and_field(tmp_path):
         Ensemble(["nope"])  # type: ignore[list-item]
     with pytest.raises(ConfigError, match="configs"):
         Ensemble([])
-    with pytest.raises(ConfigError, match="backend.*cpu"):
-        Ensemble(cfgs, backend="cuda")
+    with pytest.raises(ConfigError, match="backend.*cpu, cuda"):
+        Ensemble(cfgs, backend="metal")
     with pytest.raises(ConfigError, match="threads"):
         Ensemble(cfgs, threads=0)
     ens = Ensemble(cfgs, threads=2)
@@ -217,6 +260,9 @@ def test_bad_inputs_name_member_and_field(tmp_path):
             call()
     for a, b in zip(before, (ens.positions, ens.forces, ens.pinned), strict=True):
         assert np.array_equal(a, b)
+    if not _CUDA:
+        with pytest.raises(softbody.BackendUnavailableError, match="cuda"):
+            Ensemble(cfgs, backend="cuda")
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a zip")
     with pytest.raises(StateError):

@@ -16,9 +16,10 @@ import numpy as np
 from . import ensemble_file, grid, savefile
 from ._core import Ensemble as _CoreEnsemble
 from ._core import FairLock
+from .backends import check_backend
 from .config import Config, check_flag, check_int, check_real
 from .contract import MAX_FORCE
-from .errors import ConfigError, StateError
+from .errors import BackendUnavailableError, ConfigError, StateError
 from .simulation import MAX_STEPS_PER_CALL, MAX_THREADS, Simulation, _as_array, _force_lists
 
 __all__ = ["Ensemble"]
@@ -30,8 +31,9 @@ class Ensemble:
     ``configs``: one ``softbody.Config`` per member, all of one grid shape; the values
     may differ otherwise (coefficients, mass, dt, gravity, random force, seed, pins).
     Configs with the terms beyond the specification (``cfg.has_extras``) are refused.
-    ``backend`` must be "cpu" (a CUDA ensemble is not built yet). ``threads``: workers
-    of the one pool that steps the members (None: one per core).
+    ``backend``: "cpu" (the native ensemble: ``threads`` workers of one pool step the
+    members, None: one per core), "cuda" (every member in one launch per step,
+    bit-identical to "cpu") or "cuda-fast" (the same kernel with approximate maths).
 
     ``ens.step(n)`` advances every running member n steps in one native call (the GIL
     released). A member whose step would produce a non-finite position or velocity
@@ -46,8 +48,7 @@ class Ensemble:
         self, configs: Sequence[Config], backend: str = "cpu", threads: int | None = None
     ) -> None:
         cfgs = _check_configs(configs)
-        if backend != "cpu":
-            raise ConfigError("backend", backend, '"cpu" (an Ensemble runs on the CPU only)')
+        check_backend(backend)
         if threads is not None:
             check_int(
                 "threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]"
@@ -58,7 +59,8 @@ class Ensemble:
         self._forces = np.zeros((*self._pinned.shape, 2), np.float32)
         self._gravity = np.array([c.gravity_enabled for c in cfgs], np.bool_)
         self._external = np.array([c.external_magnitude for c in cfgs], np.float64)
-        self._core = _CoreEnsemble(cfgs, threads)
+        self._backend = backend
+        self._core = _make_core(backend, cfgs, threads)
         for b, c in enumerate(cfgs):
             pos = grid.rest_positions(c)
             self._core.set_state(b, pos, np.zeros_like(pos))
@@ -79,10 +81,11 @@ class Ensemble:
 
     @property
     def backend(self) -> str:
-        return "cpu"
+        return self._backend
 
     @property
-    def threads(self) -> int:
+    def threads(self) -> int | None:
+        """Workers of the CPU pool; None on a GPU."""
         return self._core.threads
 
     # --- state (arrays lead with the member) --------------------------------------
@@ -230,13 +233,14 @@ class Ensemble:
         """Member b as a new Simulation (default threads) in its exact state: positions,
         the step before them, pins, forces, step count, gravity and random force."""
         b = self._member(b)
-        sim = Simulation(self._configs[b])
+        sim = Simulation(self._configs[b], backend=self._backend)
         sim._restore(self._saved(b))
         return sim
 
     def __repr__(self) -> str:
         rows, cols = self.shape
-        return f"Ensemble({len(self)} x {rows}x{cols}, backend='cpu', threads={self.threads})"
+        where = f"threads={self.threads}" if self._backend == "cpu" else "one launch per step"
+        return f"Ensemble({len(self)} x {rows}x{cols}, backend={self._backend!r}, {where})"
 
     # --- persistence --------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
@@ -263,13 +267,15 @@ class Ensemble:
         ensemble_file.write(path, list(self._configs), arrays)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, threads: int | None = None) -> Ensemble:
+    def load(
+        cls, path: str | os.PathLike, threads: int | None = None, backend: str = "cpu"
+    ) -> Ensemble:
         """Restore an ensemble written by save(); it continues bit for bit."""
         if not isinstance(path, (str, os.PathLike)):
             raise ConfigError("path", path, "a file path (str or os.PathLike)")
         saved = ensemble_file.read(path)
         a = saved.arrays
-        ens = cls(saved.configs, threads=threads)
+        ens = cls(saved.configs, backend=backend, threads=threads)
         ens.set_pinned(a["pinned"])
         for b in range(len(ens)):
             if a["has_previous"][b]:
@@ -333,6 +339,20 @@ class Ensemble:
                 f"got {arr.dtype} {arr.shape}"
             )
         return np.ascontiguousarray(arr)
+
+
+def _make_core(backend: str, cfgs: tuple[Config, ...], threads: int | None):
+    """The engine that steps the members: the native ensemble, or the CUDA one."""
+    if backend == "cpu":
+        return _CoreEnsemble(cfgs, threads)
+    from .backends import cuda
+
+    reason = cuda.unavailable_reason()
+    if reason is not None:
+        raise BackendUnavailableError(f"backend {backend!r} is not available: {reason}")
+    from .backends.cuda_ensemble import CudaEnsemble
+
+    return CudaEnsemble(cfgs, "fast" if backend == "cuda-fast" else "parity")
 
 
 def _named(b: int, check, field: str, *args):

@@ -21,6 +21,8 @@ cd "$repo"
 export SOFTBODY_CUDA_CACHE="$build/cache" SOFTBODY_HOST_EMULATION="$build" PYTHONPATH="$here/fake${PYTHONPATH:+:$PYTHONPATH}"
 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "not ctrl_c and not 1000x1000 and not 2048x2048 and not 256x256 and not 300-200 and not recaptures" "$@"
+# The ensemble kernel: every member of softbody.Ensemble(backend="cuda") against the CPU.
+python -m pytest -q -p no:cacheprovider tests/test_ensemble.py -k cuda
 # A card that refuses clusters of more than 8 blocks: the engine takes a portable shape.
 EMU_PORTABLE_CLUSTERS=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py \
     -k "parity_with_cpu and 37x53 or name_the_kernel"

@@ -191,11 +191,13 @@ def cluster_name(shape: ClusterShape, ext: bool) -> str:
 
 VELOCITY_KERNEL = "softbody::velocity_kernel"
 CONTROL_KERNEL = "softbody::set_control"
+#: One step of every member of an ensemble (backends/cuda_ensemble.py).
+ENSEMBLE_KERNEL = "softbody::ensemble_kernel"
 
 
 def kernel_names() -> tuple[str, ...]:
     """Every kernel instantiation the engine may launch (the same list in both modes)."""
-    names = [VELOCITY_KERNEL, CONTROL_KERNEL]
+    names = [VELOCITY_KERNEL, CONTROL_KERNEL, ENSEMBLE_KERNEL]
     for ext, vel in itertools.product((False, True), (False, True)):
         names.append(point_name(ext, vel))
     for (k, p), ext in itertools.product(sorted(FUSED_SHAPES), (False, True)):
