@@ -10,6 +10,9 @@
 #     cpu     softbody bench cpu on this host's cores (CPU_ARGS), the 16-core experiment,
 #             and every fused depth (DEPTH_ARGS)
 #     terms   softbody bench terms on the CPU and CUDA engines (TERMS_ARGS)
+#     ensemble  softbody bench ensemble on cuda and cuda-fast (ENSEMBLE_ARGS; default
+#             4096 cloths of 64^2, issue target >= 100 G point-steps/s) and on this
+#             host's CPU cores against the loop
 #     peers   scripts/peer_taichi.py on CUDA and on this host's CPU cores, from the Taichi
 #             and dill wheels in .whl/ (carry it too; PEERS_CUDA_SIZES, PEERS_CPU_SIZES)
 #     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line; default:
@@ -103,6 +106,12 @@ if stage cpu; then
 fi
 if stage terms; then
   timeout "${TERMS_TIMEOUT:-150}" python3 -m softbody.bench terms --out "$R" ${TERMS_ARGS:---sizes 256,1024,4096} 2>&1 | tail -n 40 | tee "$LOG/terms.log"
+fi
+if stage ensemble; then
+  for b in cuda cuda-fast; do
+    timeout "${ENSEMBLE_TIMEOUT:-120}" python3 -m softbody.bench ensemble --backend "$b" --out "$R" ${ENSEMBLE_ARGS:---sizes 4096x64,1024x128,256x32} 2>&1 | tail -n 10 | tee -a "$LOG/ensemble.log"
+  done
+  timeout "${ENSEMBLE_TIMEOUT:-120}" python3 -m softbody.bench ensemble --threads "$(nproc)" --out "$R/ensemble-cpu" 2>&1 | tail -n 10 | tee -a "$LOG/ensemble.log"
 fi
 if stage peers; then
   if ls .whl/taichi-*.whl >/dev/null 2>&1; then

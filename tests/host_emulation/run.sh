@@ -31,3 +31,4 @@ assert want <= got and not doc["skipped"], (sorted(want - got), doc["skipped"])
 assert doc["bandwidth"]["device_copy"]["gbps"] > 0
 print(f"bench gpu under emulation: {len(doc['records'])} points timed by events, {path}")
 PY
+python -m softbody.bench ensemble --backend cuda --sizes 8x16 --repeats 2 --min-repeat-s 0.001 --warmup-s 0 --quiet --out "$bench"

@@ -184,6 +184,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     text = "softbody.Ensemble against a loop of Simulation.step; sizes are BxN: B cloths of N^2"
     a = _sweep(sub, "ensemble", text, sweeps.ensemble_sweep, sweeps.ENSEMBLE_SIZES)
     a("--threads", type=int, default=2, help="threads of both (default 2)")
+    a("--backend", default="cpu", help="cpu (against the loop), cuda or cuda-fast")
 
     _sweep(sub, "baseline", "the plain NumPy step", sweeps.baseline_sweep, sweeps.CPU_SIZES)
 

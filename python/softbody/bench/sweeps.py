@@ -294,22 +294,27 @@ def graphics_sweep(
     return time_points(run, doc, points, errors=Exception)  # GL/Qt: skip the point
 
 
-def ensemble_sweep(sizes: Iterable[Size] = ENSEMBLE_SIZES, threads: int = 2, **settings) -> dict:
+def ensemble_sweep(sizes=ENSEMBLE_SIZES, threads: int = 2, backend="cpu", **settings) -> dict:
     """``softbody.Ensemble`` of B cloths of N² (``sizes``: (B, N)) against ``for s in sims:
-    s.step(n)`` on ``threads`` threads, in one run with one n (the ensemble's calibrated)."""
-    run, sizes = Run(**settings), list(sizes)
-    doc: dict = run.document("ensemble", sizes=sizes, threads=threads) | {"ratios": []}
+    s.step(n)`` on ``threads`` threads, in one run with one n (the ensemble's calibrated);
+    on a GPU ``backend`` the ensemble alone (its target is absolute)."""
+    run, sizes, cpu = Run(**settings), list(sizes), backend == "cpu"
+    doc: dict = run.document("ensemble", sizes=sizes, threads=threads, backend=backend)
     for b, n in sizes:
         cfgs = [run.grid(n, n).replace(seed=i) for i in range(b)]
-        ens, sims = Ensemble(cfgs, threads=threads), [Simulation(c, threads=threads) for c in cfgs]
-        units, rate, loop = run.units, {}, lambda k, sims=sims: [s.step(k) for s in sims]
-        who = SimpleNamespace(backend="cpu", threads=threads, steps_per_pass=None, shape=(b * n, n))
-        for mode, step in (("ensemble", ens.step), ("loop", loop)):
+        sims = [Simulation(c, threads=threads) for c in cfgs] if cpu else []
+        ens, units, rate = Ensemble(cfgs, backend, threads), run.units, {}
+        shape, loop = (b * n, n), lambda k, sims=sims: [s.step(k) for s in sims]
+        who = SimpleNamespace(
+            backend=backend, threads=ens.threads, steps_per_pass=None, shape=shape
+        )
+        for mode, step in (("ensemble", ens.step), ("loop", loop))[: 1 + cpu]:
             timing = measure.measure(step, **cast(dict, run.timing() | {"units": units}))
             units = timing.units  # the loop runs the ensemble's n
             rec = point_record(who, timing, mode=mode, members=b)
             doc["records"].append(rec | {"rows": n, "cols": n})
             rate[mode] = rec["point_steps_per_s"]
-        ratio = rate["ensemble"] / rate["loop"]
-        doc["ratios"].append({"members": b, "rows": n, "cols": n, "steps": units, "ratio": ratio})
+        if cpu:
+            q = {"members": b, "rows": n, "cols": n, "steps": units}
+            doc.setdefault("ratios", []).append(q | {"ratio": rate["ensemble"] / rate["loop"]})
     return doc
