@@ -1,4 +1,5 @@
-"""The `softbody` command: info, a headless demo, and the viewer's and harness's commands.
+"""The `softbody` command: info, a headless demo, and the commands of the viewer, the
+harness and parameter studies.
 
 One exit status rule for every command (stated in ``softbody --help``): 0 done,
 1 failed (the message says why), 2 bad usage (an unknown command or option, or an option
@@ -62,8 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--backend", default="cpu")
     demo.add_argument("--threads", type=int, default=None)
     demo.set_defaults(func=cmd_demo)
-    # The viewer and the harness add their own commands; they import Qt/matplotlib lazily.
-    for module in ("softbody.viewer.cli", "softbody.bench.cli"):
+    # The viewer, the harness and studies add their own commands; they import
+    # Qt/matplotlib/pandas lazily.
+    for module in ("softbody.viewer.cli", "softbody.bench.cli", "softbody.study.cli"):
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:  # a part that is not installed leaves the rest working

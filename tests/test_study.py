@@ -1,0 +1,249 @@
+"""Parameter studies: the table, its values against separate Simulations, resuming after
+a kill, a Dask cluster that loses a worker, the command line, a closed form."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import softbody
+from softbody import stability
+from softbody.cli import main
+from softbody.study import files, grid, sample_steps, sweep
+from softbody.study import runner as sweep_module
+
+BASE = softbody.Config(rows=8, cols=8, external_magnitude=0.002)
+# Stable, diverging late and diverging at once (8x8, corners pinned).
+AXES = {"dt": [0.01, 0.02], "spring_coeff": [10.0, 60.0, 400.0], "seed": [0, 3]}
+
+
+@pytest.fixture(scope="module")
+def reference_table() -> pd.DataFrame:
+    return sweep(AXES, BASE, steps=300, every=50, chunk_size=5)
+
+
+def test_grid_is_the_cartesian_product_last_axis_fastest():
+    assert grid(a=[1, 2], b=["x", "y", "z"]) == [
+        {"a": a, "b": b} for a in (1, 2) for b in ("x", "y", "z")
+    ]
+    assert sample_steps(300, 50) == [50, 100, 150, 200, 250, 300]
+    assert sample_steps(10, 4) == [4, 8]
+
+
+def test_table_has_one_row_per_member_and_the_parameters_as_columns(reference_table):
+    t = reference_table
+    assert t.shape == (12, 3 + 5)
+    assert list(t.columns) == [
+        "dt", "spring_coeff", "seed", "sag", "lowest_y", "max_strain", "diverged_step",
+        "kinetic_energy",
+    ]  # fmt: skip
+    assert list(t.index) == list(range(12)) and t.index.name == "member"
+    assert t[["dt", "spring_coeff", "seed"]].to_dict("records") == grid(**AXES)
+    assert t["diverged_step"].dtype == "Int64"
+    assert t.attrs["sample_steps"] == [50, 100, 150, 200, 250, 300]
+    assert all(len(ke) == 6 for ke in t["kinetic_energy"])
+    # The grid spans both outcomes, so the comparisons below test something.
+    assert t["diverged_step"].isna().any() and t["diverged_step"].notna().any()
+
+
+def independent_row(cfg: softbody.Config, steps: int, every: int) -> dict:
+    """The same records measured on a plain Simulation, written out again here."""
+    sim = softbody.Simulation(cfg, threads=1)
+    rest = sim.positions.astype(np.float64)
+    energy, strain, diverged = [], 0.0, None
+    for _ in range(steps // every):
+        if diverged is None:
+            try:
+                sim.step(every)
+            except softbody.SimulationDiverged as exc:
+                diverged = exc.step
+        p, v = sim.positions.astype(np.float64), sim.velocities.astype(np.float64)
+        springs = np.concatenate(
+            [
+                np.linalg.norm(p[:, 1:] - p[:, :-1], axis=-1).ravel(),
+                np.linalg.norm(p[1:] - p[:-1], axis=-1).ravel(),
+            ]
+        )
+        strain = max(strain, (springs.max() - cfg.rest_length) / cfg.rest_length)
+        energy.append(np.nan if diverged is not None else 0.5 * cfg.mass * (v**2).sum())
+    return {
+        "sag": (rest[..., 1] - p[..., 1]).max(),
+        "lowest_y": p[..., 1].min(),
+        "max_strain": strain,
+        "diverged_step": diverged,
+        "kinetic_energy": energy,
+    }
+
+
+@pytest.mark.parametrize("member", [0, 3, 4, 9, 11])
+def test_values_equal_a_separate_simulation(reference_table, member):
+    row = reference_table.loc[member]
+    cfg = BASE.replace(**{k: row[k] for k in AXES})
+    want = independent_row(cfg, 300, 50)
+    got_div = None if pd.isna(row["diverged_step"]) else int(row["diverged_step"])
+    assert got_div == want["diverged_step"]
+    for name in ("sag", "lowest_y", "max_strain"):
+        assert row[name] == pytest.approx(want[name], rel=1e-12), name
+    np.testing.assert_allclose(row["kinetic_energy"], want["kinetic_energy"], rtol=1e-12)
+
+
+def test_chunking_changes_nothing(reference_table):
+    for size in (1, 7, 12):
+        other = sweep(AXES, BASE, steps=300, every=50, chunk_size=size)
+        pd.testing.assert_frame_equal(other, reference_table)
+
+
+def test_a_list_of_members_and_shapes_that_differ():
+    members = [{"rows": 4, "dt": 0.01}, {"rows": 4, "dt": 0.02}, {"rows": 6, "dt": 0.01}]
+    t = sweep(members, BASE, steps=40, every=20, chunk_size=8)
+    assert t[["rows", "dt"]].to_dict("records") == members
+    assert t.loc[0, "sag"] != t.loc[2, "sag"]  # the taller cloth hangs lower
+
+
+def test_bad_studies_are_config_errors():
+    with pytest.raises(softbody.ConfigError, match="spring_coeff"):
+        sweep({"spring_coeff": [-1.0]}, BASE, steps=10)
+    with pytest.raises(softbody.ConfigError, match="a field of Config"):
+        sweep({"stiffness": [1.0]}, BASE, steps=10)
+    with pytest.raises(softbody.ConfigError, match="records"):
+        sweep({"dt": [0.01]}, BASE, steps=10, records=["sag", "colour"])
+
+
+def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
+    tmp_path, monkeypatch, reference_table
+):
+    real = sweep_module.run_chunk
+    ran: list[int] = []
+
+    def failing(spec, index, threads=None):
+        if len(ran) == 2:
+            raise RuntimeError("killed")
+        ran.append(index)
+        return real(spec, index, threads)
+
+    monkeypatch.setattr(sweep_module, "run_chunk", failing)
+    with pytest.raises(RuntimeError, match="killed"):
+        sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path)
+    (study_dir,) = tmp_path.iterdir()
+    assert sorted(p.name for p in study_dir.glob("chunk-*")) == [
+        "chunk-000000.parquet",
+        "chunk-000001.parquet",
+    ]
+    ran.clear()
+    monkeypatch.setattr(sweep_module, "run_chunk", lambda *a: ran.append(a[1]) or real(*a))
+    resumed = sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path)
+    assert ran == [2]  # only the chunk that never finished
+    pd.testing.assert_frame_equal(resumed, reference_table)
+    # A different study gets its own directory: nothing of this one is reused.
+    sweep(AXES, BASE, steps=200, every=50, chunk_size=5, store=tmp_path)
+    assert len(list(tmp_path.iterdir())) == 2
+
+
+CLI_STUDY = [
+    "sweep",
+    "--vary", "spring_coeff=lin:5:40:8",
+    "--vary", "seed=0,1,2",
+    "--set", "rows=16", "--set", "cols=16", "--set", "external_magnitude=0.002",
+    "--steps", "1500", "--every", "500", "--chunk-size", "1", "--quiet",
+]  # fmt: skip
+
+
+def test_a_study_killed_mid_way_resumes_to_the_uninterrupted_table(tmp_path):
+    out = tmp_path / "study.parquet"
+    args = [sys.executable, "-m", "softbody", *CLI_STUDY, "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    chunks = tmp_path / "study.parquet.chunks"
+    deadline = time.monotonic() + 120
+    while len(list(chunks.glob("*/chunk-*.parquet"))) < 3 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    saved = len(list(chunks.glob("*/chunk-*.parquet")))
+    assert 3 <= saved < 24 and not out.exists(), "the kill came too late to test anything"
+    assert main([*CLI_STUDY, "--out", str(out)]) == 0
+    assert len(list(chunks.glob("*/chunk-*.parquet"))) == 24
+    whole = tmp_path / "whole.parquet"
+    assert main([*CLI_STUDY, "--no-store", "--out", str(whole)]) == 0
+    pd.testing.assert_frame_equal(files.load(out), files.load(whole))
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_the_command_writes_what_sweep_returns(tmp_path, suffix, capsys):
+    out = tmp_path / f"s{suffix}"
+    argv = ["sweep", "--vary", "dt=0.01,0.02", "--vary", "spring_coeff=log:10:400:3"]
+    argv += ["--set", "rows=8", "--set", "cols=8", "--set", "external_magnitude=0.002"]
+    argv += ["--steps", "300", "--every", "50", "--quiet", "--out", str(out)]
+    assert main(argv) == 0
+    assert "6 members" in capsys.readouterr().out
+    axes = {"dt": [0.01, 0.02], "spring_coeff": [10.0, float(np.geomspace(10, 400, 3)[1]), 400.0]}
+    want = sweep(axes, BASE, steps=300, every=50)
+    want.attrs = {}
+    pd.testing.assert_frame_equal(files.load(out), want)
+    assert main(["sweep", "--vary", "dt=-1", "--out", str(out)]) == 2
+    assert main(["sweep", "--vary", "dt=0.01", "--out", str(tmp_path / "s.txt")]) == 2
+
+
+def test_hanging_chain_sags_by_the_weight_each_spring_carries():
+    rows = 10
+    base = softbody.Config(rows=rows, cols=1, pin="top")
+    coeffs = [2.0, 10.0, 50.0]
+    t = sweep({"spring_coeff": coeffs}, base, steps=20_000, records=["sag"])
+    # Spring i carries the weight of the rows - 1 - i points below it.
+    closed = base.mass * base.gravity * rows * (rows - 1) / 2 / np.array(coeffs)
+    # float32 rests where a net force below mass * ulp(y) / dt^2 moves no point: ~1e-4.
+    np.testing.assert_allclose(t["sag"], closed, rtol=3e-4)
+
+
+def test_the_stability_rule_separates_what_diverges():
+    axes = {"dt": [0.005, 0.01, 0.02], "spring_coeff": [1.0, 5.0, 20.0, 100.0, 500.0]}
+    t = sweep(axes, softbody.Config(rows=12, cols=12), steps=2000, records=["diverged_step"])
+    for row in t.itertuples():
+        cfg = softbody.Config(dt=row.dt, spring_coeff=row.spring_coeff)
+        s, d = stability.spring_term(cfg), stability.damping_term(cfg)
+        if s + d < stability.STABILITY_LIMIT:  # below the stretched bound: stable
+            assert pd.isna(row.diverged_step), row
+        if s / 2 + d >= stability.STABILITY_LIMIT:  # past the relaxed one: diverges
+            assert not pd.isna(row.diverged_step), row
+
+
+@pytest.mark.slow
+def test_a_dask_cluster_that_loses_a_worker_gives_the_local_table(tmp_path, reference_table):
+    distributed = pytest.importorskip("distributed")
+    marker = str(tmp_path / "killed")
+
+    class KillOnce(distributed.WorkerPlugin):
+        """Kills the worker that starts its second task, once in the whole cluster."""
+
+        def setup(self, worker):
+            self.started = 0
+
+        def transition(self, key, start, finish, **kwargs):
+            if finish == "executing":
+                self.started += 1
+                if self.started == 2:
+                    try:
+                        os.close(os.open(marker, os.O_CREAT | os.O_EXCL))
+                    except FileExistsError:
+                        return
+                    os._exit(1)
+
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        client.register_plugin(KillOnce())
+        table = sweep(AXES, BASE, steps=300, every=50, chunk_size=2, client=client)
+        assert os.path.exists(marker)  # a worker did die mid-study
+        by_address = sweep(
+            AXES, BASE, steps=300, every=50, chunk_size=2, client=cluster.scheduler_address
+        )
+    pd.testing.assert_frame_equal(table, reference_table)
+    pd.testing.assert_frame_equal(by_address, reference_table)
