@@ -16,7 +16,19 @@ import pytest
 import softbody
 
 ROOT = Path(softbody.__file__).parent
-OPTIONAL = ("PySide6", "pyqtgraph", "OpenGL", "moderngl", "matplotlib", "cupy", "imageio")
+OPTIONAL = (
+    "PySide6",
+    "pyqtgraph",
+    "OpenGL",
+    "moderngl",
+    "matplotlib",
+    "cupy",
+    "imageio",
+    "pandas",
+    "pyarrow",
+    "distributed",
+    "tqdm",
+)
 
 
 def modules() -> dict[str, Path | None]:

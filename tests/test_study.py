@@ -121,11 +121,11 @@ def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
     real = sweep_module.run_chunk
     ran: list[int] = []
 
-    def failing(spec, index, threads=None):
+    def failing(task, threads=None):
         if len(ran) == 2:
             raise RuntimeError("killed")
-        ran.append(index)
-        return real(spec, index, threads)
+        ran.append(task["first"])
+        return real(task, threads)
 
     monkeypatch.setattr(sweep_module, "run_chunk", failing)
     with pytest.raises(RuntimeError, match="killed"):
@@ -136,9 +136,11 @@ def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
         "chunk-000001.parquet",
     ]
     ran.clear()
-    monkeypatch.setattr(sweep_module, "run_chunk", lambda *a: ran.append(a[1]) or real(*a))
+    monkeypatch.setattr(
+        sweep_module, "run_chunk", lambda t, n: ran.append(t["first"]) or real(t, n)
+    )
     resumed = sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path)
-    assert ran == [2]  # only the chunk that never finished
+    assert ran == [10]  # only the chunk that never finished
     pd.testing.assert_frame_equal(resumed, reference_table)
     # A different study gets its own directory: nothing of this one is reused.
     sweep(AXES, BASE, steps=200, every=50, chunk_size=5, store=tmp_path)
@@ -196,8 +198,11 @@ def test_hanging_chain_sags_by_the_weight_each_spring_carries():
     t = sweep({"spring_coeff": coeffs}, base, steps=20_000, records=["sag"])
     # Spring i carries the weight of the rows - 1 - i points below it.
     closed = base.mass * base.gravity * rows * (rows - 1) / 2 / np.array(coeffs)
-    # float32 rests where a net force below mass * ulp(y) / dt^2 moves no point: ~1e-4.
-    np.testing.assert_allclose(t["sag"], closed, rtol=3e-4)
+    # float32 comes to rest where each point's net force moves it less than half an ulp
+    # in a step, m a dt^2 / 2 < m ulp(y) / 2: these residues add up spring by spring to a
+    # relative error of at most ulp(y) / (g dt^2), whatever k and n.
+    ulp = np.spacing(np.float32(t["sag"].max() + rows - 1))
+    np.testing.assert_allclose(t["sag"], closed, rtol=ulp / (base.gravity * base.dt**2))
 
 
 def test_the_stability_rule_separates_what_diverges():

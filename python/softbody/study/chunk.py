@@ -1,7 +1,7 @@
 """One chunk of a study: its members run as one ensemble, one table row per member.
 
-``run_chunk`` depends on nothing but its arguments, so any process (a Dask worker, a
-resumed run) computes the same bits for the same chunk.
+``run_chunk`` depends on nothing but its task (plain data, small), so any process (a
+Dask worker, a resumed run) computes the same bits for the same chunk.
 """
 
 from __future__ import annotations
@@ -14,23 +14,23 @@ import pandas as pd
 from .. import grid
 from . import measure
 from ._ensemble import _members
-from .spec import Study
+from .spec import sample_steps, task_configs
 
 
-def run_chunk(spec: Mapping[str, object], index: int, threads: int | None = None) -> pd.DataFrame:
-    """Rows of the members of chunk ``index`` of the study ``spec`` (Study.to_dict())."""
-    study = Study.from_dict(spec)
-    members = study.chunks()[index]
-    configs = [study.members[i] for i in members]
+def run_chunk(task: Mapping[str, object], threads: int | None = None) -> pd.DataFrame:
+    """The rows of the members of one chunk, ``task`` being its ``Study.task``."""
+    configs = task_configs(task)
+    steps, records = int(task["steps"]), task["records"]  # type: ignore[call-overload]
+    members = range(task["first"], task["first"] + len(configs))  # type: ignore[operator]
     ens = _members(configs, threads)
     rest = grid.rest_positions(configs[0])
     masses = np.array([c.mass for c in configs])
     rest_lengths = np.array([c.rest_length for c in configs])
-    samples = study.sample_steps
+    samples = sample_steps(steps, task["every"])  # type: ignore[arg-type]
     energy = np.full((len(configs), len(samples)), np.nan)
     strain = np.zeros(len(configs))
     done = 0
-    for s, at in enumerate(samples + ([study.steps] if samples[-1] != study.steps else [])):
+    for s, at in enumerate(samples + ([steps] if samples[-1] != steps else [])):
         ens.step(at - done)
         done = at
         pos = ens.positions
@@ -48,8 +48,8 @@ def run_chunk(spec: Mapping[str, object], index: int, threads: int | None = None
         "diverged_step": pd.array(diverged, dtype="Int64"),
         "kinetic_energy": [row.tolist() for row in energy],
     }
-    table = pd.DataFrame([study.params[i] for i in members], index=list(members))
-    for name in study.records:
+    table = pd.DataFrame(task["params"], index=list(members))
+    for name in records:  # type: ignore[attr-defined]
         table[name] = columns[name]
     table.index.name = "member"
     return table

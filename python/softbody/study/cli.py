@@ -19,7 +19,7 @@ values: V1,V2,...  or  lin:START:STOP:N  or  log:START:STOP:N (N values, both en
 examples:
   softbody sweep --vary dt=0.005,0.01,0.02 --vary spring_coeff=log:1:1000:7 --out map.parquet
   softbody sweep --set rows=16 --set cols=16 --vary seed=0,1,2,3 --steps 2000 --out s.csv
-  softbody sweep ... --scheduler tcp://10.0.0.5:8786   # each chunk a task on a Dask cluster
+  softbody sweep ... --scheduler tcp://scheduler-host:8786   # each chunk a task on a Dask cluster
 
 Finished chunks are kept in OUT.chunks/ (or --store): running the same command again
 after an interruption runs only the chunks that are missing."""

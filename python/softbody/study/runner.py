@@ -57,10 +57,9 @@ def sweep(
 
 def _run(study: Study, todo: list[int], client: object, threads: int | None):
     """(chunk index, table) for each chunk of ``todo``, in the order they finish."""
-    spec = study.to_dict()
     if client is None:
         for index in todo:
-            yield index, run_chunk(spec, index, threads)
+            yield index, run_chunk(study.task(index), threads)
         return
     import distributed
 
@@ -70,7 +69,7 @@ def _run(study: Study, todo: list[int], client: object, threads: int | None):
         # Keyed by study and chunk: a chunk lost with its worker is run again by the
         # scheduler, and gives the same bits wherever it runs.
         futures = {
-            dask.submit(run_chunk, spec, i, threads, key=f"softbody-{study.key()}-{i}"): i
+            dask.submit(run_chunk, study.task(i), threads, key=f"softbody-{study.key()}-{i}"): i
             for i in todo
         }
         for future in distributed.as_completed(futures):

@@ -6,6 +6,7 @@ travels to a Dask worker as it is; a chunk is a function of the spec and its ind
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -43,6 +44,10 @@ class Study:
         return sample_steps(self.steps, self.every)
 
     def to_dict(self) -> dict[str, object]:
+        return dict(self._plain_dict)
+
+    @functools.cached_property
+    def _plain_dict(self) -> dict[str, object]:
         base = self.base.to_dict()
         if self.base._rest_follows_spacing:  # kept following a varied spacing
             base["rest_length"] = None
@@ -56,10 +61,13 @@ class Study:
             "records": list(self.records),
         }
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, object]) -> Study:
-        base = Config(**_config_fields(d["base"]))  # type: ignore[arg-type]
-        return make_study(d["params"], base, d["steps"], d["every"], d["chunk_size"], d["records"])  # type: ignore[arg-type]
+    def task(self, index: int) -> dict[str, object]:
+        """What chunk ``index`` needs, and nothing more: the payload of one Dask task."""
+        members = self.chunks()[index]
+        d = self.to_dict()
+        d["params"] = d["params"][members.start : members.stop]  # type: ignore[index]
+        d["first"] = members.start
+        return d
 
     def key(self) -> str:
         """A hash of everything that decides the results (16 hex digits)."""
@@ -68,6 +76,10 @@ class Study:
 
     def chunks(self) -> list[range]:
         """Member index ranges: at most chunk_size members of one grid shape each."""
+        return list(self._chunks)
+
+    @functools.cached_property
+    def _chunks(self) -> list[range]:
         out: list[range] = []
         start = 0
         for i in range(1, len(self.members) + 1):
@@ -118,6 +130,12 @@ def _positive(name: str, value: object) -> int:
 def _plain(d: Mapping[str, object]) -> dict[str, object]:
     """Values as JSON has them (tuples as lists), for hashing and transport."""
     return json.loads(json.dumps(dict(d)))
+
+
+def task_configs(task: Mapping[str, object]) -> list[Config]:
+    """The members' Configs of a ``Study.task``."""
+    base = Config(**_config_fields(task["base"]))  # type: ignore[arg-type]
+    return [base.replace(**p) for p in task["params"]]  # type: ignore[attr-defined]
 
 
 def _config_fields(d: Mapping[str, object]) -> dict[str, object]:
