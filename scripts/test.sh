@@ -24,6 +24,8 @@ python -m mypy --follow-imports=silent python/softbody/simulation.py python/soft
     python/softbody/machine.py python/softbody/savefile.py python/softbody/config.py \
     python/softbody/errors.py python/softbody/grid.py python/softbody/contract.py \
     python/softbody/bench/
+# Parameter studies (pandas, tqdm and Dask are checked as untyped: no stub packages).
+python -m mypy --follow-imports=silent --ignore-missing-imports python/softbody/study/
 
 echo "== cargo test"
 cargo test --release

@@ -6,27 +6,25 @@ Dask worker, a resumed run) computes the same bits for the same chunk.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 import pandas as pd
 
 from .. import grid
 from . import measure
 from ._ensemble import _members
-from .spec import sample_steps, task_configs
+from .spec import Task, sample_steps, task_configs
 
 
-def run_chunk(task: Mapping[str, object], threads: int | None = None) -> pd.DataFrame:
+def run_chunk(task: Task, threads: int | None = None) -> pd.DataFrame:
     """The rows of the members of one chunk, ``task`` being its ``Study.task``."""
     configs = task_configs(task)
-    steps, records = int(task["steps"]), task["records"]  # type: ignore[call-overload]
-    members = range(task["first"], task["first"] + len(configs))  # type: ignore[operator]
+    steps = task["steps"]
+    members = range(task["first"], task["first"] + len(configs))
     ens = _members(configs, threads)
     rest = grid.rest_positions(configs[0])
     masses = np.array([c.mass for c in configs])
     rest_lengths = np.array([c.rest_length for c in configs])
-    samples = sample_steps(steps, task["every"])  # type: ignore[arg-type]
+    samples = sample_steps(steps, task["every"])
     energy = np.full((len(configs), len(samples)), np.nan)
     strain = np.zeros(len(configs))
     done = 0
@@ -49,7 +47,7 @@ def run_chunk(task: Mapping[str, object], threads: int | None = None) -> pd.Data
         "kinetic_energy": [row.tolist() for row in energy],
     }
     table = pd.DataFrame(task["params"], index=list(members))
-    for name in records:  # type: ignore[attr-defined]
+    for name in task["records"]:
         table[name] = columns[name]
     table.index.name = "member"
     return table

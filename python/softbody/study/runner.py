@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import pandas as pd
 
@@ -55,7 +56,7 @@ def sweep(
     return table
 
 
-def _run(study: Study, todo: list[int], client: object, threads: int | None):
+def _run(study: Study, todo: list[int], client: Any, threads: int | None):
     """(chunk index, table) for each chunk of ``todo``, in the order they finish."""
     if client is None:
         for index in todo:
@@ -64,7 +65,7 @@ def _run(study: Study, todo: list[int], client: object, threads: int | None):
     import distributed
 
     own = not isinstance(client, distributed.Client)
-    dask = distributed.Client(client) if own else client
+    dask: Any = distributed.Client(client) if own else client
     try:
         # Keyed by study and chunk: a chunk lost with its worker is run again by the
         # scheduler, and gives the same bits wherever it runs.

@@ -12,6 +12,7 @@ import itertools
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, TypedDict
 
 from ..config import Config
 from ..errors import ConfigError
@@ -26,6 +27,20 @@ def grid(**axes: Sequence[object]) -> list[dict[str, object]]:
     ``grid(dt=[0.01, 0.02], seed=[0, 1])`` -> four members."""
     names = list(axes)
     return [dict(zip(names, values, strict=True)) for values in itertools.product(*axes.values())]
+
+
+class Task(TypedDict):
+    """One chunk's work as plain data (``Study.task``): the study's settings, the base
+    Config's fields, and the chunk's own members from member index ``first`` on."""
+
+    format: int
+    base: dict[str, Any]
+    params: list[dict[str, Any]]
+    steps: int
+    every: int
+    chunk_size: int
+    records: list[str]
+    first: int
 
 
 @dataclass(frozen=True)
@@ -43,11 +58,11 @@ class Study:
         """The step counts at which kinetic energy is sampled: every, 2 every, ... steps."""
         return sample_steps(self.steps, self.every)
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         return dict(self._plain_dict)
 
     @functools.cached_property
-    def _plain_dict(self) -> dict[str, object]:
+    def _plain_dict(self) -> dict[str, Any]:
         base = self.base.to_dict()
         if self.base._rest_follows_spacing:  # kept following a varied spacing
             base["rest_length"] = None
@@ -61,13 +76,20 @@ class Study:
             "records": list(self.records),
         }
 
-    def task(self, index: int) -> dict[str, object]:
+    def task(self, index: int) -> Task:
         """What chunk ``index`` needs, and nothing more: the payload of one Dask task."""
         members = self.chunks()[index]
         d = self.to_dict()
-        d["params"] = d["params"][members.start : members.stop]  # type: ignore[index]
-        d["first"] = members.start
-        return d
+        return Task(
+            format=d["format"],
+            base=d["base"],
+            params=d["params"][members.start : members.stop],
+            steps=self.steps,
+            every=self.every,
+            chunk_size=self.chunk_size,
+            records=list(self.records),
+            first=members.start,
+        )
 
     def key(self) -> str:
         """A hash of everything that decides the results (16 hex digits)."""
@@ -127,20 +149,20 @@ def _positive(name: str, value: object) -> int:
     return value
 
 
-def _plain(d: Mapping[str, object]) -> dict[str, object]:
+def _plain(d: Mapping[str, object]) -> dict[str, Any]:
     """Values as JSON has them (tuples as lists), for hashing and transport."""
     return json.loads(json.dumps(dict(d)))
 
 
-def task_configs(task: Mapping[str, object]) -> list[Config]:
+def task_configs(task: Task) -> list[Config]:
     """The members' Configs of a ``Study.task``."""
-    base = Config(**_config_fields(task["base"]))  # type: ignore[arg-type]
-    return [base.replace(**p) for p in task["params"]]  # type: ignore[attr-defined]
+    base = Config(**_config_fields(task["base"]))
+    return [base.replace(**p) for p in task["params"]]
 
 
-def _config_fields(d: Mapping[str, object]) -> dict[str, object]:
+def _config_fields(d: Mapping[str, Any]) -> dict[str, Any]:
     """Config's fields from their JSON form (lists back to tuples)."""
     out = dict(d)
-    out["wind_velocity"] = tuple(out["wind_velocity"])  # type: ignore[arg-type]
-    out["circles"] = tuple(tuple(c) for c in out["circles"])  # type: ignore[attr-defined]
+    out["wind_velocity"] = tuple(out["wind_velocity"])
+    out["circles"] = tuple(tuple(c) for c in out["circles"])
     return out
