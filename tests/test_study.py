@@ -3,6 +3,7 @@ a kill, a Dask cluster that loses a worker, the command line, a closed form."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -13,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import softbody
+from conftest import bits
 from softbody import stability
 from softbody.cli import main
 from softbody.study import files, grid, sample_steps, sweep
@@ -34,6 +36,27 @@ def test_grid_is_the_cartesian_product_last_axis_fastest():
     ]
     assert sample_steps(300, 50) == [50, 100, 150, 200, 250, 300]
     assert sample_steps(10, 4) == [4, 8]
+
+
+def test_the_ensemble_a_study_uses_freezes_a_diverging_member():
+    from softbody.study._ensemble import _members
+
+    configs = [BASE, BASE.replace(spring_coeff=400.0), BASE.replace(seed=5)]
+    ens = _members(configs, threads=1)
+    ens.step(60)
+    ens.step(40)
+    assert len(ens) == 3 and list(ens.diverged) == [1]
+    assert ens.step_counts.tolist() == [100, ens.diverged[1], 100]
+    assert ens.positions.shape == ens.velocities.shape == (3, 8, 8, 2)
+    assert ens.positions.dtype == np.float32 and ens.pinned.shape == (3, 8, 8)
+    for b, cfg in enumerate(configs):
+        alone = softbody.Simulation(cfg, threads=1)
+        with pytest.raises(softbody.SimulationDiverged) if b == 1 else contextlib.nullcontext():
+            alone.step(100)
+        assert np.array_equal(bits(ens.positions[b]), bits(alone.positions))
+        member = ens[b]
+        assert member.step_count == alone.step_count
+        assert np.array_equal(bits(member.velocities), bits(alone.velocities))
 
 
 def test_table_has_one_row_per_member_and_the_parameters_as_columns(reference_table):
@@ -152,7 +175,7 @@ CLI_STUDY = [
     "--vary", "spring_coeff=lin:5:40:8",
     "--vary", "seed=0,1,2",
     "--set", "rows=16", "--set", "cols=16", "--set", "external_magnitude=0.002",
-    "--steps", "1500", "--every", "500", "--chunk-size", "1", "--quiet",
+    "--steps", "3000", "--every", "1000", "--chunk-size", "1", "--quiet",
 ]  # fmt: skip
 
 
@@ -189,6 +212,16 @@ def test_the_command_writes_what_sweep_returns(tmp_path, suffix, capsys):
     pd.testing.assert_frame_equal(files.load(out), want)
     assert main(["sweep", "--vary", "dt=-1", "--out", str(out)]) == 2
     assert main(["sweep", "--vary", "dt=0.01", "--out", str(tmp_path / "s.txt")]) == 2
+
+
+def test_command_line_values():
+    from softbody.study.cli import _values
+
+    assert _values("0.01,2,1e-3") == [0.01, 2, 0.001]
+    assert _values("top,corners") == ["top", "corners"]
+    assert _values("[1,0],[2.5,0]") == [[1, 0], [2.5, 0]]
+    assert _values("log:1:100:3") == pytest.approx([1.0, 10.0, 100.0])
+    assert _values("lin:0:1:3") == [0.0, 0.5, 1.0]
 
 
 def test_hanging_chain_sags_by_the_weight_each_spring_carries():

@@ -15,7 +15,8 @@ from ..config import Config
 from ..errors import ConfigError
 
 EPILOG = """\
-values: V1,V2,...  or  lin:START:STOP:N  or  log:START:STOP:N (N values, both ends in)
+values: V1,V2,... (JSON, or words: pin=top,corners; wind_velocity=[1,0],[2,0])
+        or lin:START:STOP:N  or  log:START:STOP:N (N values, both ends in)
 examples:
   softbody sweep --vary dt=0.005,0.01,0.02 --vary spring_coeff=log:1:1000:7 --out map.parquet
   softbody sweep --set rows=16 --set cols=16 --vary seed=0,1,2,3 --steps 2000 --out s.csv
@@ -26,13 +27,17 @@ after an interruption runs only the chunks that are missing."""
 
 
 def _values(text: str) -> list[object]:
-    """The values of one --vary axis."""
+    """The values of one --vary axis: JSON items (so ``[1,0],[2,0]`` is two pairs),
+    else plain words split at commas, or a lin:/log: range."""
     kind, _, rest = text.partition(":")
     if kind in ("lin", "log") and rest:
         start, stop, n = rest.split(":")
         space = np.linspace if kind == "lin" else np.geomspace
         return [float(v) for v in space(float(start), float(stop), int(n))]
-    return [_value(s) for s in text.split(",")]
+    try:
+        return list(json.loads(f"[{text}]"))
+    except json.JSONDecodeError:
+        return [_value(s) for s in text.split(",")]
 
 
 def _value(text: str) -> object:
