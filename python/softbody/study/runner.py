@@ -66,19 +66,21 @@ def _run(study: Study, todo: list[int], client: Any, threads: int | None):
 
     own = not isinstance(client, distributed.Client)
     dask: Any = distributed.Client(client) if own else client
+    key = study.key()
+    futures: dict[Any, int] = {}
     try:
         # Keyed by study and chunk: a chunk lost with its worker is run again by the
         # scheduler, and gives the same bits wherever it runs.
-        futures = {
-            dask.submit(run_chunk, study.task(i), threads, key=f"softbody-{study.key()}-{i}"): i
-            for i in todo
-        }
+        for i in todo:
+            futures[dask.submit(run_chunk, study.task(i), threads, key=f"softbody-{key}-{i}")] = i
         for future in distributed.as_completed(futures):
             yield futures[future], future.result()
             future.release()
     finally:
         if own:
             dask.close()
+        else:  # a failed or abandoned study leaves no work on the user's cluster
+            dask.cancel(list(futures))
 
 
 def _normal(table: pd.DataFrame) -> pd.DataFrame:
