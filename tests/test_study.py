@@ -165,6 +165,11 @@ def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
     resumed = sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path)
     assert ran == [10]  # only the chunk that never finished
     pd.testing.assert_frame_equal(resumed, reference_table)
+    ran.clear()  # all chunks stored now, the last one's members all diverged: no NaN lost
+    pd.testing.assert_frame_equal(
+        sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path), reference_table
+    )
+    assert ran == []
     # A different study gets its own directory: nothing of this one is reused.
     sweep(AXES, BASE, steps=200, every=50, chunk_size=5, store=tmp_path)
     assert len(list(tmp_path.iterdir())) == 2

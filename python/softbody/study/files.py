@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
-
-from .store import _write_atomic
 
 LIST_COLUMNS = ("kinetic_energy",)
 
@@ -17,13 +17,38 @@ def save(table: pd.DataFrame, path: str | os.PathLike) -> None:
     """Writes ``table`` to ``path``: Parquet for .parquet, else CSV."""
     path = Path(path)
     if path.suffix == ".parquet":
-        _write_atomic(path, lambda f: table.to_parquet(f))
+        write_parquet(table, path)
         return
     out = table.copy()
     for name in LIST_COLUMNS:
         if name in out:
             out[name] = [json.dumps(v) for v in out[name]]
-    _write_atomic(path, lambda f: f.write(out.to_csv().encode()))
+    write_atomic(path, lambda f: f.write(out.to_csv().encode()))
+
+
+def write_parquet(table: pd.DataFrame, path: Path) -> None:
+    """``table`` as Parquet, written atomically. Lists go as float64 arrays: from Python
+    floats, a column whose values are all NaN would be typed as nulls and read as None."""
+    out = table.copy()
+    for name in LIST_COLUMNS:
+        if name in out:
+            out[name] = [np.asarray(v, dtype=np.float64) for v in out[name]]
+    write_atomic(path, lambda f: out.to_parquet(f))
+
+
+def write_atomic(path: Path, write) -> None:
+    """Calls ``write(file)`` on a temporary file beside ``path``, then renames it into
+    place: ``path`` is either whole or absent, whenever the process dies."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 def load(path: str | os.PathLike) -> pd.DataFrame:

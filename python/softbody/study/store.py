@@ -1,19 +1,18 @@
 """Finished chunks on disk, so that a study killed half-way resumes where it stopped.
 
 A study's chunks live in ``root/<spec key>/``: ``spec.json`` and one Parquet file per
-finished chunk, each written to a temporary name and renamed into place, so a file is
-either whole or absent whatever moment the process dies at.
+finished chunk, each written atomically (files.write_atomic).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
+from .files import write_atomic, write_parquet
 from .spec import Study
 
 
@@ -22,7 +21,7 @@ class ChunkStore:
         self.path = Path(root) / study.key()
         self.path.mkdir(parents=True, exist_ok=True)
         spec = json.dumps(study.to_dict(), indent=1, sort_keys=True)
-        _write_atomic(self.path / "spec.json", lambda f: f.write(spec.encode()))
+        write_atomic(self.path / "spec.json", lambda f: f.write(spec.encode()))
 
     def _file(self, index: int) -> Path:
         return self.path / f"chunk-{index:06d}.parquet"
@@ -35,17 +34,4 @@ class ChunkStore:
         return out
 
     def save(self, index: int, table: pd.DataFrame) -> None:
-        _write_atomic(self._file(index), lambda f: table.to_parquet(f))
-
-
-def _write_atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+        write_parquet(table, self._file(index))
