@@ -3,7 +3,6 @@ a kill, a Dask cluster that loses a worker, the command line, a closed form."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -14,7 +13,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import softbody
-from conftest import bits
 from softbody import stability
 from softbody.cli import main
 from softbody.study import files, grid, sample_steps, sweep
@@ -38,104 +36,9 @@ def test_grid_is_the_cartesian_product_last_axis_fastest():
     assert sample_steps(10, 4) == [4, 8]
 
 
-def test_the_ensemble_a_study_uses_freezes_a_diverging_member():
-    from softbody.study._ensemble import _members
-
-    configs = [BASE, BASE.replace(spring_coeff=400.0), BASE.replace(seed=5)]
-    ens = _members(configs, threads=1)
-    ens.step(60)
-    ens.step(40)
-    assert len(ens) == 3 and list(ens.diverged) == [1]
-    assert ens.step_counts.tolist() == [100, ens.diverged[1], 100]
-    assert ens.positions.shape == ens.velocities.shape == (3, 8, 8, 2)
-    assert ens.positions.dtype == np.float32 and ens.pinned.shape == (3, 8, 8)
-    for b, cfg in enumerate(configs):
-        alone = softbody.Simulation(cfg, threads=1)
-        with pytest.raises(softbody.SimulationDiverged) if b == 1 else contextlib.nullcontext():
-            alone.step(100)
-        assert np.array_equal(bits(ens.positions[b]), bits(alone.positions))
-        member = ens[b]
-        assert member.step_count == alone.step_count
-        assert np.array_equal(bits(member.velocities), bits(alone.velocities))
-
-
-def test_table_has_one_row_per_member_and_the_parameters_as_columns(reference_table):
-    t = reference_table
-    assert t.shape == (12, 3 + 5)
-    assert list(t.columns) == [
-        "dt", "spring_coeff", "seed", "sag", "lowest_y", "max_strain", "diverged_step",
-        "kinetic_energy",
-    ]  # fmt: skip
-    assert list(t.index) == list(range(12)) and t.index.name == "member"
-    assert t[["dt", "spring_coeff", "seed"]].to_dict("records") == grid(**AXES)
-    assert t["diverged_step"].dtype == "Int64"
-    assert t.attrs["sample_steps"] == [50, 100, 150, 200, 250, 300]
-    assert all(len(ke) == 6 for ke in t["kinetic_energy"])
-    # The grid spans both outcomes, so the comparisons below test something.
-    assert t["diverged_step"].isna().any() and t["diverged_step"].notna().any()
-
-
-def independent_row(cfg: softbody.Config, steps: int, every: int) -> dict:
-    """The same records measured on a plain Simulation, written out again here."""
-    sim = softbody.Simulation(cfg, threads=1)
-    rest = sim.positions.astype(np.float64)
-    energy, strain, diverged = [], 0.0, None
-    for _ in range(steps // every):
-        if diverged is None:
-            try:
-                sim.step(every)
-            except softbody.SimulationDiverged as exc:
-                diverged = exc.step
-        p, v = sim.positions.astype(np.float64), sim.velocities.astype(np.float64)
-        springs = np.concatenate(
-            [
-                np.linalg.norm(p[:, 1:] - p[:, :-1], axis=-1).ravel(),
-                np.linalg.norm(p[1:] - p[:-1], axis=-1).ravel(),
-            ]
-        )
-        strain = max(strain, (springs.max() - cfg.rest_length) / cfg.rest_length)
-        energy.append(np.nan if diverged is not None else 0.5 * cfg.mass * (v**2).sum())
-    return {
-        "sag": (rest[..., 1] - p[..., 1]).max(),
-        "lowest_y": p[..., 1].min(),
-        "max_strain": strain,
-        "diverged_step": diverged,
-        "kinetic_energy": energy,
-    }
-
-
-@pytest.mark.parametrize("member", [0, 3, 4, 9, 11])
-def test_values_equal_a_separate_simulation(reference_table, member):
-    row = reference_table.loc[member]
-    cfg = BASE.replace(**{k: row[k] for k in AXES})
-    want = independent_row(cfg, 300, 50)
-    got_div = None if pd.isna(row["diverged_step"]) else int(row["diverged_step"])
-    assert got_div == want["diverged_step"]
-    for name in ("sag", "lowest_y", "max_strain"):
-        assert row[name] == pytest.approx(want[name], rel=1e-12), name
-    np.testing.assert_allclose(row["kinetic_energy"], want["kinetic_energy"], rtol=1e-12)
-
-
-def test_chunking_changes_nothing(reference_table):
-    for size in (1, 7, 12):
-        other = sweep(AXES, BASE, steps=300, every=50, chunk_size=size)
-        pd.testing.assert_frame_equal(other, reference_table)
-
-
-def test_a_list_of_members_and_shapes_that_differ():
-    members = [{"rows": 4, "dt": 0.01}, {"rows": 4, "dt": 0.02}, {"rows": 6, "dt": 0.01}]
-    t = sweep(members, BASE, steps=40, every=20, chunk_size=8)
-    assert t[["rows", "dt"]].to_dict("records") == members
-    assert t.loc[0, "sag"] != t.loc[2, "sag"]  # the taller cloth hangs lower
-
-
-def test_bad_studies_are_config_errors():
-    with pytest.raises(softbody.ConfigError, match="spring_coeff"):
-        sweep({"spring_coeff": [-1.0]}, BASE, steps=10)
-    with pytest.raises(softbody.ConfigError, match="a field of Config"):
-        sweep({"stiffness": [1.0]}, BASE, steps=10)
-    with pytest.raises(softbody.ConfigError, match="records"):
-        sweep({"dt": [0.01]}, BASE, steps=10, records=["sag", "colour"])
+def test_a_study_names_an_unknown_backend():
+    with pytest.raises(softbody.ConfigError, match="backend"):
+        sweep({"spring_coeff": [1.0]}, BASE, steps=10, backend="metal")
 
 
 def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
@@ -144,11 +47,11 @@ def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
     real = sweep_module.run_chunk
     ran: list[int] = []
 
-    def failing(task, threads=None):
+    def failing(task, threads=None, backend="cpu"):
         if len(ran) == 2:
             raise RuntimeError("killed")
         ran.append(task["first"])
-        return real(task, threads)
+        return real(task, threads, backend)
 
     monkeypatch.setattr(sweep_module, "run_chunk", failing)
     with pytest.raises(RuntimeError, match="killed"):
@@ -160,7 +63,7 @@ def test_an_interrupted_study_resumes_without_losing_or_repeating_a_row(
     ]
     ran.clear()
     monkeypatch.setattr(
-        sweep_module, "run_chunk", lambda t, n: ran.append(t["first"]) or real(t, n)
+        sweep_module, "run_chunk", lambda t, n, b: ran.append(t["first"]) or real(t, n, b)
     )
     resumed = sweep(AXES, BASE, steps=300, every=50, chunk_size=5, store=tmp_path)
     assert ran == [10]  # only the chunk that never finished

@@ -10,17 +10,18 @@ import numpy as np
 import pandas as pd
 
 from .. import grid
+from ..ensemble import Ensemble
 from . import measure
-from ._ensemble import _members
 from .spec import Task, sample_steps, task_configs
 
 
-def run_chunk(task: Task, threads: int | None = None) -> pd.DataFrame:
-    """The rows of the members of one chunk, ``task`` being its ``Study.task``."""
+def run_chunk(task: Task, threads: int | None = None, backend: str = "cpu") -> pd.DataFrame:
+    """The rows of the members of one chunk, ``task`` being its ``Study.task``, run as one
+    ``softbody.Ensemble`` on ``backend`` (its members bit-identical to Simulations)."""
     configs = task_configs(task)
     steps = task["steps"]
     members = range(task["first"], task["first"] + len(configs))
-    ens = _members(configs, threads)
+    ens = Ensemble(configs, backend=backend, threads=threads)
     rest = grid.rest_positions(configs[0])
     masses = np.array([c.mass for c in configs])
     rest_lengths = np.array([c.rest_length for c in configs])

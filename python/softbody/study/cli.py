@@ -81,6 +81,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         client=args.scheduler,
         threads=args.threads,
         progress=not args.quiet,
+        backend=args.backend,
     )
     wall = time.perf_counter() - start
     files.save(table, args.out)
@@ -125,6 +126,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-store", action="store_true", help="keep no chunks: no resume")
     p.add_argument("--scheduler", help="a Dask scheduler address (default: run here)")
     p.add_argument("--threads", type=int, help="engine threads per ensemble")
+    p.add_argument("--backend", default="cpu", help="cpu (default), cuda or cuda-fast")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
     return p

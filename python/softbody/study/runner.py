@@ -8,6 +8,7 @@ from typing import Any
 
 import pandas as pd
 
+from ..backends import check_backend
 from ..config import Config
 from .chunk import run_chunk
 from .progress import Progress
@@ -26,6 +27,7 @@ def sweep(
     client: object = None,
     threads: int | None = None,
     progress: bool = False,
+    backend: str = "cpu",
 ) -> pd.DataFrame:
     """One row per member: the varied fields, then the records (docs/studies.md).
 
@@ -35,7 +37,9 @@ def sweep(
     With ``store`` (a directory), each finished chunk is saved there and a repeated call
     with the same study loads it instead of running it again. With ``client`` (a
     ``distributed.Client`` or a scheduler address), each chunk is one Dask task.
+    ``backend`` and ``threads``: the engine of each chunk's ensemble.
     """
+    check_backend(backend)
     study = make_study(params, base, steps, every, chunk_size, records)
     chunks = study.chunks()
     saved = ChunkStore(store, study) if store is not None else None
@@ -43,7 +47,7 @@ def sweep(
     todo = [i for i in range(len(chunks)) if i not in results]
     bar = Progress(len(chunks), len(chunks) - len(todo), progress)
     try:
-        for index, table in _run(study, todo, client, threads):
+        for index, table in _run(study, todo, client, (threads, backend)):
             if saved is not None:
                 saved.save(index, table)
             results[index] = table
@@ -56,11 +60,11 @@ def sweep(
     return table
 
 
-def _run(study: Study, todo: list[int], client: Any, threads: int | None):
+def _run(study: Study, todo: list[int], client: Any, engine: tuple[int | None, str]):
     """(chunk index, table) for each chunk of ``todo``, in the order they finish."""
     if client is None:
         for index in todo:
-            yield index, run_chunk(study.task(index), threads)
+            yield index, run_chunk(study.task(index), *engine)
         return
     import distributed
 
@@ -72,7 +76,7 @@ def _run(study: Study, todo: list[int], client: Any, threads: int | None):
         # Keyed by study and chunk: a chunk lost with its worker is run again by the
         # scheduler, and gives the same bits wherever it runs.
         for i in todo:
-            futures[dask.submit(run_chunk, study.task(i), threads, key=f"softbody-{key}-{i}")] = i
+            futures[dask.submit(run_chunk, study.task(i), *engine, key=f"softbody-{key}-{i}")] = i
         for future in distributed.as_completed(futures):
             yield futures[future], future.result()
             future.release()
