@@ -21,13 +21,15 @@ import numpy as np
 
 from .. import _core, contract
 from ..config import Config
-from ..errors import StateError
+from ..errors import ConfigError, StateError
 from . import cuda_loader
 from .cuda_plan import CHUNK_STEPS
 from .cuda_state import CONTROL_DTYPE, PHYS_DTYPE
 
 #: Status word of a member frozen before the batch (the kernel skips it).
 FROZEN = -1
+#: The most blocks one launch has (CUDA's limit of gridDim.x).
+MAX_BLOCKS = (1 << 31) - 1
 
 
 class CudaEnsemble:
@@ -44,6 +46,10 @@ class CudaEnsemble:
         self.members = len(self._cfgs)
         b, shape = self.members, (first.rows, first.cols)
         self._blocks = -(-self.points // cuda_loader.POINT_BLOCK)
+        if self._blocks * b > MAX_BLOCKS:  # one launch's grid holds every member
+            raise ConfigError(
+                "configs", f"{b} members", f"at most {MAX_BLOCKS // self._blocks} of {shape}"
+            )
         self._steps = np.zeros(b, np.uint64)
         self._velocity_mode = np.ones(b, np.bool_)
         self._gravity = np.ones(b, np.bool_)
@@ -110,10 +116,12 @@ class CudaEnsemble:
         return out
 
     def previous_positions(self, b: int) -> np.ndarray | None:
-        if self._velocity_mode[b]:
-            return None
+        return None if self._velocity_mode[b] else self._read(b, 0)
+
+    def _read(self, b: int, offset: int) -> np.ndarray:
+        """Member b's slot (its step count + offset) mod 3 on the host."""
         with self._device:
-            return self._pos[int(self._slots(0)[b]), b].get(stream=self._stream)
+            return self._pos[int(self._slots(offset)[b]), b].get(stream=self._stream)
 
     def step_counts(self) -> np.ndarray:
         return self._steps.copy()
@@ -181,7 +189,7 @@ class CudaEnsemble:
     ) -> None:
         count = int(step_count)
         if count != int(self._steps[b]):  # the pair moves to the slots of the new count
-            prev, cur = self._gather(0)[b], self._gather(1)[b]
+            prev, cur = self._read(b, 0), self._read(b, 1)
             self._steps[b] = np.uint64(count)
             self._write(b, 0, prev)
             self._write(b, 1, cur)
