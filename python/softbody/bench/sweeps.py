@@ -200,9 +200,7 @@ def baseline_sweep(sizes: Iterable[Size] = CPU_SIZES, **settings) -> dict:
 def split_backends(backends: Iterable[str] | None) -> tuple[list[str], list[dict]]:
     """The backends asked for (default: cpu, cuda) that run here; a skipped entry per other."""
     wanted, have = list(backends or ("cpu", "cuda")), available_backends()
-    absent = [
-        {"what": f"backend {b}", "reason": "not available here"} for b in wanted if b not in have
-    ]
+    absent = [{"what": f"backend {b}", "reason": "not available"} for b in wanted if b not in have]
     return [b for b in wanted if b in have], absent
 
 
@@ -242,8 +240,7 @@ def terms_sweep(
     def point(backend: str, r: int, c: int, term: str):
         cfg = run.grid(r, c)
         cfg = cfg.replace(**term_settings(cfg)[term])
-        t = threads if backend == "cpu" else None
-        make = partial(Simulation, cfg, backend, threads=t)
+        make = partial(Simulation, cfg, backend, threads=threads if backend == "cpu" else None)
         return f"{backend} {r}x{c} {term}", engine_point(make, events=backend != "cpu", terms=term)
 
     return time_points(run, doc, [point(b, *s, t) for b, s, t in product(used, sizes, terms)])
@@ -296,25 +293,22 @@ def graphics_sweep(
 
 def ensemble_sweep(sizes=ENSEMBLE_SIZES, threads: int = 2, backend="cpu", **settings) -> dict:
     """``softbody.Ensemble`` of B cloths of N² (``sizes``: (B, N)) against ``for s in sims:
-    s.step(n)`` on ``threads`` threads, in one run with one n (the ensemble's calibrated);
-    on a GPU ``backend`` the ensemble alone (its target is absolute)."""
+    s.step(n)`` with one n on ``threads`` threads; on a GPU ``backend`` the ensemble alone."""
     run, sizes, cpu = Run(**settings), list(sizes), backend == "cpu"
-    doc: dict = run.document("ensemble", sizes=sizes, threads=threads, backend=backend)
+    doc = run.document("ensemble", sizes=sizes, threads=threads, backend=backend)
+    doc["ratios"] = []
     for b, n in sizes:
         cfgs = [run.grid(n, n).replace(seed=i) for i in range(b)]
         sims = [Simulation(c, threads=threads) for c in cfgs] if cpu else []
         ens, units, rate = Ensemble(cfgs, backend, threads), run.units, {}
-        shape, loop = (b * n, n), lambda k, sims=sims: [s.step(k) for s in sims]
-        who = SimpleNamespace(
-            backend=backend, threads=ens.threads, steps_per_pass=None, shape=shape
-        )
+        ran = SimpleNamespace(backend=backend, threads=ens.threads, steps_per_pass=None)
+        ran.shape, loop = (b * n, n), lambda k, sims=sims: [s.step(k) for s in sims]
         for mode, step in (("ensemble", ens.step), ("loop", loop))[: 1 + cpu]:
             timing = measure.measure(step, **cast(dict, run.timing() | {"units": units}))
             units = timing.units  # the loop runs the ensemble's n
-            rec = point_record(who, timing, mode=mode, members=b)
+            rec = point_record(ran, timing, mode=mode, members=b)
             doc["records"].append(rec | {"rows": n, "cols": n})
             rate[mode] = rec["point_steps_per_s"]
-        if cpu:
-            q = {"members": b, "rows": n, "cols": n, "steps": units}
-            doc.setdefault("ratios", []).append(q | {"ratio": rate["ensemble"] / rate["loop"]})
+        q = {"members": b, "rows": n, "cols": n, "steps": units}
+        doc["ratios"] += [q | {"ratio": rate["ensemble"] / rate["loop"]}] if cpu else []
     return doc
