@@ -103,12 +103,7 @@ class _Reader(savefile._Reader):
             if k not in ("configs", "ensemble_format")
         }
         arrays = {k: self.data(k, *h) for k, h in headers.items()}
-        for key, arr in arrays.items():
-            rule = MEMBERS[key]
-            if rule.shape == "points" and not np.all(np.isfinite(arr)):
-                raise self.fail(f"{key} must be finite everywhere")
-            if rule.bound is not None and np.any(np.abs(arr) > rule.bound):
-                raise self.fail(f"{key} must be within ±{rule.bound:g} per component")
+        self.check_values(arrays)
         counts, div, ext = arrays["step_counts"], arrays["diverged"], arrays["external_magnitude"]
         for b in range(len(configs)):
             if counts[b] < 0:

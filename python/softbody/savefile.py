@@ -231,12 +231,7 @@ class _Reader:
             external_magnitude = check_real("external_magnitude", float(ext), 0.0, 1e9)
         except ConfigError as exc:
             raise self.fail(f"external_magnitude={ext!r} is not {exc.allowed}") from None
-        for key, arr in arrays.items():
-            rule = MEMBERS[key]
-            if rule.shape == "points" and not np.all(np.isfinite(arr)):
-                raise self.fail(f"{key} must be finite everywhere")
-            if rule.bound is not None and np.any(np.abs(arr) > rule.bound):
-                raise self.fail(f"{key} must be within ±{rule.bound:g} per component")
+        self.check_values(arrays)
         return Saved(
             config=cfg,
             positions=arrays["positions"],
@@ -249,6 +244,15 @@ class _Reader:
             previous_positions=arrays.get("previous_positions"),
             broken_springs=arrays.get("broken_springs"),
         )
+
+    def check_values(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Each array's values within its rule: finite positions, bounded forces."""
+        for key, arr in arrays.items():
+            rule = self.members[key]
+            if rule.shape == "points" and not np.all(np.isfinite(arr)):
+                raise self.fail(f"{key} must be finite everywhere")
+            if rule.bound is not None and np.any(np.abs(arr) > rule.bound):
+                raise self.fail(f"{key} must be within ±{rule.bound:g} per component")
 
     def check_stored_size(self, key: str, info: zipfile.ZipInfo) -> None:
         if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):

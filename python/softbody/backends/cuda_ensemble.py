@@ -24,7 +24,7 @@ from ..config import Config
 from ..errors import ConfigError, StateError
 from . import cuda_loader
 from .cuda_plan import CHUNK_STEPS
-from .cuda_state import CONTROL_DTYPE, PHYS_DTYPE
+from .cuda_state import CONTROL_DTYPE, PHYS_DTYPE, force_list
 
 #: Status word of a member frozen before the batch (the kernel skips it).
 FROZEN = -1
@@ -163,14 +163,7 @@ class CudaEnsemble:
         self._upload_mask(b, np.where(mask, bits | contract.SPECIAL_PINNED, bits))
 
     def set_forces(self, b: int, indices: np.ndarray, forces: np.ndarray) -> None:
-        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
-        val = np.asarray(forces, dtype=np.float32).reshape(-1, 2)
-        if idx.size != val.shape[0]:
-            raise StateError(f"member {b}: forces has {val.shape[0]} rows, expected {idx.size}")
-        if idx.size and (idx.min() < 0 or idx.max() >= self.points):
-            raise StateError(f"member {b}: point index outside the grid of {self.points} points")
-        if np.unique(idx).size != idx.size:
-            raise StateError(f"member {b}: a point index is given more than once")
+        idx, val = force_list(indices, forces, self.points, f"member {b}: ")
         dense = np.zeros((self.points, 2), np.float32)
         dense[idx] = val
         bits = self._mask[b].reshape(-1) & ~np.uint8(contract.SPECIAL_FORCED)

@@ -227,18 +227,7 @@ class DeviceState:
         self._rebuild_specials()
 
     def set_forces(self, indices: np.ndarray, forces: np.ndarray) -> None:
-        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
-        val = np.asarray(forces, dtype=np.float32).reshape(-1, 2)
-        if idx.size != val.shape[0]:
-            raise StateError(f"forces has {val.shape[0]} rows, expected {idx.size}")
-        if idx.size and (idx.min() < 0 or idx.max() >= self.points):
-            raise StateError(f"point index outside the grid of {self.points} points")
-        order = np.argsort(idx, kind="stable")
-        idx, val = idx[order], val[order]
-        if np.any(idx[1:] == idx[:-1]):
-            raise StateError("a point index is given more than once")
-        self._force_index = idx
-        self._force_value = np.ascontiguousarray(val)
+        self._force_index, self._force_value = force_list(indices, forces, self.points)
         self._rebuild_specials()
 
     def _rebuild_specials(self) -> None:
@@ -281,6 +270,24 @@ class DeviceState:
         s["mask"], s["row_flags"] = self._mask.data.ptr, self._row_flags.data.ptr
         s["index"], s["force"] = d_idx.data.ptr, d_force.data.ptr
         s["count"] = self._spec_capacity
+
+
+def force_list(
+    indices: np.ndarray, forces: np.ndarray, points: int, who: str = ""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The engine's form of user forces checked (``who``: the member, in messages): the
+    point indices (int64, sorted, distinct, in the grid) and their forces (float32)."""
+    idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+    val = np.asarray(forces, dtype=np.float32).reshape(-1, 2)
+    if idx.size != val.shape[0]:
+        raise StateError(f"{who}forces has {val.shape[0]} rows, expected {idx.size}")
+    if idx.size and (idx.min() < 0 or idx.max() >= points):
+        raise StateError(f"{who}point index outside the grid of {points} points")
+    order = np.argsort(idx, kind="stable")
+    idx, val = idx[order], val[order]
+    if np.any(idx[1:] == idx[:-1]):
+        raise StateError(f"{who}a point index is given more than once")
+    return idx, np.ascontiguousarray(val)
 
 
 def _host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:
