@@ -56,6 +56,33 @@ pub(crate) fn array<'py, T: Element, D: numpy::ndarray::Dimension>(
         .map_err(|_| StateError::new_err(format!("{what} is being written elsewhere")))
 }
 
+/// User forces as the engines take them: the points' indices (int64, none negative) and
+/// their forces (float32 rows of two).
+pub(crate) fn force_list(
+    indices: &Bound<'_, PyAny>,
+    forces: &Bound<'_, PyAny>,
+) -> PyResult<(Vec<usize>, Vec<Vec2>)> {
+    let idx = array::<i64, Ix1>("indices", indices, "int64 (k,)")?;
+    let f = array::<f32, Ix2>("forces", forces, "float32 (k, 2)")?;
+    check_shape("forces", f.shape(), &[idx.len(), 2])?;
+    let idx = idx
+        .as_array()
+        .iter()
+        .map(|&i| {
+            usize::try_from(i)
+                .map_err(|_| StateError::new_err(format!("point index {i} is negative")))
+        })
+        .collect::<PyResult<Vec<usize>>>()?;
+    let f = f.as_array();
+    Ok((
+        idx,
+        f.rows()
+            .into_iter()
+            .map(|r| Vec2::new(r[0], r[1]))
+            .collect(),
+    ))
+}
+
 pub(crate) fn check_shape(what: &'static str, got: &[usize], want: &[usize]) -> PyResult<()> {
     if got == want {
         Ok(())
@@ -262,23 +289,7 @@ impl PyEngine {
     }
 
     fn set_forces(&self, indices: &Bound<'_, PyAny>, forces: &Bound<'_, PyAny>) -> PyResult<()> {
-        let idx = array::<i64, Ix1>("indices", indices, "int64 (k,)")?;
-        let f = array::<f32, Ix2>("forces", forces, "float32 (k, 2)")?;
-        check_shape("forces", f.shape(), &[idx.len(), 2])?;
-        let idx = idx
-            .as_array()
-            .iter()
-            .map(|&i| {
-                usize::try_from(i)
-                    .map_err(|_| StateError::new_err(format!("point index {i} is negative")))
-            })
-            .collect::<PyResult<Vec<usize>>>()?;
-        let f: Vec<Vec2> = f
-            .as_array()
-            .rows()
-            .into_iter()
-            .map(|r| Vec2::new(r[0], r[1]))
-            .collect();
+        let (idx, f) = force_list(indices, forces)?;
         Ok(self.engine()?.set_forces(&idx, &f)?)
     }
 

@@ -6,7 +6,7 @@
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use glam::Vec2;
-use numpy::{Ix1, Ix2, Ix3};
+use numpy::{Ix2, Ix3};
 use numpy::{PyArray1, PyArray3, PyArray4, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
@@ -16,7 +16,7 @@ use crate::ensemble::{Ensemble, Member};
 use crate::error::CoreError;
 use crate::params::Params;
 use crate::py_errors::{ConfigError, StateError};
-use crate::python::{array, check_shape, params_of, points, scalar};
+use crate::python::{array, check_shape, force_list, params_of, points, scalar};
 
 /// Point-steps one uninterruptible chunk of `step` may take per thread (about a tenth
 /// of a second of one core): Ctrl-C is answered between chunks.
@@ -221,23 +221,7 @@ impl PyEnsemble {
         indices: &Bound<'_, PyAny>,
         forces: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let idx = array::<i64, Ix1>("indices", indices, "int64 (k,)")?;
-        let f = array::<f32, Ix2>("forces", forces, "float32 (k, 2)")?;
-        check_shape("forces", f.shape(), &[idx.len(), 2])?;
-        let idx = idx
-            .as_array()
-            .iter()
-            .map(|&i| {
-                usize::try_from(i)
-                    .map_err(|_| StateError::new_err(format!("point index {i} is negative")))
-            })
-            .collect::<PyResult<Vec<usize>>>()?;
-        let f: Vec<Vec2> = f
-            .as_array()
-            .rows()
-            .into_iter()
-            .map(|r| Vec2::new(r[0], r[1]))
-            .collect();
+        let (idx, f) = force_list(indices, forces)?;
         self.with_member(member, |m| m.engine.set_forces(&idx, &f))
     }
 
