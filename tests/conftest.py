@@ -66,3 +66,45 @@ def assert_diverges_alike(sims: dict, pre_steps: int, compare, inexact: tuple = 
         assert info.value.step == failed[label]
         assert np.array_equal(bits(before), bits(sim.positions)), f"{label} moved"
     return failed
+
+
+# --- the viewer's windows (tests marked viewer) -------------------------------------
+@pytest.fixture(scope="session")
+def gl_env():
+    from softbody.viewer import environment
+
+    try:
+        environment.application()
+        return environment.check_opengl()
+    except environment.ViewerUnavailableError as exc:
+        pytest.skip(f"the viewer cannot start here: {exc}")
+
+
+@pytest.fixture
+def make_window(gl_env, qtbot, tmp_path):
+    if "cpu" not in softbody.available_backends():
+        pytest.skip("the CPU engine (softbody._core) is not built")
+    from softbody import Config, Simulation
+    from softbody.viewer.controller import Controller
+    from softbody.viewer.window import ViewerWindow
+
+    windows = []
+
+    def make(cfg=None, size=(640, 480), substeps=10, strain_scale=None, **options):
+        sim = Simulation(cfg or Config(rows=8, cols=8), backend="cpu")
+        win = ViewerWindow(
+            Controller(sim, substeps=substeps, **options),
+            output_dir=tmp_path,
+            gl_renderer=gl_env.renderer,
+            strain_scale=strain_scale,
+        )
+        windows.append(win)
+        win.resize(*size)
+        win.show()
+        qtbot.waitExposed(win)
+        qtbot.waitUntil(lambda: win.frames_drawn > 0, timeout=5000)
+        return win
+
+    yield make
+    for win in windows:
+        win.close()

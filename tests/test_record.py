@@ -169,7 +169,7 @@ def test_the_demo_waits_for_the_cloth_to_hang_before_pulling():
         "the",
         "released:",
         "random",
-        "wind",
+        "random",
     ]
 
 

@@ -491,45 +491,6 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
 
 
 # --- the Qt window --------------------------------------------------------------
-@pytest.fixture(scope="session")
-def gl_env():
-    from softbody.viewer import environment
-
-    try:
-        environment.application()
-        return environment.check_opengl()
-    except ViewerUnavailableError as exc:
-        pytest.skip(f"the viewer cannot start here: {exc}")
-
-
-@pytest.fixture
-def make_window(gl_env, qtbot, tmp_path):
-    if "cpu" not in softbody.available_backends():
-        pytest.skip("the CPU engine (softbody._core) is not built")
-    from softbody.viewer.window import ViewerWindow
-
-    windows = []
-
-    def make(cfg=None, size=(640, 480), substeps=10, strain_scale=None, **options):
-        sim = Simulation(cfg or Config(rows=8, cols=8), backend="cpu")
-        win = ViewerWindow(
-            Controller(sim, substeps=substeps, **options),
-            output_dir=tmp_path,
-            gl_renderer=gl_env.renderer,
-            strain_scale=strain_scale,
-        )
-        windows.append(win)
-        win.resize(*size)
-        win.show()
-        qtbot.waitExposed(win)
-        qtbot.waitUntil(lambda: win.frames_drawn > 0, timeout=5000)
-        return win
-
-    yield make
-    for win in windows:
-        win.close()
-
-
 def frame_of(win) -> np.ndarray:
     return win.grab_frame().astype(int)
 

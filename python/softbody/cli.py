@@ -26,7 +26,10 @@ EXIT_RULE = (
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)  # bad usage: argparse prints it and exits with 2
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # the command's own usage, not the top level's (argparse exits with 2)
+        command = _COMMANDS.get(getattr(args, "command", None), parser)
+        command.error(f"unrecognized arguments: {' '.join(unknown)}")
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
@@ -46,22 +49,47 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .machine import THREADS_PER_CORE_WARNING
+
     parser = argparse.ArgumentParser(
         prog="softbody",
         description="2D mass-spring cloth simulation (Rust CPU and CUDA GPU).",
         epilog=EXIT_RULE,
     )
-    sub = parser.add_subparsers(metavar="COMMAND")
-    info = sub.add_parser("info", help="backends, cores and versions")
-    info.set_defaults(func=cmd_info)
-    demo = sub.add_parser("demo", help="run a hanging cloth headless and report what it did")
-    demo.add_argument("--rows", type=int, default=32)
-    demo.add_argument("--cols", type=int, default=32)
-    demo.add_argument(
-        "--seconds", type=_simulated_seconds, default=30.0, help="simulated seconds (> 0)"
+    sub = parser.add_subparsers(metavar="COMMAND", dest="command")
+    info = sub.add_parser(
+        "info",
+        help="backends, cores and versions",
+        description="Print the versions of softbody, Python and NumPy, the CPU, the native "
+        "engine's vector instructions, and the backends that run here (and why CUDA "
+        "does not, where it does not).",
+        epilog=EXIT_RULE,
     )
-    demo.add_argument("--backend", default="cpu")
-    demo.add_argument("--threads", type=int, default=None)
+    info.set_defaults(func=cmd_info)
+    demo = sub.add_parser(
+        "demo",
+        help="run a hanging cloth headless and report what it did",
+        description="Run a cloth hanging from its top corners with no window and print, "
+        "ten times over the run, its lowest point, its sag below the pins and its fastest "
+        "point's speed, then the engine's speed. `softbody view` shows it.",
+        epilog=EXIT_RULE,
+    )
+    demo.add_argument("--rows", type=int, default=32, help="points down the cloth (default 32)")
+    demo.add_argument("--cols", type=int, default=32, help="points across (default 32)")
+    demo.add_argument(
+        "--seconds",
+        type=_simulated_seconds,
+        default=30.0,
+        help="simulated seconds to run (> 0, default 30)",
+    )
+    demo.add_argument("--backend", default="cpu", help="engine: cpu, cuda, cuda-fast (default cpu)")
+    demo.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU worker threads (default: one per core; a warning beyond "
+        f"{THREADS_PER_CORE_WARNING} per core)",
+    )
     demo.set_defaults(func=cmd_demo)
     # The viewer, the harness and studies add their own commands; they import
     # Qt/matplotlib/pandas lazily.
@@ -72,7 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
             print(f"softbody: {module} unavailable: {exc}", file=sys.stderr)
             continue
         mod.register(sub)
+    _COMMANDS.clear()
+    _COMMANDS.update(sub.choices)
     return parser
+
+
+_COMMANDS: dict[str, argparse.ArgumentParser] = {}  # each command's parser, by name
 
 
 def _simulated_seconds(text: str) -> float:
@@ -111,8 +144,12 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from . import Config, Simulation
+    from .machine import threads_warning
 
     cfg = Config(rows=args.rows, cols=args.cols)
+    warning = threads_warning(args.threads)
+    if warning:
+        print(f"softbody demo: warning: {warning}", file=sys.stderr)
     sim = Simulation(cfg, backend=args.backend, threads=args.threads)
     steps = max(1, int(round(args.seconds / cfg.dt)))
     print(

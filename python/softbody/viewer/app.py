@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import Config, Simulation
+from .. import Config, Simulation, SimulationDiverged
 from . import environment
 from .controller import Controller
 from .environment import ViewerUnavailableError
@@ -146,7 +146,10 @@ class _FrameBenchmark:
         from PySide6 import QtCore
 
         n = self.win.frames_drawn
-        if n == self.warmup:
+        if self.win.controller.diverged:  # no frame rate to measure: stop now
+            self.win.stop()
+            QtCore.QTimer.singleShot(0, self.win.close)
+        elif n == self.warmup:
             self.win.meter.start_span()
             self._steps0 = self.win.controller.sim.step_count
         elif n == self.warmup + self.frames:
@@ -156,9 +159,11 @@ class _FrameBenchmark:
             QtCore.QTimer.singleShot(0, self.win.close)
 
     def result(self, size) -> BenchmarkResult:
+        ctl = self.win.controller
+        if ctl.diverged:  # a diverged run's frames time nothing (0 steps/s): a failure
+            raise SimulationDiverged(ctl.sim.step_count, f"the benchmark's run {ctl.diverged}")
         if self._span is None:
             raise RecordingError("the window closed before the benchmark finished")
-        ctl = self.win.controller
         return BenchmarkResult(
             span=self._span,
             steps=self._steps,

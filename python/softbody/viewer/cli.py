@@ -17,6 +17,7 @@ from pathlib import Path
 from .. import PIN_MODES, Config, ConfigError, SoftbodyError, machine, stability
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
 from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions
+from .parameters import describe
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenes import SCENARIOS, SCENES, default_scenario, scene_config
 
@@ -74,7 +75,7 @@ def register(subparsers) -> None:
     record.add_argument(
         "--out", required=True, type=Path, metavar="FILE", help="output video, .mp4 or .gif"
     )
-    _add_scene_options(record)
+    _add_scene_options(record, video=True)
     record.add_argument(
         "--size",
         default=None,
@@ -111,29 +112,33 @@ def register(subparsers) -> None:
     trace.add_argument(
         "--out", required=True, type=Path, metavar="TRACE", help="output trace, .npz"
     )
-    _add_scene_options(trace)
+    _add_scene_options(trace, video=False)
     trace.set_defaults(func=run_trace)
 
 
-def _add_scene_options(parser: argparse.ArgumentParser) -> None:
+def _add_scene_options(parser: argparse.ArgumentParser, *, video: bool) -> None:
+    # A trace writes no video: its frames are the ones a later `record --replay` films.
+    what = "video" if video else "trace"
     parser.add_argument(
         "--seconds",
         type=float,
         default=ViewOptions.seconds,
-        help=f"video length in seconds (default {ViewOptions.seconds:g})",
+        help=f"length of the {what} in seconds of playback (default {ViewOptions.seconds:g})",
     )
+    gif = "; a GIF plays 100/n" if video else "; the video filmed from it plays at this rate"
     parser.add_argument(
         "--fps",
         type=float,
         default=ViewOptions.fps,
-        help=f"video frames per second (default {ViewOptions.fps:g}; a GIF plays 100/n)",
+        help=f"{what} frames per second (default {ViewOptions.fps:g}{gif})",
     )
     parser.add_argument(
         "--time-scale",
         type=float,
         default=ViewOptions.time_scale,
         metavar="X",
-        help="the video plays at X times real time (default 1)",
+        help=f"simulated seconds per second of the {what}: it plays at X times real time "
+        "(default 1)",
     )
     parser.add_argument(
         "--scenario",
@@ -166,9 +171,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
             continue
         default = field.default
         flag = "--" + field.name.replace("_", "-")
-        note = field.metadata.get("help", "") if field.metadata else ""
-        shown = "spacing" if field.name == "rest_length" and default is None else repr(default)
-        text = f"{note + '; ' if note else ''}default {shown}"
+        text = f"{describe(field.name)} (default {_shown(field.name, default)})"
         if isinstance(default, bool):
             group.add_argument(
                 flag,
@@ -203,6 +206,18 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
                 metavar=field.name.upper(),
                 help=text,
             )
+
+
+def _shown(name: str, default: object) -> str:
+    if name == "rest_length" and default is None:
+        return "the spacing"
+    if default is None:
+        return "unset"
+    if isinstance(default, bool):
+        return "on" if default else "off"
+    if isinstance(default, tuple):
+        return " ".join(f"{v:g}" for v in default) if default else "none"
+    return default if isinstance(default, str) else f"{default:g}"
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
@@ -248,18 +263,24 @@ def _add_run_options(parser: argparse.ArgumentParser, *, live: bool, drawn: bool
         type=float,
         default=None,
         metavar="K",
-        help="k_grab of the mouse spring F = k_grab (cursor - point), N/m (default "
-        f"{GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, lowered to stay stable beside "
-        "stretched springs; it must stay below 8 mass/dt^2, the integrator's limit)",
+        help="stiffness of the spring that pulls a grabbed point toward the cursor, N/m "
+        f"(default {GRAB_STIFFNESS_PER_SPRING:g} x spring_coeff, lowered where stretched "
+        "springs would make it unstable). It must stay below 8 x mass / dt^2: 800 N/m "
+        "for the default mass 0.01 kg and dt 0.01 s; stiffer, the grabbed point alone "
+        "overshoots and the run diverges",
     )
     group.add_argument(
-        "--wind",
+        "--random-force",
+        dest="wind",
         type=float,
         default=None,
         metavar="N",
-        help="random external force the W key switches on, N (default: "
-        f"external_magnitude if set, else {WIND_PER_WEIGHT:g} x mass x gravity)",
+        help="largest random force on each point that the W key switches on, N (default: "
+        f"external_magnitude if set, else {WIND_PER_WEIGHT:g} x mass x gravity); the steady "
+        "wind is --wind-velocity with --wind-drag",
     )
+    # the old name of --random-force, kept working but not advertised (it is no wind)
+    group.add_argument("--wind", dest="wind", type=float, help=argparse.SUPPRESS)
     if not drawn:
         return
     group.add_argument(
@@ -352,8 +373,11 @@ def _positive_int(text: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="softbody", description="softbody viewer commands")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # the command's usage, not the top level's
+        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     return args.func(args)
 
 

@@ -16,7 +16,7 @@ stretches the springs around it past the threshold.
 
 Scripts. demo: the cloth falls from rest; once it hangs (its RMS speed has dropped to
 half its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
-corner out and up, lets go, and later the random wind blows for a while.
+corner out and up, lets go, and later the random force shakes it for a while.
 hang: the fall and the hanging cloth, no interaction.
 curtain (the curtain scene's): the curtain hangs from its rod; the mouse pulls a point
 of its bottom edge down hard, the cloth around it stretches, and the point tears out
@@ -162,14 +162,16 @@ class Scenario:
             ctl.notify("released: it swings back")
         if t >= self.wind_on_at and self._once("wind on") and ctl.sim.external_magnitude == 0:
             ctl.toggle_wind()
-            ctl.notify(f"random wind on: up to {ctl.wind:.3g} N per point")
+            ctl.notify(
+                f"random force on: a new push of up to {ctl.wind:.3g} N on each point, every step"
+            )
         if (
             t >= self.wind_on_at + WIND_FOR
             and self._once("wind off")
             and ctl.sim.external_magnitude > 0
         ):
             ctl.toggle_wind()
-            ctl.notify("wind off: it settles again")
+            ctl.notify("random force off: it settles again")
 
     def _curtain(self, i: int) -> None:
         ctl = self.ctl

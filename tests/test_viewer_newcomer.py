@@ -1,0 +1,125 @@
+"""What a newcomer tripped over in the viewer and its commands (issue 29), one test per
+item: each failed before its fix."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+import softbody
+from softbody import Config, Simulation
+from softbody import cli as main_cli
+from softbody.viewer import cli as viewer_cli
+from softbody.viewer.controller import Controller
+from softbody.viewer.parameters import PARAMETERS
+
+needs_cpu = pytest.mark.skipif(
+    "cpu" not in softbody.available_backends(),
+    reason="the CPU engine (softbody._core) is not built",
+)
+
+
+def _sub(command: str) -> argparse.ArgumentParser:
+    parser = main_cli.build_parser()
+    return parser._subparsers._group_actions[0].choices[command]
+
+
+def _option_help(parser: argparse.ArgumentParser, dest: str) -> str:
+    return next(a.help for a in parser._actions if a.dest == dest and a.help)
+
+
+# --- 4. a diverged benchmark is a failure ---------------------------------------------
+@pytest.mark.viewer
+def test_a_diverged_frame_benchmark_exits_1_and_says_why(gl_env, capsys):
+    if "cpu" not in softbody.available_backends():
+        pytest.skip("the CPU engine (softbody._core) is not built")
+    unstable = "--rows 6 --cols 6 --spring-coeff 1e6 --dt 0.1 --benchmark-frames 30".split()
+    code = viewer_cli.main(["view", *unstable])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "DIVERGED" in err and "lower spring_coeff" in err
+    assert "steps/s" not in out  # no frame rate of a run that stopped
+
+
+# --- 5. the help texts ----------------------------------------------------------------
+def test_every_config_option_says_what_it_means_and_its_unit():
+    assert set(PARAMETERS) == set(Config.field_names())
+    for command in ("view", "record", "trace"):
+        parser = _sub(command)
+        for name in Config.field_names():
+            text = _option_help(parser, name)
+            assert not text.startswith("default"), (command, name, text)
+            assert PARAMETERS[name].meaning in text and "(default " in text
+    view = _sub("view")
+    assert "N/m" in _option_help(view, "spring_coeff")
+    assert "(default 10)" in _option_help(view, "spring_coeff")
+    assert "s (default 0.01)" in _option_help(view, "dt")
+    assert "(default the spacing)" in _option_help(view, "rest_length")
+
+
+def test_the_grab_limit_is_given_in_newtons_per_metre():
+    text = _option_help(_sub("view"), "grab_stiffness")
+    assert "800 N/m" in text and "diverges" in text
+    assert "the integrator's limit" not in text
+
+
+def test_the_random_force_is_not_called_wind(capsys):
+    for command in ("view", "record", "trace"):
+        text = _sub(command).format_help()
+        assert "--random-force N" in text and "--wind N" not in text, command
+        assert "--wind-velocity" in _option_help(_sub(command), "wind")
+    args = main_cli.build_parser().parse_args(["view", "--random-force", "0.5"])
+    assert args.wind == 0.5
+    args = main_cli.build_parser().parse_args(["view", "--wind", "0.25"])  # the old name
+    assert args.wind == 0.25
+
+
+@needs_cpu
+def test_the_demo_script_calls_its_random_force_so():
+    from softbody.viewer.scenes import Scenario
+
+    sim = Simulation(Config(rows=8, cols=8), backend="cpu")
+    ctl = Controller(sim)
+    ctl.message_seconds = float("inf")
+    script = Scenario("demo", ctl, 600)
+    captions = set()
+    for i in range(600):
+        script.before_frame(i)
+        ctl.advance(3)
+        captions.add(ctl.message)
+    assert any(c.startswith("random force on") for c in captions)
+    assert not any("random wind" in c for c in captions)
+
+
+def test_demo_and_info_have_descriptions_and_trace_speaks_of_no_video():
+    for command in ("demo", "info"):
+        parser = _sub(command)
+        assert parser.description and len(parser.description) > 40, command
+        assert "exit status" in parser.format_help()
+    demo = _sub("demo")
+    for dest in ("rows", "cols", "backend", "threads", "seconds"):
+        assert _option_help(demo, dest), dest
+    trace = _sub("trace")
+    for dest in ("seconds", "fps", "time_scale"):
+        text = _option_help(trace, dest)
+        assert "video" not in text.replace("the video filmed from it", ""), (dest, text)
+    assert "length of the video" in _option_help(_sub("record"), "seconds")
+
+
+@pytest.mark.parametrize("command", ["view", "record", "demo", "trace"])
+def test_an_unknown_option_prints_the_commands_usage(command, capsys):
+    out = ["--out", "x.mp4"] if command in ("record", "trace") else []
+    with pytest.raises(SystemExit) as info:
+        main_cli.main([command, *out, "--bogus"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"usage: softbody {command}" in err
+    assert f"softbody {command}: error: unrecognized arguments: --bogus" in err
+
+
+@needs_cpu
+def test_demo_warns_of_far_more_threads_than_cores(monkeypatch, capsys):
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    code = main_cli.main("demo --rows 4 --cols 4 --seconds 0.05 --threads 12".split())
+    assert code == 0
+    assert "softbody demo: warning: threads=12 on 2 cores" in capsys.readouterr().err
