@@ -25,6 +25,7 @@ from softbody import (
     stability,
 )
 from softbody.viewer import cli as viewer_cli
+from softbody.viewer import measures, terms
 from softbody.viewer.colours import (
     BACKGROUND,
     NEUTRAL_COLOUR,
@@ -977,7 +978,6 @@ def test_a_hard_pull_with_the_mouse_tears_the_cloth(tear):
 
 @needs_cpu
 def test_keys_for_the_new_terms_change_the_config_and_keep_the_state():
-    from softbody.viewer import terms
 
     sim = Simulation(Config(rows=8, cols=10, pin="top"), backend="cpu")
     ctl = Controller(sim, substeps=7)
@@ -999,10 +999,11 @@ def test_keys_for_the_new_terms_change_the_config_and_keep_the_state():
     ctl.sim.step(5)
 
     thresholds = []
-    for _ in range(len(terms.TEAR_STEPS)):  # X: off -> 100% -> ... -> 10% -> off
+    reference = max(measures.largest_strain(ctl.sim), terms.MIN_REFERENCE_STRAIN)
+    for _ in range(len(terms.TEAR_FACTORS) + 1):  # X: off -> 3x the largest strain ... -> off
         assert ctl.cycle_tearing()
         thresholds.append(ctl.sim.config.tear_strain)
-    assert thresholds == [*terms.TEAR_STEPS[1:], None]
+    assert thresholds == [*(f * reference for f in terms.TEAR_FACTORS), None]
 
     winds = []
     for _ in range(3):  # D: off -> blowing -> reversed -> off
@@ -1034,7 +1035,6 @@ def test_an_unstable_live_change_is_refused_and_changes_nothing():
 
 @needs_cpu
 def test_tearing_switched_off_keeps_torn_springs_and_reset_mends_them():
-    from softbody.viewer import terms
 
     cfg = Config(rows=8, cols=9, pin="top", tear_strain=0.1)
     ctl = Controller(Simulation(cfg, backend="cpu"), substeps=10)
@@ -1044,13 +1044,14 @@ def test_tearing_switched_off_keeps_torn_springs_and_reset_mends_them():
         ctl.advance()
     torn = ctl.sim.broken_spring_count
     assert torn > 0
-    assert ctl.cycle_tearing()  # 10% is the last step: off, torn springs kept
+    assert ctl.cycle_tearing()  # 3x the largest strain is past 10%: off, torn kept
     assert ctl.sim.config.tear_strain == terms.NO_NEW_TEARS
     assert ctl.sim.broken_spring_count == torn and "stay torn" in ctl.message
     assert "tearing off" in terms.describe(ctl.sim.config, torn)
     ctl.advance()
     assert ctl.sim.broken_spring_count == torn  # nothing more tears
-    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == 1.0
+    reference = max(measures.largest_strain(ctl.sim), terms.MIN_REFERENCE_STRAIN)
+    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == 3 * reference
     ctl.reset()
     assert ctl.sim.broken_spring_count == 0 and ctl.sim.step_count == 0
     np.testing.assert_array_equal(ctl.sim.positions, grid.rest_positions(ctl.sim.config))
@@ -1205,8 +1206,8 @@ def test_the_new_keys_in_the_window_and_the_help(make_window, qtbot):
     qtbot.keyClick(win, Qt.Key.Key_K)
     assert ctl.sim.config.shear_coeff > 0
     qtbot.keyClick(win, Qt.Key.Key_X)
-    assert ctl.sim.config.tear_strain == 1.0
-    assert "tears past 100% strain: 0 springs torn" in "\n".join(win.readout_text())
+    assert ctl.sim.config.tear_strain == pytest.approx(3 * terms.MIN_REFERENCE_STRAIN)
+    assert "tears past 30% strain (the largest now " in "\n".join(win.readout_text())
     qtbot.keyClick(win, Qt.Key.Key_D)
     assert ctl.sim.config.wind_drag > 0
     qtbot.keyClick(win, Qt.Key.Key_O)

@@ -123,3 +123,33 @@ def test_demo_warns_of_far_more_threads_than_cores(monkeypatch, capsys):
     code = main_cli.main("demo --rows 4 --cols 4 --seconds 0.05 --threads 12".split())
     assert code == 0
     assert "softbody demo: warning: threads=12 on 2 cores" in capsys.readouterr().err
+
+
+# --- 1. tearing thresholds that mean something for the cloth on screen ---------------
+@needs_cpu
+def test_x_on_the_default_cloth_tears_nothing_until_it_is_pulled():
+    from softbody.viewer import measures, terms
+
+    ctl = Controller(Simulation(Config(), backend="cpu"), substeps=50)
+    for _ in range(12):  # 6 s: the corner springs sit near 190% strain
+        ctl.advance()
+    largest = measures.largest_strain(ctl.sim)
+    assert largest > 1.0  # past the fixed 100% that X used to set first
+    thresholds = []
+    for factor in terms.TEAR_FACTORS:
+        assert ctl.cycle_tearing()
+        thresholds.append(ctl.sim.config.tear_strain)
+        assert f"{factor:g}× the largest now" in ctl.message
+    assert thresholds == sorted(thresholds, reverse=True)
+    assert min(thresholds) > largest
+    for _ in range(4):  # 2 s more of hanging at the last, lowest step
+        ctl.advance()
+    assert ctl.sim.broken_spring_count == 0
+    line = terms.describe(ctl.sim.config, 0, measures.largest_strain(ctl.sim))
+    assert "(the largest now " in line and ": 0 springs torn" in line
+    p = ctl.sim.positions[-1, 0]  # the mouse pulls the bottom-left corner hard
+    ctl.grab_point(31, 0, target=(float(p[0]) - 60.0, float(p[1]) - 60.0))
+    for _ in range(6):
+        ctl.advance()
+    assert ctl.sim.broken_spring_count > 0
+    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == terms.NO_NEW_TEARS

@@ -26,7 +26,7 @@ from .. import (
     grid,
     stability,
 )
-from . import engine, terms
+from . import engine, measures, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .options import check_substeps
@@ -142,6 +142,7 @@ class Controller:
         self.start_config = sim.config  # what K, X, D and O bring back (see terms)
         self._grab_given = grab_stiffness is not None
         self._obstacles_off: tuple | None = None  # what O took away, to put back
+        self._tear_factor: float | None = None  # X's step (terms.TEAR_FACTORS), or None
         self.pacer = pacer or Pacer(sim.config.dt, substeps=substeps)
         self.grab_stiffness = (
             default_grab_stiffness(sim)
@@ -395,16 +396,23 @@ class Controller:
         return self._reconfigure(what, shear_coeff=shear, bend_coeff=bend)
 
     def cycle_tearing(self) -> bool:
-        """X: tearing off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off."""
+        """X: tearing off -> past 3x the largest strain now -> 2x -> 1.5x -> off."""
         torn = self.sim.broken_spring_count
-        strain = terms.next_tear_strain(self.sim.config, torn)
+        largest = measures.largest_strain(self.sim)
+        strain, factor = terms.next_tear_strain(self.sim.config, torn, largest, self._tear_factor)
         if strain is None:
             what = "tearing off"
         elif strain >= terms.NO_NEW_TEARS:
             what = f"tearing off (the {torn:,} torn springs stay torn; R mends them)"
         else:
-            what = f"springs tear past {100 * strain:.3g}% strain (pull hard with the mouse)"
-        return self._reconfigure(what, tear_strain=strain)
+            what = (
+                f"springs tear past {100 * strain:.3g}% strain, {factor:g}× the largest now "
+                f"({100 * largest:.3g}%): pull hard with the mouse"
+            )
+        if not self._reconfigure(what, tear_strain=strain):
+            return False
+        self._tear_factor = factor
+        return True
 
     def cycle_wind(self) -> bool:
         """D: steady wind off -> blowing -> blowing the other way -> off."""

@@ -63,8 +63,10 @@ def live_readout(
     *,
     extra: str = "",
     torn: int = 0,
+    largest: float | None = None,
 ) -> Readout:
-    """The interactive window's readout (``torn``: how many springs have torn)."""
+    """The interactive window's readout (``torn``: how many springs have torn;
+    ``largest``: the largest strain now, where springs can tear)."""
     sim, pacer = src.sim, src.pacer
     if src.paused:
         pace = "paused"
@@ -91,11 +93,16 @@ def live_readout(
     if not src.paused and src.physics_ms > 0:
         speed += f" · physics {src.physics_ms:.2g} ms per frame"
     lines = [engine_line(src), pace, speed, status]
-    return _with_message(src, _with_terms(src, lines, torn), strain)
+    return _with_message(src, _with_terms(src, lines, torn, largest), strain)
 
 
 def video_readout(
-    src: FrameSource, video_seconds: float, strain: StrainScale, *, torn: int = 0
+    src: FrameSource,
+    video_seconds: float,
+    strain: StrainScale,
+    *,
+    torn: int = 0,
+    largest: float | None = None,
 ) -> Readout:
     """A video frame's readout: what ran, how fast, the terms beyond the specification,
     the colours and the caption. ``video_seconds``: how far into the video this frame
@@ -110,11 +117,11 @@ def video_readout(
         else f"t = {sim.time:.2f} s",
         speed_line(src, where),
     ]
-    return _with_message(src, _with_terms(src, lines, torn), strain)
+    return _with_message(src, _with_terms(src, lines, torn, largest), strain)
 
 
-def _with_terms(src: FrameSource, lines: list[str], torn: int) -> list[str]:
-    text = terms.describe(src.sim.config, torn)
+def _with_terms(src: FrameSource, lines: list[str], torn: int, largest: float | None) -> list[str]:
+    text = terms.describe(src.sim.config, torn, largest)
     return [*lines, text] if text else lines
 
 
@@ -141,7 +148,7 @@ def help_lines(src: FrameSource) -> list[str]:
         f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
         "  K          shear and bend springs: none -> shear -> both -> bend -> none",
         "  L          springs drawn: shear -> shear and bend -> neither (they act all the same)",
-        "  X          tearing: off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off",
+        "  X          tearing: off -> past 3x the largest strain now -> 2x -> 1.5x -> off",
         "  D          steady wind with drag: off -> blowing -> the other way -> off",
         "  O          obstacles off / on (none given: a ball under the cloth, a floor)",
         "  ] / [      run faster / slower than real time (x2, /2)",

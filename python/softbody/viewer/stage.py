@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from .. import Config, grid
+from . import measures
 from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
 from .controller import FrameSource
@@ -64,6 +65,7 @@ class Stage:
         self.pinned = source.sim.pinned
         self.broken: np.ndarray | None = None  # torn springs' bits, when tearing is on
         self.torn = 0  # how many springs have torn
+        self.largest: float | None = None  # the largest strain, where springs can tear
 
     def initialize_gl(self) -> None:
         cfg = self.source.sim.config
@@ -148,6 +150,10 @@ class Stage:
             if src.colour_by_strain:
                 strains = sample_strains(self.positions, sim.config.rest_length, self.broken)
                 self.strain.update(strains)
+            self.largest = None
+            if sim.config.tear_strain is not None:  # the threshold is read against it
+                s = measures.strains(self.positions, sim.config, self.broken)
+                self.largest = float(s.max()) if len(s) else 0.0
             self._readout = None  # rebuilt at the next paint
             self._readout_at = now
 
@@ -167,10 +173,18 @@ class Stage:
             src = self.source
             if self.video_fps:
                 seconds = self.video_frames / self.video_fps
-                self._readout = video_readout(src, seconds, self.strain, torn=self.torn)
+                self._readout = video_readout(
+                    src, seconds, self.strain, torn=self.torn, largest=self.largest
+                )
             else:
                 self._readout = live_readout(
-                    src, fps, sim_rate, self.strain, extra=extra, torn=self.torn
+                    src,
+                    fps,
+                    sim_rate,
+                    self.strain,
+                    extra=extra,
+                    torn=self.torn,
+                    largest=self.largest,
                 )
             if self.title:
                 self._readout.lines.insert(0, self.title)

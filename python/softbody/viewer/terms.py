@@ -14,8 +14,13 @@ import math
 
 from .. import Config
 
-#: X steps the tearing threshold through these strains (None: springs never tear).
-TEAR_STEPS = (None, 1.0, 0.5, 0.3, 0.2, 0.1)
+#: X steps the tearing threshold through these multiples of the cloth's largest strain
+#: when X is pressed (a fixed 100% would tear a hanging cloth whose corners already sit
+#: at 190%): each tears nothing yet, with room for a cloth still settling (190% at 6 s
+#: becomes 265%), and the mouse pulls the cloth past it.
+TEAR_FACTORS = (3.0, 2.0, 1.5)
+#: ...of at least this strain, so a cloth at rest (largest strain 0) gets 30%, 20%, ...
+MIN_REFERENCE_STRAIN = 0.1
 #: The threshold X sets for "off" once springs have torn: nothing more tears, and the
 #: torn springs stay torn (mending a spring stretched to many times its rest length
 #: would fling the cloth apart). R starts over with an intact cloth.
@@ -38,16 +43,23 @@ def tearing_off(cfg: Config) -> bool:
     return cfg.tear_strain is None or cfg.tear_strain >= NO_NEW_TEARS
 
 
-def next_tear_strain(cfg: Config, torn: int) -> float | None:
-    """X: the next threshold, from off down through TEAR_STEPS, then off again (with
-    torn springs: NO_NEW_TEARS, so they stay torn)."""
-    current = None if tearing_off(cfg) else cfg.tear_strain
-    if current is None:
-        return TEAR_STEPS[1]
-    lower = [s for s in TEAR_STEPS[1:] if s < current - 1e-12]
-    if lower:
-        return lower[0]
-    return NO_NEW_TEARS if torn else None
+def next_tear_strain(
+    cfg: Config, torn: int, largest: float, factor: float | None
+) -> tuple[float | None, float | None]:
+    """X: the next (threshold, factor): off -> TEAR_FACTORS[0] x the reference strain
+    (the largest now, at least MIN_REFERENCE_STRAIN) -> the next factors -> off (with
+    torn springs: NO_NEW_TEARS, so they stay torn). ``factor``: the step X set last
+    (None: tearing is off, or its threshold came from the Config)."""
+    reference = max(largest, MIN_REFERENCE_STRAIN)
+    if tearing_off(cfg):
+        following = list(TEAR_FACTORS)
+    elif factor in TEAR_FACTORS:
+        following = list(TEAR_FACTORS[TEAR_FACTORS.index(factor) + 1 :])
+    else:  # the run's own threshold: on to the first step below it
+        following = [f for f in TEAR_FACTORS if f * reference < cfg.tear_strain - 1e-12]
+    if following:
+        return following[0] * reference, following[0]
+    return (NO_NEW_TEARS if torn else None), None
 
 
 def next_springs(cfg: Config, start: Config) -> tuple[float, float]:
@@ -89,8 +101,9 @@ def default_obstacles(cfg: Config, positions) -> tuple[tuple[tuple[float, float,
     return (ball,), ball[1] - 2.0 * r
 
 
-def describe(cfg: Config, torn: int = 0) -> str:
-    """The readout's line for the terms that are on ('' when none is)."""
+def describe(cfg: Config, torn: int = 0, largest: float | None = None) -> str:
+    """The readout's line for the terms that are on ('' when none is); ``largest``: the
+    largest strain now, which the tearing threshold is read against."""
     parts = []
     pairs = (("shear", cfg.shear_coeff), ("bend", cfg.bend_coeff))
     springs = [f"{name} {value:g}" for name, value in pairs if value]
@@ -101,7 +114,8 @@ def describe(cfg: Config, torn: int = 0) -> str:
         if tearing_off(cfg):
             parts.append(f"tearing off ({count}, kept)")
         else:
-            parts.append(f"tears past {_percent(cfg.tear_strain)} strain: {count}")
+            now = "" if largest is None else f" (the largest now {_percent(largest)})"
+            parts.append(f"tears past {_percent(cfg.tear_strain)} strain{now}: {count}")
     if cfg.wind_drag > 0:
         vx, vy = cfg.wind_velocity
         speed = math.hypot(vx, vy)
