@@ -217,9 +217,12 @@ def test_the_auto_strain_scale_follows_the_cloth_on_the_1_2_5_ladder():
     big = rng.uniform(0.0, 0.8, 10_000)  # a large hanging cloth: springs up to +80%
     assert scale.update(big) == 1.0  # the ladder step above the 98th percentile (0.78)
     assert np.mean(np.abs(big) >= scale.value) < 0.02  # almost nothing saturates
-    assert scale.update(big * 0.6) == 1.0  # 0.47 > 0.4 x 1.0: stays put (no flicker)
-    assert scale.update(big * 0.04) == 0.05  # a small cloth: down to 5%
-    assert scale.label() == "5%" and scale.auto
+    assert scale.update(big * 0.6) == 1.0  # while it moves the scale only grows
+    assert scale.update(big * 0.04, settled=True) == 0.05  # settled: the step above, kept
+    assert scale.label() == "5%" and scale.auto and scale.settled
+    assert scale.update(big) == 0.05 and "fixed once settled" in scale.mode()
+    scale.restart()
+    assert scale.value == 0.5 and not scale.settled
     assert set(SCALE_LADDER) >= {0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0}
     fixed = StrainScale(0.1)
     assert fixed.update(big) == 0.1 and not fixed.auto
@@ -572,7 +575,7 @@ def test_the_auto_scale_keeps_a_strongly_stretched_cloth_readable(make_window):
     win.controller.paused = True
     win.sync_scene()
     assert win.stage.strain.value == 1.0
-    assert "+100%  (auto scale)" in _legend_text(win)
+    assert "+100%  (auto, grows with the cloth)" in _legend_text(win)
     frame = frame_of(win)
     rows = sim.shape[0]
     h = spring_midpoints(sim, "h").reshape(rows, -1, 2)[3:].reshape(-1, 2)
@@ -583,7 +586,7 @@ def test_the_auto_scale_keeps_a_strongly_stretched_cloth_readable(make_window):
 
 def _legend_text(win) -> str:
     r = win.stage.readout()
-    return f"+{r.legend.label()}  ({'auto' if r.legend.auto else 'fixed'} scale)"
+    return f"+{r.legend.label()}  ({r.legend.mode()})"
 
 
 def _key(key):

@@ -153,3 +153,40 @@ def test_x_on_the_default_cloth_tears_nothing_until_it_is_pulled():
         ctl.advance()
     assert ctl.sim.broken_spring_count > 0
     assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == terms.NO_NEW_TEARS
+
+
+# --- 2. a strain scale that keeps its meaning ----------------------------------------
+@needs_cpu
+def test_the_auto_strain_scale_keeps_its_meaning_through_hang_pins_and_divergence():
+    from softbody.viewer.colours import StrainScale
+    from softbody.viewer.stage import Stage
+
+    ctl = Controller(Simulation(Config(), backend="cpu"), substeps=10)
+    stage = Stage(ctl)
+    legends = []
+
+    def frames(n):
+        for _ in range(n):
+            ctl.advance()
+            stage.sync(refresh=True)  # a readout refresh every 0.1 s simulated
+            s = stage.strain  # (main's legend was symmetric and had no mode)
+            compress = getattr(s, "compress_label", s.label)()
+            legends.append((compress, s.label(), getattr(s, "mode", lambda: "")()))
+
+    frames(150)  # 15 s: falls, hangs, settles
+    ctl.set_pin_mode("top")
+    frames(50)
+    ctl.sim = ctl.sim.with_config(ctl.sim.config.replace(spring_coeff=1e6))  # unstable
+    frames(30)
+    assert ctl.diverged
+    stretch = [float(label.rstrip("%")) for _, label, _ in legends]
+    assert stretch[0] >= 50  # not ±0.01% on the first frame
+    assert len(set(stretch)) <= 2  # grows once, then stays (was 0.01, 20, 50, 100, 500, 5000)
+    assert stretch == sorted(stretch) and max(stretch) <= 100
+    assert all(float(c.rstrip("%")) <= 100 for c, _, _ in legends)  # no -500% compression
+    assert legends[-1][2] == "auto, fixed once settled"
+    assert legends[0][2] == "auto, grows with the cloth"
+    assert StrainScale(3.0).compress_label() == "100%"  # one-sided above 100%
+    ctl.reset()
+    stage.sync(refresh=True)
+    assert stage.strain.mode() == "auto, grows with the cloth"  # R: it follows anew

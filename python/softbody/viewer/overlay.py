@@ -46,7 +46,11 @@ class TextPainter:
         self._cache: dict[tuple, QtGui.QImage] = {}
 
     def readout(self, r: Readout, width: int, height: int, dpr: float = 1.0) -> QtGui.QImage:
-        legend = (r.legend.label(), r.legend.auto) if r.legend is not None else None
+        legend = (
+            (r.legend.compress_label(), r.legend.label(), r.legend.mode())
+            if r.legend is not None
+            else None
+        )
         key = ("readout", tuple(r.lines), r.alert, legend, width, height, dpr)
         return self._cached(
             key, lambda: self._box(r.lines, r.alert, legend, width, height, dpr, False)
@@ -101,15 +105,17 @@ class TextPainter:
         return (
             fm.horizontalAdvance("strain  -100% ")
             + 10 * fm.height()
-            + fm.horizontalAdvance(" +100%  (auto scale)")
+            + fm.horizontalAdvance(" +500%  (auto, grows with the cloth)")
         )
 
     @staticmethod
-    def _legend(p: QtGui.QPainter, fm, x: int, y: int, label: str, auto: bool) -> None:
-        """'strain -5% [blue .. grey .. red] +5% (auto scale)': the spring colours' key."""
+    def _legend(
+        p: QtGui.QPainter, fm, x: int, y: int, compress: str, stretch: str, mode: str
+    ) -> None:
+        """'strain -5% [blue .. grey .. red] +5% (auto ...)': the spring colours' key."""
         p.setPen(TEXT)
         base = y + fm.ascent()
-        left = f"strain  -{label} "
+        left = f"strain  -{compress} "
         p.drawText(x, base, left)
         bx = x + fm.horizontalAdvance(left)
         bw, bh = 10 * fm.height(), max(fm.ascent() - 2, 4)
@@ -120,8 +126,7 @@ class TextPainter:
             x0 = bx + bw * i // LEGEND_STEPS
             x1 = bx + bw * (i + 1) // LEGEND_STEPS
             p.fillRect(QtCore.QRect(x0, by, x1 - x0, bh), _qcolour(rgb))
-        mode = "auto scale" if auto else "fixed scale"
-        p.drawText(bx + bw, base, f" +{label}  ({mode})")
+        p.drawText(bx + bw, base, f" +{stretch}  ({mode})")
 
 
 def _wrap(line: str, fm: QtGui.QFontMetrics, limit: int) -> list[str]:

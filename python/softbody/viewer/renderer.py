@@ -49,6 +49,7 @@ uniform int u_last;         // rows * cols - 1
 uniform float u_inv_rest;   // 1 / rest_length (1 when rest_length is 0 ...)
 uniform float u_rest_one;   // 1 (... and 0 then: strain is the length itself)
 uniform float u_inv_scale;  // 1 / the strain that gets the full colour
+uniform float u_inv_compress;  // 1 / the compression that gets it (at most 100%)
 uniform float u_by_strain;  // 1: colour by strain, 0: plain
 uniform vec4 u_plain;
 uniform vec3 u_neutral;
@@ -58,7 +59,8 @@ uniform float u_dim;        // 1 for structural springs, EXTRA_SPRING_DIM for th
 flat out vec4 v_colour;
 void main() {
     vec2 q = texelFetch(u_positions, min(gl_VertexID + u_neighbour, u_last)).xy;
-    float t = clamp((length(q - a_position) * u_inv_rest - u_rest_one) * u_inv_scale, -1.0, 1.0);
+    float s = length(q - a_position) * u_inv_rest - u_rest_one;
+    float t = clamp(s * (s > 0.0 ? u_inv_scale : u_inv_compress), -1.0, 1.0);
     vec3 c = u_neutral + max(t, 0.0) * (u_stretch - u_neutral)
                        + max(-t, 0.0) * (u_compress - u_neutral);
     v_colour = mix(u_plain, vec4(c, 1.0), u_by_strain) * vec4(vec3(u_dim), 1.0);
@@ -132,8 +134,8 @@ class ClothRenderer:
         self._springs = _program(_SPRINGS_VS, _SPRINGS_FS)
         self._su = _Uniforms(
             self._springs,
-            "positions mvp neighbour last inv_rest rest_one inv_scale by_strain plain neutral "
-            "stretch compress dim",
+            "positions mvp neighbour last inv_rest rest_one inv_scale inv_compress by_strain "
+            "plain neutral stretch compress dim",
         )
         self._markers = _program(_MARKER_VS, _MARKER_FS)
         self._mu = _Uniforms(self._markers, "mvp point_px colour round")
@@ -356,6 +358,7 @@ class ClothRenderer:
         GL.glUniformMatrix4fv(u.mvp, 1, False, mvp)
         GL.glUniform1i(u.last, self.rows * self.cols - 1)
         GL.glUniform1f(u.inv_scale, 1.0 / strain_scale)
+        GL.glUniform1f(u.inv_compress, 1.0 / min(strain_scale, colours.MAX_COMPRESSION))
         GL.glUniform1f(u.by_strain, 1.0 if by_strain else 0.0)
         GL.glUniform4f(u.plain, *colours.PLAIN_COLOUR)
         GL.glUniform3f(u.neutral, *colours.NEUTRAL_COLOUR)

@@ -66,6 +66,7 @@ class Stage:
         self.broken: np.ndarray | None = None  # torn springs' bits, when tearing is on
         self.torn = 0  # how many springs have torn
         self.largest: float | None = None  # the largest strain, where springs can tear
+        self._step_seen = 0  # the step count last synced (fewer now: the run restarted)
 
     def initialize_gl(self) -> None:
         cfg = self.source.sim.config
@@ -147,9 +148,12 @@ class Stage:
         self._choose_strides(b)
         now = time.perf_counter()
         if refresh or now - self._readout_at >= self.readout_interval_s:
-            if src.colour_by_strain:
+            if sim.step_count < self._step_seen:  # R: the scale follows the new run
+                self.strain.restart()
+            self._step_seen = sim.step_count
+            if src.colour_by_strain and not src.diverged:  # a diverging frame sets nothing
                 strains = sample_strains(self.positions, sim.config.rest_length, self.broken)
-                self.strain.update(strains)
+                self.strain.update(strains, settled=measures.settled(sim))
             self.largest = None
             if sim.config.tear_strain is not None:  # the threshold is read against it
                 s = measures.strains(self.positions, sim.config, self.broken)
