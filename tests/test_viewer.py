@@ -712,17 +712,6 @@ def test_a_dense_cloth_draws_lines_no_closer_than_3_px_unless_asked(make_window,
 
 
 @pytest.mark.viewer
-def test_a_cloth_falling_free_is_let_go_with_a_hint(make_window):
-    win = make_window(Config(rows=8, cols=8), substeps=100)
-    win.controller.set_pin_mode("none")
-    before = win.camera.half_height
-    for _ in range(8):
-        win.advance_frame()
-    assert win.camera.half_height == before  # no zooming out to a speck
-    assert any("fell out of view" in line and "R resets" in line for line in win.readout_text())
-
-
-@pytest.mark.viewer
 def test_a_hanging_cloth_keeps_a_margin_to_the_bottom_edge(make_window):
     win = make_window(Config(rows=16, cols=16), size=(480, 400), substeps=50)
     for _ in range(40):

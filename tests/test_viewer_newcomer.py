@@ -190,3 +190,79 @@ def test_the_auto_strain_scale_keeps_its_meaning_through_hang_pins_and_divergenc
     ctl.reset()
     stage.sync(refresh=True)
     assert stage.strain.mode() == "auto, grows with the cloth"  # R: it follows anew
+
+
+# --- 3. the view keeps the cloth and its obstacles -------------------------------------
+def _inside(rect, b) -> bool:
+    left, right, bottom, top = rect
+    return left <= b[0] and b[1] <= right and bottom <= b[2] and b[3] <= top
+
+
+def _cloth(win):
+    from softbody.viewer.geometry import bounds
+
+    return bounds(win.controller.sim.positions)
+
+
+@pytest.mark.viewer
+def test_a_cloth_falling_free_stays_in_view_and_f_follows_it_again(make_window, qtbot):
+    from PySide6.QtCore import Qt
+
+    win = make_window(Config(rows=8, cols=8), substeps=50)
+    win.controller.set_pin_mode("none")
+    before = win.camera.half_height
+    for _ in range(20):  # 10 s of falling: about 30 m
+        win.advance_frame()
+        assert _inside(win.world_rect(), _cloth(win))
+    assert win.camera.half_height == pytest.approx(before)  # slid, not zoomed out
+    win.sync_scene()
+    assert not any("out of view" in line for line in win.readout_text())
+    win.camera.pan_pixels(0, 400)  # the user drags the view away
+    win.stage.auto_fit = False
+    for _ in range(10):
+        win.advance_frame()
+    win.sync_scene()  # the readout now, not as of its last refresh
+    assert any("F follows it again" in line for line in win.readout_text())
+    for _ in range(2):  # F, then more falling: it stays followed, not fitted once
+        qtbot.keyClick(win, Qt.Key.Key_F)
+        for _ in range(10):
+            win.advance_frame()
+        assert _inside(win.world_rect(), _cloth(win))
+
+
+@pytest.mark.viewer
+def test_obstacles_are_framed_whole_and_f_fits_them_too(make_window, qtbot):
+    from PySide6.QtCore import Qt
+
+    win = make_window(Config(), size=(640, 480), substeps=50)
+    for _ in range(12):  # 6 s: hanging
+        win.advance_frame()
+    qtbot.keyClick(win, Qt.Key.Key_O)  # a ball under the cloth and a floor below it
+    win.advance_frame()
+    cfg = win.controller.sim.config
+    (x, y, r), floor = cfg.circles[0], cfg.floor
+    assert _inside(win.world_rect(), (x - r, x + r, floor, y + r))  # ball whole, floor seen
+    win.camera.zoom_at(320, 240, 0.3)  # zoomed in on the cloth
+    win.stage.auto_fit = False
+    qtbot.keyClick(win, Qt.Key.Key_F)
+    assert _inside(win.world_rect(), (x - r, x + r, floor, y + r))
+    assert _inside(win.world_rect(), _cloth(win))
+
+
+@needs_cpu
+def test_obstacles_back_on_never_cut_through_the_cloth():
+    from softbody.viewer import terms
+
+    ctl = Controller(Simulation(Config(rows=12, cols=12), backend="cpu"), substeps=50)
+    assert ctl.toggle_obstacles()  # a ball under the cloth
+    ball = ctl.sim.config.circles
+    for _ in range(6):
+        ctl.advance()
+    assert ctl.toggle_obstacles()  # off: the cloth sags on through where the ball was
+    for _ in range(20):
+        ctl.advance()
+    assert terms.cuts_cloth(ctl.sim.positions, ball, None)  # the old ball would cut it
+    assert ctl.toggle_obstacles()
+    cfg = ctl.sim.config
+    assert cfg.circles and cfg.circles != ball and "under the cloth" in ctl.message
+    assert not terms.cuts_cloth(ctl.sim.positions, cfg.circles, cfg.floor)

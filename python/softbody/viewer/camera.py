@@ -121,6 +121,22 @@ class Camera:
         )
         return True
 
+    def track(self, b: Bounds) -> bool:
+        """Keep a moving rectangle in view by sliding the view with it (a cloth falling
+        free stays the size it was); zoom out only where it no longer fits. True if the
+        view changed."""
+        if self.contains(b, GROW_TRIGGER):
+            return False
+        left, right, bottom, top = self._free_rect()
+        mx, my = GROW_TRIGGER * (right - left), GROW_TRIGGER * (top - bottom)
+        if b[1] - b[0] > right - left - 2 * mx or b[3] - b[2] > top - bottom - 2 * my:
+            return self.follow(b)
+        dx = min(0.0, b[0] - (left + mx)) + max(0.0, b[1] - (right - mx))
+        dy = min(0.0, b[2] - (bottom + my)) + max(0.0, b[3] - (top - my))
+        cx, cy = self.center
+        self.center = (cx + dx, cy + dy)
+        return True
+
     def zoom_at(self, px: float, py: float, factor: float) -> None:
         """Scale the view by factor (>1 zooms out) keeping the world point under (px, py)."""
         wx, wy = self.screen_to_world(px, py)

@@ -440,6 +440,9 @@ class Controller:
         else:
             circles, floor = terms.default_obstacles(cfg, self.sim.positions)
         what = "a ball and a floor" if circles and floor is not None else "obstacles"
+        if terms.cuts_cloth(self.sim.positions, circles, floor):  # the cloth moved onto them
+            circles, floor = terms.default_obstacles(cfg, self.sim.positions)
+            what = "a ball and a floor, under the cloth (where they were, they cut through it),"
         hint = "" if not self.sim.pinned.any() else " (P until pins: none drops the cloth on them)"
         return self._reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
 

@@ -9,23 +9,14 @@ at rest), and 0 while gravity is off.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import Config
+from .geometry import FAMILIES
 
-# (torn bit, row step, column step, rest length / rest_length, coefficient): the springs
-# a point owns, as Simulation.broken_springs numbers them.
-FAMILIES = (
-    (1, 0, 1, 1.0, "spring_coeff"),
-    (2, 1, 0, 1.0, "spring_coeff"),
-    (4, 1, 1, math.sqrt(2.0), "shear_coeff"),
-    (8, 1, -1, math.sqrt(2.0), "shear_coeff"),
-    (16, 0, 2, 2.0, "bend_coeff"),
-    (32, 2, 0, 2.0, "bend_coeff"),
-)
+COEFFICIENT = {"structural": "spring_coeff", "shear": "shear_coeff", "bend": "bend_coeff"}
 SETTLED_SPEED_PER_HEIGHT = 0.02  # settled: the RMS speed is below this x height per second
 
 
@@ -43,16 +34,16 @@ def spring_lengths(
     that is on (structural always; shear and bend where their coefficient is > 0)."""
     p = positions.astype(np.float64, copy=False)
     out = []
-    for bit, dr, dc, rest_factor, coeff in FAMILIES:
-        k = float(getattr(cfg, coeff))
-        if coeff != "spring_coeff" and k == 0:
+    for f in FAMILIES:
+        k = float(getattr(cfg, COEFFICIENT[f.kind]))
+        if f.kind != "structural" and k == 0:
             continue
-        ra, ca, rb, cb = _pairs(p.shape[:2], dr, dc)
+        ra, ca, rb, cb = _pairs(p.shape[:2], f.dr, f.dc)
         d = p[rb, cb] - p[ra, ca]
         length = np.hypot(d[..., 0], d[..., 1])
         if broken is not None:
-            length = length[(broken[ra, ca] & bit) == 0]
-        out.append((length.ravel(), cfg.rest_length * rest_factor, k))
+            length = length[(broken[ra, ca] & f.bit) == 0]
+        out.append((length.ravel(), cfg.rest_length * f.rest_factor, k))
     return out
 
 

@@ -20,7 +20,7 @@ from .renderer import ClothRenderer
 
 READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
 READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner
-FALLEN_HINT = "the cloth fell out of view: R resets it, P pins it again"
+FALLEN_HINT = "the cloth is out of view: F follows it again, R resets it, P pins it again"
 # Lines closer than this on screen blur into moiré (and cost the rasteriser as much as
 # any): a denser cloth is drawn with every k-th row and column of springs.
 MIN_LINE_GAP_PX = 3.0
@@ -87,23 +87,28 @@ class Stage:
         self.auto_fit = True
 
     def fit_to_cloth(self) -> None:
-        self.camera.fit(bounds(self.positions))
+        """F: the cloth where it is now, its obstacles with it; the view then follows it
+        again, falling or not."""
+        self.camera.fit(with_obstacles(bounds(self.positions), self.source.sim.config))
         self.auto_fit = True
 
     def _follow(self, pinned_any: bool) -> Bounds:
-        """Keep a hanging cloth in view; a cloth falling free is let go, with a hint."""
-        b = bounds(self.positions)
+        """Keep the cloth and its obstacles in view: zooming out for a hanging cloth,
+        sliding with one that falls free. Once the user pans or zooms the view is theirs;
+        a hint says how to find the cloth again."""
+        cloth = bounds(self.positions)
+        b = with_obstacles(cloth, self.source.sim.config)
         grab = self.source.grab
         if grab is not None:  # a scripted grab: keep its target in view too
             x, y = grab.target
             b = (min(b[0], x), max(b[1], x), min(b[2], y), max(b[3], y))
-        if pinned_any:
-            self.hint = ""
-            if self.auto_fit and not self.hold_view:
+        if self.auto_fit and not self.hold_view:
+            if pinned_any:
                 self.camera.follow(b)
-        else:
-            self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
-        return b
+            else:
+                self.camera.track(b)
+        self.hint = "" if self.camera.overlaps(cloth) else FALLEN_HINT
+        return cloth
 
     def spring_kinds(self) -> frozenset[str]:
         """The spring families drawn: structural always; shear and bend where they are
@@ -238,9 +243,14 @@ class Stage:
 
 
 def scene_bounds(cfg: Config) -> Bounds:
-    """What the view at rest frames: the cloth at rest, its circles whole, and a floor
-    that lies within FLOOR_FRAMED_WITHIN cloth heights below them."""
-    xmin, xmax, ymin, ymax = bounds(grid.rest_positions(cfg))
+    """What the view at rest frames: the cloth at rest and its obstacles."""
+    return with_obstacles(bounds(grid.rest_positions(cfg)), cfg)
+
+
+def with_obstacles(b: Bounds, cfg: Config) -> Bounds:
+    """The rectangle grown to take in the circles whole and a floor that lies within
+    FLOOR_FRAMED_WITHIN cloth heights below them."""
+    xmin, xmax, ymin, ymax = b
     for x, y, r in cfg.circles:
         xmin, xmax = min(xmin, x - r), max(xmax, x + r)
         ymin, ymax = min(ymin, y - r), max(ymax, y + r)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .. import Config
 
 #: X steps the tearing threshold through these multiples of the cloth's largest strain
@@ -99,6 +101,28 @@ def default_obstacles(cfg: Config, positions) -> tuple[tuple[tuple[float, float,
     r = max(BALL_PER_WIDTH * (xmax - xmin), cfg.spacing)
     ball = (0.5 * (xmin + xmax), ymin - 2.0 * r, r)
     return (ball,), ball[1] - 2.0 * r
+
+
+def cuts_cloth(positions, circles, floor: float | None) -> bool:
+    """Whether obstacles put here would cut through the cloth: a point below the floor,
+    or a structural spring passing inside a circle (the engine pushes points out, each
+    to its nearest side, and the springs between stay across the ball)."""
+    p = np.asarray(positions, dtype=np.float64)
+    if floor is not None and (p[..., 1] < floor).any():
+        return True
+    a = np.concatenate([p[:, :-1].reshape(-1, 2), p[:-1, :].reshape(-1, 2)])
+    b = np.concatenate([p[:, 1:].reshape(-1, 2), p[1:, :].reshape(-1, 2)])
+    if len(a) == 0:
+        a = b = p.reshape(-1, 2)
+    d = b - a
+    dd = np.maximum((d * d).sum(-1), 1e-300)
+    for x, y, r in circles:
+        c = np.array([x, y])
+        t = np.clip(((c - a) * d).sum(-1) / dd, 0.0, 1.0)
+        gap = a + t[:, None] * d - c
+        if ((gap * gap).sum(-1) < r * r).any():
+            return True
+    return False
 
 
 def describe(cfg: Config, torn: int = 0, largest: float | None = None) -> str:
