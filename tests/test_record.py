@@ -219,7 +219,7 @@ def test_a_replay_reruns_the_trace_exactly_and_refuses_a_tampered_one(tmp_path):
         frames += 1
     assert frames == 12 and ctl.max_deviation == 0.0 and ctl.sim.step_count == traced.steps
     text = "\n".join(video_readout(ctl, 1.5, StrainScale()).lines)
-    assert "CPU engine" in text and "measured on" in text and "engine alone" in text
+    assert "CPU engine" in text and "measured on" in text and "the engine simulates" in text
 
     with np.load(traced.path) as data:
         arrays = {k: data[k] for k in data.files}

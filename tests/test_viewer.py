@@ -469,7 +469,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
         "1.0× real time",
         "60 frames/s",
         "of 10 ms per frame",
-        "engine alone: ",
+        "without drawing, the engine simulates ",
         "point updates/s",
         "gravity on",
         "pins: corners",
@@ -480,7 +480,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     ctl.toggle_pause()
     ctl.advance()
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
-    assert "paused" in text and "engine alone: idle" in text  # not a stale rate
+    assert "paused" in text and "physics idle" in text  # not a stale rate
     capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
     assert capacity > 0 and ctl.engine_speed == capacity
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)

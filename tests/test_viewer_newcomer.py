@@ -266,3 +266,59 @@ def test_obstacles_back_on_never_cut_through_the_cloth():
     cfg = ctl.sim.config
     assert cfg.circles and cfg.circles != ball and "under the cloth" in ctl.message
     assert not terms.cuts_cloth(ctl.sim.positions, cfg.circles, cfg.floor)
+
+
+# --- 6. the readout --------------------------------------------------------------------
+@needs_cpu
+def test_the_readout_speaks_of_whole_steps_and_simulated_seconds_per_second():
+    from softbody.viewer.colours import StrainScale
+    from softbody.viewer.readout import live_readout
+
+    ctl = Controller(Simulation(Config(rows=8, cols=8), backend="cpu"))
+    ctl.advance()
+    ctl.sustained_speed = 105_300.0  # steps/s of the physics alone
+    text = "\n".join(live_readout(ctl, fps=122.0, sim_rate=1.0, strain=StrainScale()).lines)
+    assert "a 10 ms step every 1.2 frames" in text  # not "0.82 steps of 10 ms per frame"
+    assert "without drawing, the engine simulates 1,053 s per second" in text
+    assert "× real time (" not in text  # the old "engine alone: 1,053× real time (...)"
+    text = "\n".join(live_readout(ctl, fps=30.0, sim_rate=1.0, strain=StrainScale()).lines)
+    assert "3.3 steps of 10 ms per frame" in text
+
+
+@needs_cpu
+def test_c_says_what_it_did_and_replaces_the_last_message():
+    ctl = Controller(Simulation(Config(rows=4, cols=4), backend="cpu"))
+    ctl.notify("CUDA backend not available: a long reason\nover two lines")
+    ctl.toggle_colour()
+    assert ctl.message.startswith("springs drawn plain") and "CUDA" not in ctl.message
+    ctl.toggle_colour()
+    assert ctl.message.startswith("springs coloured by strain")
+
+
+@pytest.mark.viewer
+def test_at_480x400_the_help_does_not_cover_the_readout(make_window):
+    win = make_window(Config(rows=8, cols=8), size=(480, 400))
+    win.controller.toggle_help()
+    win.sync_scene()
+    (readout, rx, ry), (help_box, hx, hy) = win.stage.overlays(480, 400)
+    assert hy >= ry + readout.height() or hx >= rx + readout.width()  # apart
+    assert hy + help_box.height() <= 400 + 2  # and on screen
+
+
+@pytest.mark.viewer
+def test_recording_reads_back_only_the_frames_the_video_keeps(make_window, qtbot, tmp_path):
+    win = make_window(Config(rows=8, cols=8), substeps=1)
+    reads = []
+    read_rgb = win.stage.renderer.read_rgb
+    win.stage.renderer.read_rgb = lambda *a, **k: (reads.append(1), read_rgb(*a, **k))
+    win.toggle_recording(tmp_path / "rec.mp4")
+    drawn = win.frames_drawn
+    win.start()
+    qtbot.wait(1500)
+    win.stop()
+    drawn = win.frames_drawn - drawn
+    frames = win.recorder.frames
+    win.toggle_recording()
+    assert frames >= 30  # 1.5 s at 30 fps, the wall clock's frames all there
+    assert len(reads) <= frames + 2
+    assert drawn > len(reads) or drawn <= frames + 2  # at most one read per video frame

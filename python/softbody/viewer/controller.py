@@ -350,6 +350,11 @@ class Controller:
 
     def toggle_colour(self) -> None:
         self.colour_by_strain = not self.colour_by_strain
+        self.notify(
+            "springs coloured by strain (the legend gives the scale)"
+            if self.colour_by_strain
+            else "springs drawn plain (C: coloured by strain)"
+        )
 
     def toggle_help(self) -> None:
         self.show_help = not self.show_help

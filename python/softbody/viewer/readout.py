@@ -45,14 +45,31 @@ def engine_line(src: FrameSource) -> str:
 
 
 def speed_line(src: FrameSource, where: str = "") -> str:
+    """How fast the physics would run with nothing drawn, as simulated seconds per
+    second (a multiple of real time reads as nothing to a newcomer)."""
     speed = src.engine_speed
     if speed <= 0:
-        return "engine alone: idle"
+        return "physics idle"
     dt, points = src.sim.config.dt, src.sim.config.points
     return (
-        f"engine alone: {factor(speed * dt)} real time "
+        f"without drawing, the engine simulates {seconds_per_second(speed * dt)} "
         f"({amount(speed * points)} point updates/s{where})"
     )
+
+
+def seconds_per_second(x: float) -> str:
+    """1053.2 -> '1,053 s per second', 0.42 -> '0.42 s per second'."""
+    return f"{x:,.0f} s per second" if x >= 100 else f"{x:.2g} s per second"
+
+
+def steps_per_frame(mean: float, dt: float) -> str:
+    """'a 10 ms step every 1.2 frames' below one step a frame, else '3.4 steps of 10 ms
+    per frame' (real time alternates between counts: the mean)."""
+    step = f"{dt * 1e3:g} ms"
+    if 0 < mean < 0.95:
+        return f"a {step} step every {1.0 / mean:.2g} frames"
+    n = f"{mean:.2g}" if abs(mean - round(mean)) > 0.05 else f"{round(mean)}"
+    return f"{n} step{'' if n == '1' else 's'} of {step} per frame"
 
 
 def live_readout(
@@ -72,11 +89,10 @@ def live_readout(
         pace = "paused"
     else:
         if pacer.substeps:
-            steps = f"{pacer.substeps} step{'s' if pacer.substeps != 1 else ''}"
+            mean = float(pacer.substeps)
         else:  # real time: the mean, as frames alternate between counts
             mean = sim_rate / (fps * sim.config.dt) if fps > 0 else src.steps_last_frame
-            steps = f"{mean:.2g} steps"
-        per = f"{steps} of {sim.config.dt * 1e3:g} ms per frame"
+        per = steps_per_frame(mean, sim.config.dt)
         if pacer.real_time:
             aim = "" if pacer.time_scale == 1 else f", aiming at {scale_text(pacer.time_scale)}"
             slow = " (the engine cannot keep up)" if pacer.limited else ""

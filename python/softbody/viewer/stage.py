@@ -209,19 +209,25 @@ class Stage:
                 self._readout.lines.append(self.hint)
         return self._readout
 
-    def paint(
-        self, width: int, height: int, dpr: float = 1.0, origin=(0, 0), **readout_args
-    ) -> None:
-        """Draw the frame into the bound framebuffer: width x height logical pixels,
-        the viewport's bottom-left corner at ``origin`` (device pixels)."""
+    def overlays(self, width: int, height: int, dpr: float = 1.0, **readout_args) -> list:
+        """The text boxes as (image, x, y), device pixels from the top-left: the readout,
+        and the help centred below it (never over it, however small the window)."""
         img = self._readout_image(width, height, dpr, **readout_args)
         gap = int(READOUT_GAP_PX * dpr)
         overlays = [(img, gap, gap)]
         if self.source.show_help and not self.video_fps:
             help_img = self.text.help(help_lines(self.source), width, height, dpr)
             x = max(gap, (int(width * dpr) - help_img.width()) // 2)
-            y = max(gap, (int(height * dpr) - help_img.height()) // 2)
+            y = max(2 * gap + img.height(), (int(height * dpr) - help_img.height()) // 2)
             overlays.append((help_img, x, y))
+        return overlays
+
+    def paint(
+        self, width: int, height: int, dpr: float = 1.0, origin=(0, 0), **readout_args
+    ) -> None:
+        """Draw the frame into the bound framebuffer: width x height logical pixels,
+        the viewport's bottom-left corner at ``origin`` (device pixels)."""
+        overlays = self.overlays(width, height, dpr, **readout_args)
         r = self.renderer
         cfg = self.source.sim.config
         r.set_springs(self.spring_kinds(), *self.strides, self.broken)

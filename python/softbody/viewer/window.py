@@ -64,7 +64,9 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self._frame_started = 0.0
         self._physics_s = self._scene_s = self._paint_s = 0.0
         self._capture: np.ndarray | None = None  # the last frame read back (recording)
-        self._want_capture = False
+        self._want_capture = False  # recording: read frames back when one is due
+        self._force_capture = False  # grab_frame: read this frame back
+        self._captured = False  # the frame just painted was read back
         self._record_start = 0.0
         self._drag: str | None = None  # "grab", "pan" or None
         self._last_mouse = (0.0, 0.0)
@@ -140,7 +142,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
     def _on_swapped(self) -> None:
         self.meter.frame(physics=self._physics_s, scene=self._scene_s, paint=self._paint_s)
         self._physics_s = self._scene_s = self._paint_s = 0.0
-        if self.recorder is not None and self._capture is not None:
+        if self.recorder is not None and self._capture is not None and self._captured:
             self._record_frame()
         self.frame_drawn.emit()
         if not (self._running and self._loop_frame):
@@ -167,13 +169,23 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             self.fit_to_rest()
         dpr = self.devicePixelRatio()
         self.stage.paint(self.width(), self.height(), dpr, **self._readout_args())
-        if self._want_capture:
+        self._captured = self._force_capture or (self._want_capture and self._video_frame_due())
+        if self._captured:
             w, h = int(self.width() * dpr), int(self.height() * dpr)
             w, h = w - w % 2, h - h % 2  # H.264 needs even sizes
             if self._capture is None or self._capture.shape[:2] != (h, w):
                 self._capture = np.empty((h, w, 3), np.uint8)
             self.stage.renderer.read_rgb(w, h, self._capture, y0=int(self.height() * dpr) - h)
         self._paint_s += time.perf_counter() - t0
+
+    def _video_frame_due(self) -> bool:
+        """Whether the recording's clock has ticked since its last frame: reading the
+        frame back costs more than drawing it on a software rasteriser, so the frames in
+        between are not read (at 120 FPS, three in four)."""
+        rec = self.recorder
+        return (
+            rec is not None and (time.perf_counter() - self._record_start) * rec.fps >= rec.frames
+        )
 
     def _record_frame(self) -> None:
         """Append the frame as often as the video's clock has ticked since the recording
@@ -212,14 +224,13 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         again into the back buffer and read back there, without a swap."""
         if not self.isValid():
             raise RuntimeError("the window has no GL context yet: show it first")
-        want = self._want_capture
-        self._want_capture = True
+        self._force_capture = True
         self.makeCurrent()
         try:
             self.paintGL()
         finally:
             self.doneCurrent()
-            self._want_capture = want
+            self._force_capture = False
         return self._capture.copy()
 
     # --- keys --------------------------------------------------------------------
