@@ -322,3 +322,25 @@ def test_recording_reads_back_only_the_frames_the_video_keeps(make_window, qtbot
     assert frames >= 30  # 1.5 s at 30 fps, the wall clock's frames all there
     assert len(reads) <= frames + 2
     assert drawn > len(reads) or drawn <= frames + 2  # at most one read per video frame
+
+
+# --- the buckled cells are the specification's model: the readout says so --------------
+@needs_cpu
+@pytest.mark.parametrize("shear", [0.0, 2.0])
+def test_cells_inside_out_get_a_hint_naming_k_only_without_shear_springs(shear):
+    from softbody.viewer import measures
+    from softbody.viewer.stage import Stage
+
+    ctl = Controller(Simulation(Config(shear_coeff=shear), backend="cpu"), substeps=10)
+    stage = Stage(ctl)
+    for _ in range(100):
+        ctl.advance()
+    ctl.set_pin_mode("top")  # the sagged top row pulled straight: cells fold over
+    for _ in range(20):
+        ctl.advance()
+    assert measures.inverted_cells(ctl.sim.positions) > 0
+    stage.sync(refresh=True)
+    text = "\n".join(stage.readout().lines)
+    hinted = "cells turned inside out" in text and "K adds shear springs" in text
+    assert hinted == (shear == 0.0)
+    assert "structural springs only" in text or shear

@@ -163,6 +163,7 @@ def help_lines(src: FrameSource) -> list[str]:
         "  P          next pin mode: corners, top (row held straight), none (falls free)",
         f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
         "  K          shear and bend springs: none -> shear -> both -> bend -> none",
+        "             (shear springs keep cells from folding inside out)",
         "  L          springs drawn: shear -> shear and bend -> neither (they act all the same)",
         "  X          tearing: off -> past 3x the largest strain now -> 2x -> 1.5x -> off",
         "  D          steady wind with drag: off -> blowing -> the other way -> off",

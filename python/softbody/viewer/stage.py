@@ -20,6 +20,12 @@ from .renderer import ClothRenderer
 
 READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
 READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner
+# Cells inside out after P->top or a release are the specification's model (structural
+# springs only: nothing resists a cell folding over), not a bug: the readout says so.
+BUCKLED_HINT = (
+    "{n} cells turned inside out: the specification's cloth has structural springs only, "
+    "which let a cell fold over; K adds shear springs, which hold cells square"
+)
 FALLEN_HINT = "the cloth is out of view: F follows it again, R resets it, P pins it again"
 # Lines closer than this on screen blur into moiré (and cost the rasteriser as much as
 # any): a denser cloth is drawn with every k-th row and column of springs.
@@ -67,6 +73,7 @@ class Stage:
         self.torn = 0  # how many springs have torn
         self.largest: float | None = None  # the largest strain, where springs can tear
         self._step_seen = 0  # the step count last synced (fewer now: the run restarted)
+        self.inverted = 0  # cells inside out, where no shear springs are on
 
     def initialize_gl(self) -> None:
         cfg = self.source.sim.config
@@ -159,6 +166,8 @@ class Stage:
             if src.colour_by_strain and not src.diverged:  # a diverging frame sets nothing
                 strains = sample_strains(self.positions, sim.config.rest_length, self.broken)
                 self.strain.update(strains, settled=measures.settled(sim))
+            cfg = sim.config
+            self.inverted = 0 if cfg.shear_coeff else measures.inverted_cells(self.positions)
             self.largest = None
             if sim.config.tear_strain is not None:  # the threshold is read against it
                 s = measures.strains(self.positions, sim.config, self.broken)
@@ -205,6 +214,8 @@ class Stage:
                     f"springs of {_nth(kr)} row and {_nth(kc)} column drawn{hidden}"
                     + ("" if self.video_fps else " (A: all)")
                 )
+            if self.inverted and not self.video_fps:
+                self._readout.lines.append(BUCKLED_HINT.format(n=f"{self.inverted:,}"))
             if self.hint:
                 self._readout.lines.append(self.hint)
         return self._readout
