@@ -344,3 +344,35 @@ def test_cells_inside_out_get_a_hint_naming_k_only_without_shear_springs(shear):
     hinted = "cells turned inside out" in text and "K adds shear springs" in text
     assert hinted == (shear == 0.0)
     assert "structural springs only" in text or shear
+
+
+# --- 7. videos: the demo waits for a still cloth; captions fade; words a viewer reads ----
+@needs_cpu
+def test_the_demo_pulls_only_once_the_cloth_hangs_still_and_captions_fade():
+    from softbody.viewer import measures
+    from softbody.viewer.controller import MESSAGE_SECONDS, VideoClock
+    from softbody.viewer.pacing import video_steps
+    from softbody.viewer.scenes import Scenario
+
+    fps, frames = 30.0, 900  # a 30 s video
+    ctl = Controller(Simulation(Config(), backend="cpu"))
+    ctl.clock = clock = VideoClock(fps)
+    script = Scenario("demo", ctl, frames)
+    shown: dict[str, list[int]] = {}
+    speed_at_grab = None
+    for i in range(frames):
+        clock.frame = i
+        script.before_frame(i)
+        if ctl.grab is not None and speed_at_grab is None:
+            speed_at_grab = measures.rms_speed(ctl.sim)
+            assert measures.settled(ctl.sim)
+        ctl.advance(video_steps(i, fps, ctl.sim.config.dt))
+        if ctl.message:
+            shown.setdefault(ctl.message, []).append(i)
+    assert speed_at_grab is not None and speed_at_grab < 1.0  # main: 1.3 m/s at 5.8 s
+    assert not any("still moving" in caption for caption in shown)
+    for caption, seen in shown.items():  # none stays on past its few seconds
+        assert len(seen) <= MESSAGE_SECONDS * fps + 1, caption
+    assert ctl.message == ""  # the last one too, by the video's end
+    grab = next(c for c in shown if c.startswith("the mouse pulls"))
+    assert "k_grab" not in grab and "N per metre of stretch" in grab

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from .. import Config, Simulation, SimulationDiverged
 from . import environment
-from .controller import Controller
+from .controller import Controller, VideoClock
 from .environment import ViewerUnavailableError
 from .framerate import FrameSpan
 from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions, with_fields
@@ -190,10 +189,11 @@ def record(
     fps, note = _video_fps(path, options.fps)
     frames = options.frame_count(fps)
     ctl = _controller(cfg, options)
-    ctl.message_seconds = math.inf  # captions stay until the next one
+    ctl.clock = clock = VideoClock(fps)  # captions last MESSAGE_SECONDS of the video
     script = Scenario(options.scenario or DEFAULT_SCENARIO, ctl, frames)
 
     def step_frame(i: int) -> None:
+        clock.frame = i
         script.before_frame(i)
         ctl.advance(options.substeps or video_steps(i, fps, cfg.dt, options.time_scale))
         if ctl.diverged:

@@ -36,9 +36,27 @@ GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
 GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum, and no
 GRAB_SHARE_OF_SLACK = 0.9  # more than this share of what stretched springs (8k) leave of it
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
-MESSAGE_SECONDS = 4.0
+MESSAGE_SECONDS = 4.0  # a caption's life: wall seconds live, video seconds in a video
 
-__all__ = ["Controller", "FrameSource", "Grab", "default_grab_stiffness", "default_wind"]
+__all__ = [
+    "Controller",
+    "FrameSource",
+    "Grab",
+    "VideoClock",
+    "default_grab_stiffness",
+    "default_wind",
+]
+
+
+class VideoClock:
+    """Seconds into a video, frame / fps: a video's captions last a while of the video,
+    however fast its frames are rendered (set ``frame`` before each)."""
+
+    def __init__(self, fps: float) -> None:
+        self.fps, self.frame = fps, 0
+
+    def __call__(self) -> float:
+        return self.frame / self.fps
 
 
 @dataclass
@@ -160,6 +178,7 @@ class Controller:
         self.show_help = False
         self.pin_label = sim.config.pin
         self.message_seconds = MESSAGE_SECONDS
+        self.clock = time.monotonic  # what captions are timed by (a VideoClock in a video)
         self.steps_last_frame = 0
         self.measured_on = ""  # a replay's: the machine the physics was timed on
         self.sustained_speed: float | None = None  # steps/s of one long step(); videos show it
@@ -256,19 +275,17 @@ class Controller:
     def notify(self, text: str, seconds: float | None = None) -> None:
         """Show text in the readout for a while (wall clock: display only).
 
-        ``seconds=None`` uses ``message_seconds`` (recordings set it to infinity so a
-        caption stays until the next one, however fast frames are rendered).
+        ``seconds=None`` uses ``message_seconds`` (of ``clock``: a video's captions are
+        timed in the video's seconds).
         """
         self._message = text
-        self._message_until = time.monotonic() + (
-            self.message_seconds if seconds is None else seconds
-        )
+        self._message_until = self.clock() + (self.message_seconds if seconds is None else seconds)
 
     @property
     def message(self) -> str:
         if self.diverged:
             return f"{self.diverged} Press R to reset."
-        return self._message if time.monotonic() < self._message_until else ""
+        return self._message if self.clock() < self._message_until else ""
 
     # --- keys -------------------------------------------------------------------
     def toggle_gravity(self) -> None:

@@ -14,8 +14,9 @@ stay below the tearing threshold, 0.3, so the rod holds it for as long as it is
 pinned, while the ball, carrying the falling curtain on an eighth of its width,
 stretches the springs around it past the threshold.
 
-Scripts. demo: the cloth falls from rest; once it hangs (its RMS speed has dropped to
-half its peak, or at the latest at 45% of the video) the mouse pulls the bottom-left
+Scripts. demo: the cloth falls from rest; once it hangs still (it has settled: its RMS
+speed is below 2% of its height per second, or at the latest at 60% of the video, which
+the caption then says) the mouse pulls the bottom-left
 corner out and up, lets go, and later the random force shakes it for a while.
 hang: the fall and the hanging cloth, no interaction.
 curtain (the curtain scene's): the curtain hangs from its rod; the mouse pulls a point
@@ -36,6 +37,7 @@ import math
 import numpy as np
 
 from .. import Config, ConfigError
+from . import measures
 from .controller import Controller
 
 SCENES = ("curtain",)
@@ -92,10 +94,10 @@ def default_scenario(scene: str | None, scenario: str | None) -> str:
 
 
 # --- the scripts ------------------------------------------------------------------
-HUNG_SPEED_FRACTION = 0.5  # hanging: the RMS speed is below this share of its peak
-LATEST_HANG_FRACTION = 0.45  # ...or this share of the video has passed
+# hanging: settled (measures.settled: the RMS speed below 2% of the cloth's height per
+# second, the same rule at any grid size), or this share of the video has passed
+LATEST_HANG_FRACTION = 0.6
 CHECK_EVERY_FRAMES = 5  # the speed is sampled this often while the cloth falls
-SAMPLE_SIDE = 64  # ...at about this many points per side
 # seconds of simulated time after the cloth hangs (the pull may take longer, below)
 GRAB_AT, PULL_FOR, HOLD_FOR = 0.5, 1.5, 0.5
 WIND_AFTER_RELEASE, WIND_FOR = 1.5, 2.5
@@ -126,8 +128,8 @@ class Scenario:
         self.pull_for = max(PULL_FOR, distance / max(PULL_WAVE_FRACTION * wave_speed, 1e-9))
         self.release_at = GRAB_AT + self.pull_for + HOLD_FOR
         self.wind_on_at = self.release_at + WIND_AFTER_RELEASE
-        self._peak = 0.0
         self._start_xy: tuple[float, float] | None = None
+        self._fell = False  # the cloth has moved since the start
         self._torn_before = 0  # springs the mouse tore before the curtain fell (curtain)
         self._done: set[str] = set()
 
@@ -151,7 +153,8 @@ class Scenario:
             self._start_xy = (float(p[0]), float(p[1]))
             ctl.grab_point(row, col, target=self._start_xy)
             ctl.notify(
-                f"the mouse pulls the bottom-left corner (k_grab {ctl.grab_stiffness:g} N/m)"
+                "the mouse pulls the bottom-left corner, on a spring of "
+                f"{ctl.grab_stiffness:g} N per metre of stretch"
             )
         if self._start_xy is not None and ctl.grab is not None:
             s = min(1.0, max(0.0, (t - GRAB_AT) / self.pull_for))
@@ -200,7 +203,10 @@ class Scenario:
             p = ctl.sim.positions[row, col]
             self._start_xy = (float(p[0]), float(p[1]))
             ctl.grab_point(row, col, target=self._start_xy)
-            ctl.notify(f"the mouse pulls a point hard (k_grab {ctl.grab_stiffness:g} N/m)")
+            ctl.notify(
+                f"the mouse pulls a point hard, on a spring of {ctl.grab_stiffness:g} N per "
+                "metre of stretch"
+            )
         if self._start_xy is not None and ctl.grab is not None:
             s = min(1.0, max(0.0, (t - PLUCK_AT) / PLUCK_FOR))
             x0, y0 = self._start_xy
@@ -219,12 +225,11 @@ class Scenario:
         late = self.kind == "demo" and i >= LATEST_HANG_FRACTION * self.frames
         if not late and i % CHECK_EVERY_FRAMES:
             return
-        v = self.ctl.sim.velocities
-        rows, cols = v.shape[:2]
-        sample = v[:: max(1, rows // SAMPLE_SIDE), :: max(1, cols // SAMPLE_SIDE)]
-        rms = float(np.sqrt(np.mean(sample.astype(np.float64) ** 2) * 2))
-        self._peak = max(self._peak, rms)
-        if late or (self._peak > 0 and rms < HUNG_SPEED_FRACTION * self._peak):
-            self.hung_at = self.ctl.sim.time
-            still = "" if not late or rms < HUNG_SPEED_FRACTION * self._peak else ", still moving"
+        sim = self.ctl.sim
+        settled = measures.settled(sim)
+        self._fell = self._fell or not settled  # a cloth at rest at the start has not hung yet
+        if late or (settled and self._fell):
+            self.hung_at = sim.time
+            speed = measures.rms_speed(sim)
+            still = "" if settled else f", still moving at {speed:.2g} m/s"
             self.ctl.notify(f"hanging after {self.hung_at:.1f} s{still}")

@@ -25,7 +25,6 @@ the readout says how much time is shown.
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from dataclasses import dataclass
@@ -34,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import Config, ConfigError, Simulation, SimulationDiverged, StateError, __version__
-from .controller import Controller, Grab
+from .controller import Controller, Grab, VideoClock
 from .engine import EngineInfo, sustained_speed
 from .options import ViewOptions, with_fields
 from .pacing import Pacer, video_steps
@@ -101,11 +100,12 @@ def capture(
     ctl = Controller(
         sim, grab_stiffness=options.grab_stiffness, wind=options.wind, cpu_threads=threads
     )
-    ctl.message_seconds = math.inf
+    ctl.clock = clock = VideoClock(fps)  # captions last as long as in `record`
     script = Scenario(scenario, ctl, frames)
     rows_i, cols_i = fingerprint_index(*cfg.shape)
     log = _FrameLog(frames, len(rows_i), len(cols_i))
     for i in range(frames):
+        clock.frame = i
         script.before_frame(i)
         log.inputs(i, ctl)
         n = options.substeps or video_steps(i, fps, cfg.dt, options.time_scale)
