@@ -32,6 +32,7 @@ class BenchmarkResult:
     engine: str
     renderer: str
     size: tuple[int, int]
+    panels: str = "no panels"  # the lab bench's panels: 'panels shown' / 'panels hidden'
 
     def summary(self) -> str:
         s = self.span
@@ -39,7 +40,7 @@ class BenchmarkResult:
         rate = self.steps / s.seconds
         return (
             f"{s.frames} frames in {s.seconds:.2f} s: {s.fps:.1f} FPS, window "
-            f"{self.size[0]}x{self.size[1]}, {self.substeps} steps/frame "
+            f"{self.size[0]}x{self.size[1]} ({self.panels}), {self.substeps} steps/frame "
             f"({rate:.0f} steps/s, {rate * self.points:.3g} point-steps/s), {self.engine}, "
             f"GL {self.renderer}; per frame ({1e3 / s.fps:.2f} ms): physics "
             f"{ms['physics']:.2f} ms, scene update {ms['scene']:.2f} ms, paint calls "
@@ -122,21 +123,43 @@ def view(
         all_springs=options.all_springs,
         script=Scenario(options.scenario, ctl, 0, live=True) if options.scenario else None,
     )
-    win.resize(*size)
-    bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None
-    win.show()
+    shown = _lab_bench(win, options.panels, output_dir)
+    if shown is win:
+        win.resize(*size)
+    else:
+        shown.resize_cloth(*size)
+    bench = (
+        _FrameBenchmark(win, warmup_frames, benchmark_frames, shown) if benchmark_frames else None
+    )
+    shown.show()
     win.start()
     app.exec()
     win.stop()
     return bench.result(size) if bench is not None else None
 
 
+def _lab_bench(win, panels: bool, output_dir):
+    """The window inside a lab bench (its panels shown or not), or alone where pyqtgraph
+    is missing and no panels were asked for."""
+    try:
+        from .labbench import LabBench
+    except ImportError as exc:
+        if panels:
+            raise ViewerUnavailableError(
+                f"the lab bench needs pyqtgraph ({exc}): pip install 'softbody[viewer]', "
+                "or run with --no-panels"
+            ) from exc
+        return win
+    return LabBench(win, panels=panels, output_dir=output_dir)
+
+
 class _FrameBenchmark:
     """Times `frames` drawn frames after `warmup` ones with the window's meter, then
-    closes the window."""
+    closes the window (``top``: the window shown, the lab bench or the cloth's own)."""
 
-    def __init__(self, win, warmup: int, frames: int) -> None:
+    def __init__(self, win, warmup: int, frames: int, top=None) -> None:
         self.win, self.warmup, self.frames = win, warmup, frames
+        self.top = top or win
         self._span: FrameSpan | None = None
         self._steps0 = self._steps = 0
         win.frame_drawn.connect(self._on_frame)
@@ -147,7 +170,7 @@ class _FrameBenchmark:
         n = self.win.frames_drawn
         if self.win.controller.diverged:  # no frame rate to measure: stop now
             self.win.stop()
-            QtCore.QTimer.singleShot(0, self.win.close)
+            QtCore.QTimer.singleShot(0, self.top.close)
         elif n == self.warmup:
             self.win.meter.start_span()
             self._steps0 = self.win.controller.sim.step_count
@@ -155,7 +178,7 @@ class _FrameBenchmark:
             self._span = self.win.meter.span()
             self._steps = self.win.controller.sim.step_count - self._steps0
             self.win.stop()
-            QtCore.QTimer.singleShot(0, self.win.close)
+            QtCore.QTimer.singleShot(0, self.top.close)
 
     def result(self, size) -> BenchmarkResult:
         ctl = self.win.controller
@@ -171,7 +194,13 @@ class _FrameBenchmark:
             engine=ctl.engine.label,
             renderer=self.win.gl_renderer,
             size=size,
+            panels=_panels_state(self.top),
         )
+
+
+def _panels_state(top) -> str:
+    shown = getattr(top, "panels_shown", None)
+    return "no panels" if shown is None else ("panels shown" if shown else "panels hidden")
 
 
 def record(

@@ -53,6 +53,13 @@ def register(subparsers) -> None:
         help="where S (screenshot) and V (recording) write files (default: .)",
     )
     view.add_argument(
+        "--panels",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the lab bench's panels beside the cloth: energy, strain and sag plots, a "
+        "strain histogram, the parameters (default: shown; E shows and hides them)",
+    )
+    view.add_argument(
         "--benchmark-frames",
         type=_positive_int,
         default=None,

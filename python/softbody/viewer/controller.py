@@ -415,7 +415,7 @@ class Controller:
         shear, bend = terms.next_springs(self.sim.config, self.start_config)
         on = [f"{n} {v:g} N/m" for n, v in (("shear", shear), ("bend", bend)) if v]
         what = " and ".join(on) + " springs" if on else "structural springs only"
-        return self._reconfigure(what, shear_coeff=shear, bend_coeff=bend)
+        return self.reconfigure(what, shear_coeff=shear, bend_coeff=bend)
 
     def cycle_tearing(self) -> bool:
         """X: tearing off -> past 3x the largest strain now -> 2x -> 1.5x -> off."""
@@ -431,7 +431,7 @@ class Controller:
                 f"springs tear past {100 * strain:.3g}% strain, {factor:g}× the largest now "
                 f"({100 * largest:.3g}%): pull hard with the mouse"
             )
-        if not self._reconfigure(what, tear_strain=strain):
+        if not self.reconfigure(what, tear_strain=strain):
             return False
         self._tear_factor = factor
         return True
@@ -444,14 +444,14 @@ class Controller:
             what = f"wind {speed:.3g} m/s {terms.arrow(*velocity)} with drag {drag:g} N·s/m"
         else:
             what = "steady wind off"
-        return self._reconfigure(what, wind_velocity=velocity, wind_drag=drag)
+        return self.reconfigure(what, wind_velocity=velocity, wind_drag=drag)
 
     def toggle_obstacles(self) -> bool:
         """O: the floor and circles off, or back on (where there were none: a ball under
         the cloth where it hangs now, and a floor below it)."""
         cfg = self.sim.config
         if cfg.circles or cfg.floor is not None:
-            if self._reconfigure("obstacles off", circles=(), floor=None):
+            if self.reconfigure("obstacles off", circles=(), floor=None):
                 self._obstacles_off = (cfg.circles, cfg.floor)
                 return True
             return False
@@ -466,9 +466,9 @@ class Controller:
             circles, floor = terms.default_obstacles(cfg, self.sim.positions)
             what = "a ball and a floor, under the cloth (where they were, they cut through it),"
         hint = "" if not self.sim.pinned.any() else " (P until pins: none drops the cloth on them)"
-        return self._reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
+        return self.reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
 
-    def _reconfigure(self, what: str, **changes) -> bool:
+    def reconfigure(self, what: str, **changes) -> bool:
         """Carry on with these Config fields changed, the state kept exactly; False, with
         a message saying why, where the change would be unstable or the engine refuses it."""
         try:
@@ -483,6 +483,7 @@ class Controller:
             return False
         grab = self.grab
         self.sim = new
+        self.pacer.dt = cfg.dt  # real time counts steps of the new dt
         if not self._grab_given:
             self.grab_stiffness = default_grab_stiffness(new)
         if grab is not None:  # the grab's force is set again before the next step

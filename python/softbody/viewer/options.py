@@ -37,6 +37,8 @@ class ViewOptions:
     fps: float = 30.0  # video or trace frames per second
     time_scale: float = 1.0  # the video plays at this times real time
     scenario: str | None = None  # the script (None: none live, the demo recorded)
+    panels: bool = True  # live: the lab bench's panels shown at the start (E toggles them;
+    # a recording and a trace have none)
 
     def __post_init__(self) -> None:
         if self.threads is not None:
@@ -50,6 +52,8 @@ class ViewOptions:
                 allowed = f"None (the default) or a finite number >= 0 ({unit})"
                 check_real(name, value, 0.0, math.inf, allowed)
         check_strain_scale(self.strain_scale)
+        if not isinstance(self.panels, bool):
+            raise ConfigError("panels", self.panels, "True or False")
         for name in ("seconds", "fps", "time_scale"):
             _check_positive(name, getattr(self, name), "a finite number > 0")
 

@@ -71,6 +71,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self._drag: str | None = None  # "grab", "pan" or None
         self._last_mouse = (0.0, 0.0)
         self._framed = False
+        self.on_toggle_panels = None  # E: set by the lab bench that holds this window
         self.frameSwapped.connect(self._on_swapped)
 
     # --- what tests and callers use ------------------------------------------------
@@ -260,6 +261,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             Qt.Key.Key_S: self.screenshot,
             Qt.Key.Key_V: self.toggle_recording,
             Qt.Key.Key_F: self.fit_to_cloth,
+            Qt.Key.Key_E: self.toggle_panels,
             Qt.Key.Key_H: ctl.toggle_help,
             Qt.Key.Key_Question: ctl.toggle_help,
             Qt.Key.Key_Escape: self.close,
@@ -275,6 +277,12 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
             return
         action()
         self.sync_scene()
+
+    def toggle_panels(self) -> None:
+        if self.on_toggle_panels is None:
+            self.controller.notify("no lab bench panels here: `softbody view` has them")
+        else:
+            self.on_toggle_panels()
 
     def toggle_all_springs(self) -> None:
         self.stage.all_springs = not self.stage.all_springs
