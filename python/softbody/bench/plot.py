@@ -92,11 +92,21 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
         _line(ax_r, recs, name, **style)
     native = [r for r in R.records(docs, "criterion", label) if RATE in r]
     for (t,), recs in facts.groups(native, lambda r: (r["threads"],)).items():
-        ax_r.plot(*_xy(recs), "x", ms=7, color=colour.get(t, "k"), label=facts.engine(recs[0]))
+        legend = native_label(recs[0])
+        ax_r.plot(*_xy(recs), "x", ms=7, color=colour.get(t, "k"), label=legend)
     _bound(ax_r, doc, "CPU", "--")
     _axes(ax_t, doc["records"], "time per step (s)")
     _axes(ax_r, doc["records"], "point-steps per second")
     return _save(fig, "cpu", docs, label, facts.machine(doc), out_dir)
+
+
+def native_label(rec: dict) -> str:
+    """A cross's legend: criterion's timing with its thread count (a cross far below the
+    lines is usually a one-thread benchmark beside a many-thread sweep, or a grid too
+    small to share among threads)."""
+    if rec.get("threads"):
+        return facts.engine(rec)  # names them
+    return f"{facts.engine(rec)}, thread count not in its id (the engine's default)"
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:

@@ -134,7 +134,7 @@ def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
         extra = [F.extra_s(index.get((*key, "physics")), index.get((*key, m))) for m in modes[1:]]
         cells = [key[0], F.size(next(r for r in recs if r)), str(key[2])]
         cells += [_num(r and r["fps"], digits=0) for r in recs]
-        cells += ["–" if x is None else f"{x * 1e3:,.3f}" for x in extra]
+        cells += [_extra_ms(x) for x in extra]
         rows.append(cells + [_num(shares.get(key, 0) * 100, "%", 0)])
     head = ["backend", "grid", "steps/frame"] + [f"{m} frames/s" for m in modes]
     head += [f"{m} ms/frame" for m in modes[1:]] + ["drawing share"]
@@ -143,6 +143,14 @@ def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
     how += f". {F.drawn_by(doc)}" if F.drawn_by(doc) else ""
     table = _table(head, rows) + (f"\n\nNot measured: {skipped}" if skipped else "")
     return how, table
+
+
+def _extra_ms(x: float | None) -> str:
+    """A frame's cost beyond physics alone; one below zero is the two runs' noise (a copy
+    or a draw cannot make the physics faster), said as such."""
+    if x is None:
+        return "–"
+    return f"{x * 1e3:,.3f}" + (" (noise)" if x < 0 else "")
 
 
 def _terms(docs: list[dict], label: str) -> tuple[str, str] | None:
@@ -193,11 +201,15 @@ def _findings(docs: list[dict]) -> str:
 
 CAPTION = {
     "cpu": "Left: time per step; right: point-steps per second (bars: slowest to fastest "
-    "repeat; crosses: criterion's native timings). " + BOUND,
+    "repeat; crosses: criterion's native timings, their thread count in the legend: a "
+    "one-thread benchmark sits below the many-thread lines). " + BOUND,
     "engines": "Solid: each engine at its default settings; dashed: the fastest steps per "
     "launch at each size (a setting chosen per size, not a mode of its own). " + BOUND,
     "graphics": "Frames of 1 or 10 steps: physics only, then with the positions copied to "
-    "the host, then with one frame drawn.",
+    "the host, then with one frame drawn. Each mode is a separate timed run, so where the "
+    "copy costs less than the runs' noise a frame with it can come out faster than one "
+    "without (a negative cost in the table, marked noise): the copy is then too cheap to "
+    "measure this way, not a saving.",
 }
 KINDS = {"cpu": ("cpu",), "engines": ("cpu", "gpu", "baseline"), "graphics": ("graphics",)}
 
