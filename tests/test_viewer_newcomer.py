@@ -376,3 +376,25 @@ def test_the_demo_pulls_only_once_the_cloth_hangs_still_and_captions_fade():
     assert ctl.message == ""  # the last one too, by the video's end
     grab = next(c for c in shown if c.startswith("the mouse pulls"))
     assert "k_grab" not in grab and "N per metre of stretch" in grab
+
+
+@needs_cpu
+def test_the_curtains_grab_marker_goes_once_its_point_tore_out():
+    from softbody.viewer.controller import VideoClock
+    from softbody.viewer.pacing import video_steps
+    from softbody.viewer.scenes import Scenario, scene_config
+    from softbody.viewer.stage import Stage
+
+    ctl = Controller(Simulation(scene_config("curtain", {}), backend="cpu"))
+    ctl.clock = clock = VideoClock(30.0)
+    stage = Stage(ctl)
+    script = Scenario("curtain", ctl, 90)
+    marked = []
+    for i in range(70):  # until just before the rod lets go (2.5 s)
+        clock.frame = i
+        script.before_frame(i)
+        ctl.advance(video_steps(i, 30.0, ctl.sim.config.dt))
+        stage.sync()
+        marked.append((ctl.grab is not None, stage.grab_marker() is not None))
+    assert (True, True) in marked  # marked while it pulls the cloth
+    assert marked[-1] == (True, False)  # still held, its point out of the cloth: unmarked

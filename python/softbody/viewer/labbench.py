@@ -17,7 +17,8 @@ from .history import History
 from .panels import ParameterPanel, PlotsPanel, spring_strains
 from .window import ViewerWindow
 
-PANEL_REFRESH_S = 0.1  # the plots take a sample and redraw this often (wall clock)
+PANEL_REFRESH_S = 0.25  # the plots sample and redraw this often (wall clock): pyqtgraph
+# redrawing four plots and their axes costs about 15 ms on a software rasteriser
 DOCK_WIDTH = 380  # pixels the panels add beside the cloth
 
 

@@ -13,7 +13,7 @@ from . import measures
 from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
 from .controller import FrameSource
-from .geometry import bounds, line_stride
+from .geometry import FAMILIES, bounds, line_stride
 from .overlay import TextPainter
 from .readout import Readout, help_lines, live_readout, video_readout
 from .renderer import ClothRenderer
@@ -220,6 +220,14 @@ class Stage:
                 self._readout.lines.append(self.hint)
         return self._readout
 
+    def grab_marker(self):
+        """The grab to mark, or None: none once its point has torn out of the cloth (the
+        mouse may keep it, but a marker on a lone point reads as holding the cloth)."""
+        g = self.source.grab
+        if g is None or self.broken is None:
+            return g
+        return None if torn_out(self.broken, g.row, g.col, self.source.sim.config) else g
+
     def overlays(self, width: int, height: int, dpr: float = 1.0, **readout_args) -> list:
         """The text boxes as (image, x, y), device pixels from the top-left: the readout,
         and the help centred below it (never over it, however small the window)."""
@@ -245,7 +253,7 @@ class Stage:
         r.set_obstacles(cfg.circles, cfg.floor)
         r.set_positions(self.positions)
         r.set_pins(self.pinned)
-        g = self.source.grab
+        g = self.grab_marker()
         r.set_grab(None if g is None else tuple(self.positions[g.row, g.col]), g and g.target)
         r.draw(
             self.camera.matrix(),
@@ -257,6 +265,22 @@ class Stage:
             origin=origin,
             view_rect=self.camera.world_rect(),
         )
+
+
+def torn_out(broken: np.ndarray, row: int, col: int, cfg: Config) -> bool:
+    """Whether every spring of point (row, col), its own and its neighbours' to it, has
+    torn (Simulation.broken_springs' bits; the families that are on)."""
+    rows, cols = broken.shape
+    on = {"structural": True, "shear": cfg.shear_coeff > 0, "bend": cfg.bend_coeff > 0}
+    for f in FAMILIES:
+        if not on[f.kind]:
+            continue
+        for r, c, owner in ((row + f.dr, col + f.dc, (row, col)), (row - f.dr, col - f.dc, None)):
+            if 0 <= r < rows and 0 <= c < cols:
+                r0, c0 = owner or (r, c)
+                if not broken[r0, c0] & f.bit:
+                    return False
+    return True
 
 
 def scene_bounds(cfg: Config) -> Bounds:
