@@ -69,6 +69,13 @@ def make_bench(gl_env, qtbot, tmp_path):
     yield make
     for bench in benches:
         bench.close()
+    # Kept until the session ends: a closed bench collected later, in the middle of the
+    # next window's GL set-up, left that window's context not current (a shader failed
+    # to link); deleting it outright frees the GL window under its Python wrapper.
+    _CLOSED.extend(benches)
+
+
+_CLOSED: list = []
 
 
 def test_the_plots_show_the_energies_strain_and_sag_of_the_cloth(make_bench):
