@@ -58,6 +58,7 @@ class LabBench(QtWidgets.QMainWindow):
     def resize_cloth(self, width: int, height: int) -> None:
         """Size the window so the cloth gets width x height, the panels beside it."""
         self.resize(width + (DOCK_WIDTH if self.panels_shown else 0), height)
+        self.resizeDocks([self.dock], [DOCK_WIDTH], QtCore.Qt.Orientation.Horizontal)
 
     def toggle_panels(self) -> None:
         shown = not self.panels_shown

@@ -43,7 +43,8 @@ class PlotsPanel(QtWidgets.QWidget):
             "sag": self.graphs.addPlot(row=2, col=0, title="sag below y = 0 (m)"),
             "histogram": self.graphs.addPlot(row=3, col=0, title="springs by strain"),
         }
-        self.plots["energy"].addLegend(offset=(5, 5))
+        self.plots["energy"].addLegend(offset=(-5, 5))  # top right, clear of the axis
+        self.graphs.ci.layout.setRowStretchFactor(0, 2)  # room for three curves and a legend
         for name in ("strain", "sag"):
             self.plots[name].setXLink(self.plots["energy"])
         self.plots["sag"].setLabel("bottom", "simulated time", "s")
