@@ -117,6 +117,14 @@ def test_an_unknown_option_prints_the_commands_usage(command, capsys):
     assert f"softbody {command}: error: unrecognized arguments: --bogus" in err
 
 
+def test_an_unknown_option_of_a_nested_command_prints_that_commands_usage(capsys):
+    with pytest.raises(SystemExit) as info:
+        main_cli.main(["bench", "cpu", "--bogus"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: softbody bench cpu" in err and "unrecognized arguments: --bogus" in err
+
+
 @needs_cpu
 def test_demo_warns_of_far_more_threads_than_cores(monkeypatch, capsys):
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1}, raising=False)

@@ -28,8 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # the command's own usage, not the top level's (argparse exits with 2)
-        command = _COMMANDS.get(getattr(args, "command", None), parser)
-        command.error(f"unrecognized arguments: {' '.join(unknown)}")
+        _command_parser(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
@@ -100,12 +99,17 @@ def build_parser() -> argparse.ArgumentParser:
             print(f"softbody: {module} unavailable: {exc}", file=sys.stderr)
             continue
         mod.register(sub)
-    _COMMANDS.clear()
-    _COMMANDS.update(sub.choices)
     return parser
 
 
-_COMMANDS: dict[str, argparse.ArgumentParser] = {}  # each command's parser, by name
+def _command_parser(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
+    """The parser of the (sub)command that was given, the deepest one: `bench cpu`'s."""
+    while True:
+        actions = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, actions[0].dest, None) if actions else None
+        if name not in (actions[0].choices if actions else {}):
+            return parser
+        parser = actions[0].choices[name]
 
 
 def _simulated_seconds(text: str) -> float:
