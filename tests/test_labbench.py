@@ -80,7 +80,7 @@ _CLOSED: list = []
 
 def test_the_plots_show_the_energies_strain_and_sag_of_the_cloth(make_bench):
     bench = make_bench()
-    win, ctl = bench.window_, bench.controller
+    win, ctl = bench.cloth_window, bench.controller
     expected = []
     for _ in range(12):
         win.advance_frame()
@@ -103,7 +103,7 @@ def test_the_plots_show_the_energies_strain_and_sag_of_the_cloth(make_bench):
 
 def test_pausing_holds_the_plots_and_they_export_as_csv_and_png(make_bench, tmp_path):
     bench = make_bench()
-    win = bench.window_
+    win = bench.cloth_window
     for _ in range(3):
         win.advance_frame()
         bench.refresh()
@@ -142,7 +142,7 @@ def test_pausing_holds_the_plots_and_they_export_as_csv_and_png(make_bench, tmp_
 )
 def test_a_panel_change_is_bit_for_bit_with_config(make_bench, name, value, field):
     bench = make_bench()
-    win, ctl = bench.window_, bench.controller
+    win, ctl = bench.cloth_window, bench.controller
     twin = Simulation(ctl.sim.config, backend="cpu")
     for _ in range(5):
         win.advance_frame()
@@ -189,9 +189,9 @@ def test_e_shows_and_hides_the_panels(make_bench, qtbot):
 
     bench = make_bench(panels=False)
     assert not bench.panels_shown
-    qtbot.keyClick(bench.window_, Qt.Key.Key_E)
+    qtbot.keyClick(bench.cloth_window, Qt.Key.Key_E)
     assert bench.panels_shown and "panels shown" in bench.controller.message
-    qtbot.keyClick(bench.window_, Qt.Key.Key_E)
+    qtbot.keyClick(bench.cloth_window, Qt.Key.Key_E)
     assert not bench.panels_shown
 
 
@@ -204,3 +204,19 @@ def test_view_shows_the_panels_unless_told_and_record_has_none():
     with pytest.raises(SystemExit):
         parser.parse_args(["record", "--out", "x.mp4", "--panels"])
     assert not hasattr(parser.parse_args(["record", "--out", "x.mp4"]), "panels")
+
+
+def test_the_history_scrolls_over_its_span_and_refuses_a_bad_one():
+    from softbody import ConfigError
+    from softbody.viewer.history import History
+
+    with pytest.raises(ConfigError, match=r"span=-1 .*simulated seconds > 0"):
+        History(span=-1)
+    history = History(span=1.0)
+    sim = Simulation(Config(rows=4, cols=4), backend="cpu")
+    for _ in range(30):
+        sim.step(10)
+        assert history.sample(sim)
+    assert not history.sample(sim)  # the same time twice: one sample
+    t = history.column("t")
+    assert t[-1] - t[0] <= 1.0 + 1e-9 and t[-1] == pytest.approx(3.0)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from . import measures
 
 #: The columns, in order: name, unit (the CSV's header says both).
@@ -31,8 +32,6 @@ class History:
 
     def __init__(self, span: float = DEFAULT_SPAN_S) -> None:
         if not (isinstance(span, (int, float)) and np.isfinite(span) and span > 0):
-            from ..errors import ConfigError
-
             raise ConfigError("span", span, "a finite number of simulated seconds > 0")
         self.span = float(span)
         self.paused = False  # paused: samples are not taken, the plots hold still

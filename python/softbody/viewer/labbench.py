@@ -30,7 +30,7 @@ class LabBench(QtWidgets.QMainWindow):
     ) -> None:
         super().__init__()
         self.setWindowTitle("softbody lab bench")
-        self.window_ = window
+        self.cloth_window = window
         self.controller = window.controller
         self.container = QtWidgets.QWidget.createWindowContainer(window, self)
         self.container.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
@@ -78,5 +78,5 @@ class LabBench(QtWidgets.QMainWindow):
             self.refresh()
 
     def closeEvent(self, ev) -> None:  # noqa: N802 - Qt's name
-        self.window_.close()
+        self.cloth_window.close()
         super().closeEvent(ev)
