@@ -25,6 +25,7 @@ from softbody import (
     stability,
 )
 from softbody.viewer import cli as viewer_cli
+from softbody.viewer import measures, terms
 from softbody.viewer.colours import (
     BACKGROUND,
     NEUTRAL_COLOUR,
@@ -216,9 +217,12 @@ def test_the_auto_strain_scale_follows_the_cloth_on_the_1_2_5_ladder():
     big = rng.uniform(0.0, 0.8, 10_000)  # a large hanging cloth: springs up to +80%
     assert scale.update(big) == 1.0  # the ladder step above the 98th percentile (0.78)
     assert np.mean(np.abs(big) >= scale.value) < 0.02  # almost nothing saturates
-    assert scale.update(big * 0.6) == 1.0  # 0.47 > 0.4 x 1.0: stays put (no flicker)
-    assert scale.update(big * 0.04) == 0.05  # a small cloth: down to 5%
-    assert scale.label() == "5%" and scale.auto
+    assert scale.update(big * 0.6) == 1.0  # while it moves the scale only grows
+    assert scale.update(big * 0.04, settled=True) == 0.05  # settled: the step above, kept
+    assert scale.label() == "5%" and scale.auto and scale.settled
+    assert scale.update(big) == 0.05 and "fixed once settled" in scale.mode()
+    scale.restart()
+    assert scale.value == 0.5 and not scale.settled
     assert set(SCALE_LADDER) >= {0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0}
     fixed = StrainScale(0.1)
     assert fixed.update(big) == 0.1 and not fixed.auto
@@ -465,7 +469,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
         "1.0× real time",
         "60 frames/s",
         "of 10 ms per frame",
-        "engine alone: ",
+        "without drawing, the engine simulates ",
         "point updates/s",
         "gravity on",
         "pins: corners",
@@ -476,7 +480,7 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
     ctl.toggle_pause()
     ctl.advance()
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
-    assert "paused" in text and "engine alone: idle" in text  # not a stale rate
+    assert "paused" in text and "physics idle" in text  # not a stale rate
     capacity = ctl.measure_speed()  # one long step(): what per-frame calls hide
     assert capacity > 0 and ctl.engine_speed == capacity
     text = "\n".join(live_readout(ctl, 0.0, 0.0, StrainScale()).lines)
@@ -491,45 +495,6 @@ def test_the_readout_says_what_runs_how_fast_and_what_colours_mean():
 
 
 # --- the Qt window --------------------------------------------------------------
-@pytest.fixture(scope="session")
-def gl_env():
-    from softbody.viewer import environment
-
-    try:
-        environment.application()
-        return environment.check_opengl()
-    except ViewerUnavailableError as exc:
-        pytest.skip(f"the viewer cannot start here: {exc}")
-
-
-@pytest.fixture
-def make_window(gl_env, qtbot, tmp_path):
-    if "cpu" not in softbody.available_backends():
-        pytest.skip("the CPU engine (softbody._core) is not built")
-    from softbody.viewer.window import ViewerWindow
-
-    windows = []
-
-    def make(cfg=None, size=(640, 480), substeps=10, strain_scale=None, **options):
-        sim = Simulation(cfg or Config(rows=8, cols=8), backend="cpu")
-        win = ViewerWindow(
-            Controller(sim, substeps=substeps, **options),
-            output_dir=tmp_path,
-            gl_renderer=gl_env.renderer,
-            strain_scale=strain_scale,
-        )
-        windows.append(win)
-        win.resize(*size)
-        win.show()
-        qtbot.waitExposed(win)
-        qtbot.waitUntil(lambda: win.frames_drawn > 0, timeout=5000)
-        return win
-
-    yield make
-    for win in windows:
-        win.close()
-
-
 def frame_of(win) -> np.ndarray:
     return win.grab_frame().astype(int)
 
@@ -610,7 +575,7 @@ def test_the_auto_scale_keeps_a_strongly_stretched_cloth_readable(make_window):
     win.controller.paused = True
     win.sync_scene()
     assert win.stage.strain.value == 1.0
-    assert "+100%  (auto scale)" in _legend_text(win)
+    assert "+100%  (auto, grows with the cloth)" in _legend_text(win)
     frame = frame_of(win)
     rows = sim.shape[0]
     h = spring_midpoints(sim, "h").reshape(rows, -1, 2)[3:].reshape(-1, 2)
@@ -621,7 +586,7 @@ def test_the_auto_scale_keeps_a_strongly_stretched_cloth_readable(make_window):
 
 def _legend_text(win) -> str:
     r = win.stage.readout()
-    return f"+{r.legend.label()}  ({'auto' if r.legend.auto else 'fixed'} scale)"
+    return f"+{r.legend.label()}  ({r.legend.mode()})"
 
 
 def _key(key):
@@ -744,17 +709,6 @@ def test_a_dense_cloth_draws_lines_no_closer_than_3_px_unless_asked(make_window,
     qtbot.keyClick(win, Qt.Key.Key_A)
     assert win.stage.strides == (1, 1) and win.stage.all_springs
     assert (np.abs(frame_of(win) - rgb255(BACKGROUND)).max(axis=-1) > 30).mean() > dense
-
-
-@pytest.mark.viewer
-def test_a_cloth_falling_free_is_let_go_with_a_hint(make_window):
-    win = make_window(Config(rows=8, cols=8), substeps=100)
-    win.controller.set_pin_mode("none")
-    before = win.camera.half_height
-    for _ in range(8):
-        win.advance_frame()
-    assert win.camera.half_height == before  # no zooming out to a speck
-    assert any("fell out of view" in line and "R resets" in line for line in win.readout_text())
 
 
 @pytest.mark.viewer
@@ -1016,7 +970,6 @@ def test_a_hard_pull_with_the_mouse_tears_the_cloth(tear):
 
 @needs_cpu
 def test_keys_for_the_new_terms_change_the_config_and_keep_the_state():
-    from softbody.viewer import terms
 
     sim = Simulation(Config(rows=8, cols=10, pin="top"), backend="cpu")
     ctl = Controller(sim, substeps=7)
@@ -1038,10 +991,11 @@ def test_keys_for_the_new_terms_change_the_config_and_keep_the_state():
     ctl.sim.step(5)
 
     thresholds = []
-    for _ in range(len(terms.TEAR_STEPS)):  # X: off -> 100% -> ... -> 10% -> off
+    reference = max(measures.largest_strain(ctl.sim), terms.MIN_REFERENCE_STRAIN)
+    for _ in range(len(terms.TEAR_FACTORS) + 1):  # X: off -> 3x the largest strain ... -> off
         assert ctl.cycle_tearing()
         thresholds.append(ctl.sim.config.tear_strain)
-    assert thresholds == [*terms.TEAR_STEPS[1:], None]
+    assert thresholds == [*(f * reference for f in terms.TEAR_FACTORS), None]
 
     winds = []
     for _ in range(3):  # D: off -> blowing -> reversed -> off
@@ -1073,7 +1027,6 @@ def test_an_unstable_live_change_is_refused_and_changes_nothing():
 
 @needs_cpu
 def test_tearing_switched_off_keeps_torn_springs_and_reset_mends_them():
-    from softbody.viewer import terms
 
     cfg = Config(rows=8, cols=9, pin="top", tear_strain=0.1)
     ctl = Controller(Simulation(cfg, backend="cpu"), substeps=10)
@@ -1083,13 +1036,14 @@ def test_tearing_switched_off_keeps_torn_springs_and_reset_mends_them():
         ctl.advance()
     torn = ctl.sim.broken_spring_count
     assert torn > 0
-    assert ctl.cycle_tearing()  # 10% is the last step: off, torn springs kept
+    assert ctl.cycle_tearing()  # 3x the largest strain is past 10%: off, torn kept
     assert ctl.sim.config.tear_strain == terms.NO_NEW_TEARS
     assert ctl.sim.broken_spring_count == torn and "stay torn" in ctl.message
     assert "tearing off" in terms.describe(ctl.sim.config, torn)
     ctl.advance()
     assert ctl.sim.broken_spring_count == torn  # nothing more tears
-    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == 1.0
+    reference = max(measures.largest_strain(ctl.sim), terms.MIN_REFERENCE_STRAIN)
+    assert ctl.cycle_tearing() and ctl.sim.config.tear_strain == 3 * reference
     ctl.reset()
     assert ctl.sim.broken_spring_count == 0 and ctl.sim.step_count == 0
     np.testing.assert_array_equal(ctl.sim.positions, grid.rest_positions(ctl.sim.config))
@@ -1244,8 +1198,8 @@ def test_the_new_keys_in_the_window_and_the_help(make_window, qtbot):
     qtbot.keyClick(win, Qt.Key.Key_K)
     assert ctl.sim.config.shear_coeff > 0
     qtbot.keyClick(win, Qt.Key.Key_X)
-    assert ctl.sim.config.tear_strain == 1.0
-    assert "tears past 100% strain: 0 springs torn" in "\n".join(win.readout_text())
+    assert ctl.sim.config.tear_strain == pytest.approx(3 * terms.MIN_REFERENCE_STRAIN)
+    assert "tears past 30% strain (the largest now " in "\n".join(win.readout_text())
     qtbot.keyClick(win, Qt.Key.Key_D)
     assert ctl.sim.config.wind_drag > 0
     qtbot.keyClick(win, Qt.Key.Key_O)

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import Config, Simulation
+from .. import Config, Simulation, SimulationDiverged
 from . import environment
-from .controller import Controller
+from .controller import Controller, VideoClock
 from .environment import ViewerUnavailableError
 from .framerate import FrameSpan
 from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions, with_fields
@@ -33,6 +32,7 @@ class BenchmarkResult:
     engine: str
     renderer: str
     size: tuple[int, int]
+    panels: str = "no panels"  # the lab bench's panels: 'panels shown' / 'panels hidden'
 
     def summary(self) -> str:
         s = self.span
@@ -40,7 +40,7 @@ class BenchmarkResult:
         rate = self.steps / s.seconds
         return (
             f"{s.frames} frames in {s.seconds:.2f} s: {s.fps:.1f} FPS, window "
-            f"{self.size[0]}x{self.size[1]}, {self.substeps} steps/frame "
+            f"{self.size[0]}x{self.size[1]} ({self.panels}), {self.substeps} steps/frame "
             f"({rate:.0f} steps/s, {rate * self.points:.3g} point-steps/s), {self.engine}, "
             f"GL {self.renderer}; per frame ({1e3 / s.fps:.2f} ms): physics "
             f"{ms['physics']:.2f} ms, scene update {ms['scene']:.2f} ms, paint calls "
@@ -123,21 +123,43 @@ def view(
         all_springs=options.all_springs,
         script=Scenario(options.scenario, ctl, 0, live=True) if options.scenario else None,
     )
-    win.resize(*size)
-    bench = _FrameBenchmark(win, warmup_frames, benchmark_frames) if benchmark_frames else None
-    win.show()
+    shown = _lab_bench(win, options.panels, output_dir)
+    if shown is win:
+        win.resize(*size)
+    else:
+        shown.resize_cloth(*size)
+    bench = (
+        _FrameBenchmark(win, warmup_frames, benchmark_frames, shown) if benchmark_frames else None
+    )
+    shown.show()
     win.start()
     app.exec()
     win.stop()
     return bench.result(size) if bench is not None else None
 
 
+def _lab_bench(win, panels: bool, output_dir):
+    """The window inside a lab bench (its panels shown or not), or alone where pyqtgraph
+    is missing and no panels were asked for."""
+    try:
+        from .labbench import LabBench
+    except ImportError as exc:
+        if panels:
+            raise ViewerUnavailableError(
+                f"the lab bench needs pyqtgraph ({exc}): pip install 'softbody[viewer]', "
+                "or run with --no-panels"
+            ) from exc
+        return win
+    return LabBench(win, panels=panels, output_dir=output_dir)
+
+
 class _FrameBenchmark:
     """Times `frames` drawn frames after `warmup` ones with the window's meter, then
-    closes the window."""
+    closes the window (``top``: the window shown, the lab bench or the cloth's own)."""
 
-    def __init__(self, win, warmup: int, frames: int) -> None:
+    def __init__(self, win, warmup: int, frames: int, top=None) -> None:
         self.win, self.warmup, self.frames = win, warmup, frames
+        self.top = top or win
         self._span: FrameSpan | None = None
         self._steps0 = self._steps = 0
         win.frame_drawn.connect(self._on_frame)
@@ -146,19 +168,24 @@ class _FrameBenchmark:
         from PySide6 import QtCore
 
         n = self.win.frames_drawn
-        if n == self.warmup:
+        if self.win.controller.diverged:  # no frame rate to measure: stop now
+            self.win.stop()
+            QtCore.QTimer.singleShot(0, self.top.close)
+        elif n == self.warmup:
             self.win.meter.start_span()
             self._steps0 = self.win.controller.sim.step_count
         elif n == self.warmup + self.frames:
             self._span = self.win.meter.span()
             self._steps = self.win.controller.sim.step_count - self._steps0
             self.win.stop()
-            QtCore.QTimer.singleShot(0, self.win.close)
+            QtCore.QTimer.singleShot(0, self.top.close)
 
     def result(self, size) -> BenchmarkResult:
+        ctl = self.win.controller
+        if ctl.diverged:  # a diverged run's frames time nothing (0 steps/s): a failure
+            raise SimulationDiverged(ctl.sim.step_count, f"the benchmark's run {ctl.diverged}")
         if self._span is None:
             raise RecordingError("the window closed before the benchmark finished")
-        ctl = self.win.controller
         return BenchmarkResult(
             span=self._span,
             steps=self._steps,
@@ -167,7 +194,13 @@ class _FrameBenchmark:
             engine=ctl.engine.label,
             renderer=self.win.gl_renderer,
             size=size,
+            panels=_panels_state(self.top),
         )
+
+
+def _panels_state(top) -> str:
+    shown = getattr(top, "panels_shown", None)
+    return "no panels" if shown is None else ("panels shown" if shown else "panels hidden")
 
 
 def record(
@@ -185,10 +218,11 @@ def record(
     fps, note = _video_fps(path, options.fps)
     frames = options.frame_count(fps)
     ctl = _controller(cfg, options)
-    ctl.message_seconds = math.inf  # captions stay until the next one
+    ctl.clock = clock = VideoClock(fps)  # captions last MESSAGE_SECONDS of the video
     script = Scenario(options.scenario or DEFAULT_SCENARIO, ctl, frames)
 
     def step_frame(i: int) -> None:
+        clock.frame = i
         script.before_frame(i)
         ctl.advance(options.substeps or video_steps(i, fps, cfg.dt, options.time_scale))
         if ctl.diverged:

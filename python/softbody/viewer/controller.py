@@ -26,7 +26,7 @@ from .. import (
     grid,
     stability,
 )
-from . import engine, terms
+from . import engine, measures, terms
 from .framerate import SlidingWindow
 from .geometry import nearest_point
 from .options import check_substeps
@@ -36,9 +36,27 @@ GRAB_STIFFNESS_PER_SPRING = 5.0  # default k_grab = this * spring_coeff ...
 GRAB_STABLE_FRACTION = 0.25  # ... but at most this share of the stable maximum, and no
 GRAB_SHARE_OF_SLACK = 0.9  # more than this share of what stretched springs (8k) leave of it
 WIND_PER_WEIGHT = 2.0  # default W-key random force = this * mass * gravity
-MESSAGE_SECONDS = 4.0
+MESSAGE_SECONDS = 4.0  # a caption's life: wall seconds live, video seconds in a video
 
-__all__ = ["Controller", "FrameSource", "Grab", "default_grab_stiffness", "default_wind"]
+__all__ = [
+    "Controller",
+    "FrameSource",
+    "Grab",
+    "VideoClock",
+    "default_grab_stiffness",
+    "default_wind",
+]
+
+
+class VideoClock:
+    """Seconds into a video, frame / fps: a video's captions last a while of the video,
+    however fast its frames are rendered (set ``frame`` before each)."""
+
+    def __init__(self, fps: float) -> None:
+        self.fps, self.frame = fps, 0
+
+    def __call__(self) -> float:
+        return self.frame / self.fps
 
 
 @dataclass
@@ -142,6 +160,7 @@ class Controller:
         self.start_config = sim.config  # what K, X, D and O bring back (see terms)
         self._grab_given = grab_stiffness is not None
         self._obstacles_off: tuple | None = None  # what O took away, to put back
+        self._tear_factor: float | None = None  # X's step (terms.TEAR_FACTORS), or None
         self.pacer = pacer or Pacer(sim.config.dt, substeps=substeps)
         self.grab_stiffness = (
             default_grab_stiffness(sim)
@@ -159,6 +178,7 @@ class Controller:
         self.show_help = False
         self.pin_label = sim.config.pin
         self.message_seconds = MESSAGE_SECONDS
+        self.clock = time.monotonic  # what captions are timed by (a VideoClock in a video)
         self.steps_last_frame = 0
         self.measured_on = ""  # a replay's: the machine the physics was timed on
         self.sustained_speed: float | None = None  # steps/s of one long step(); videos show it
@@ -255,19 +275,17 @@ class Controller:
     def notify(self, text: str, seconds: float | None = None) -> None:
         """Show text in the readout for a while (wall clock: display only).
 
-        ``seconds=None`` uses ``message_seconds`` (recordings set it to infinity so a
-        caption stays until the next one, however fast frames are rendered).
+        ``seconds=None`` uses ``message_seconds`` (of ``clock``: a video's captions are
+        timed in the video's seconds).
         """
         self._message = text
-        self._message_until = time.monotonic() + (
-            self.message_seconds if seconds is None else seconds
-        )
+        self._message_until = self.clock() + (self.message_seconds if seconds is None else seconds)
 
     @property
     def message(self) -> str:
         if self.diverged:
             return f"{self.diverged} Press R to reset."
-        return self._message if time.monotonic() < self._message_until else ""
+        return self._message if self.clock() < self._message_until else ""
 
     # --- keys -------------------------------------------------------------------
     def toggle_gravity(self) -> None:
@@ -349,6 +367,11 @@ class Controller:
 
     def toggle_colour(self) -> None:
         self.colour_by_strain = not self.colour_by_strain
+        self.notify(
+            "springs coloured by strain (the legend gives the scale)"
+            if self.colour_by_strain
+            else "springs drawn plain (C: coloured by strain)"
+        )
 
     def toggle_help(self) -> None:
         self.show_help = not self.show_help
@@ -392,19 +415,26 @@ class Controller:
         shear, bend = terms.next_springs(self.sim.config, self.start_config)
         on = [f"{n} {v:g} N/m" for n, v in (("shear", shear), ("bend", bend)) if v]
         what = " and ".join(on) + " springs" if on else "structural springs only"
-        return self._reconfigure(what, shear_coeff=shear, bend_coeff=bend)
+        return self.reconfigure(what, shear_coeff=shear, bend_coeff=bend)
 
     def cycle_tearing(self) -> bool:
-        """X: tearing off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off."""
+        """X: tearing off -> past 3x the largest strain now -> 2x -> 1.5x -> off."""
         torn = self.sim.broken_spring_count
-        strain = terms.next_tear_strain(self.sim.config, torn)
+        largest = measures.largest_strain(self.sim)
+        strain, factor = terms.next_tear_strain(self.sim.config, torn, largest, self._tear_factor)
         if strain is None:
             what = "tearing off"
         elif strain >= terms.NO_NEW_TEARS:
             what = f"tearing off (the {torn:,} torn springs stay torn; R mends them)"
         else:
-            what = f"springs tear past {100 * strain:.3g}% strain (pull hard with the mouse)"
-        return self._reconfigure(what, tear_strain=strain)
+            what = (
+                f"springs tear past {100 * strain:.3g}% strain, {factor:g}× the largest now "
+                f"({100 * largest:.3g}%): pull hard with the mouse"
+            )
+        if not self.reconfigure(what, tear_strain=strain):
+            return False
+        self._tear_factor = factor
+        return True
 
     def cycle_wind(self) -> bool:
         """D: steady wind off -> blowing -> blowing the other way -> off."""
@@ -414,14 +444,14 @@ class Controller:
             what = f"wind {speed:.3g} m/s {terms.arrow(*velocity)} with drag {drag:g} N·s/m"
         else:
             what = "steady wind off"
-        return self._reconfigure(what, wind_velocity=velocity, wind_drag=drag)
+        return self.reconfigure(what, wind_velocity=velocity, wind_drag=drag)
 
     def toggle_obstacles(self) -> bool:
         """O: the floor and circles off, or back on (where there were none: a ball under
         the cloth where it hangs now, and a floor below it)."""
         cfg = self.sim.config
         if cfg.circles or cfg.floor is not None:
-            if self._reconfigure("obstacles off", circles=(), floor=None):
+            if self.reconfigure("obstacles off", circles=(), floor=None):
                 self._obstacles_off = (cfg.circles, cfg.floor)
                 return True
             return False
@@ -432,10 +462,13 @@ class Controller:
         else:
             circles, floor = terms.default_obstacles(cfg, self.sim.positions)
         what = "a ball and a floor" if circles and floor is not None else "obstacles"
+        if terms.cuts_cloth(self.sim.positions, circles, floor):  # the cloth moved onto them
+            circles, floor = terms.default_obstacles(cfg, self.sim.positions)
+            what = "a ball and a floor, under the cloth (where they were, they cut through it),"
         hint = "" if not self.sim.pinned.any() else " (P until pins: none drops the cloth on them)"
-        return self._reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
+        return self.reconfigure(f"{what} on{hint}", circles=circles, floor=floor)
 
-    def _reconfigure(self, what: str, **changes) -> bool:
+    def reconfigure(self, what: str, **changes) -> bool:
         """Carry on with these Config fields changed, the state kept exactly; False, with
         a message saying why, where the change would be unstable or the engine refuses it."""
         try:
@@ -450,6 +483,7 @@ class Controller:
             return False
         grab = self.grab
         self.sim = new
+        self.pacer.dt = cfg.dt  # real time counts steps of the new dt
         if not self._grab_given:
             self.grab_stiffness = default_grab_stiffness(new)
         if grab is not None:  # the grab's force is set again before the next step

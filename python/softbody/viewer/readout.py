@@ -45,14 +45,31 @@ def engine_line(src: FrameSource) -> str:
 
 
 def speed_line(src: FrameSource, where: str = "") -> str:
+    """How fast the physics would run with nothing drawn, as simulated seconds per
+    second (a multiple of real time reads as nothing to a newcomer)."""
     speed = src.engine_speed
     if speed <= 0:
-        return "engine alone: idle"
+        return "physics idle"
     dt, points = src.sim.config.dt, src.sim.config.points
     return (
-        f"engine alone: {factor(speed * dt)} real time "
+        f"without drawing, the engine simulates {seconds_per_second(speed * dt)} "
         f"({amount(speed * points)} point updates/s{where})"
     )
+
+
+def seconds_per_second(x: float) -> str:
+    """1053.2 -> '1,053 s per second', 0.42 -> '0.42 s per second'."""
+    return f"{x:,.0f} s per second" if x >= 100 else f"{x:.2g} s per second"
+
+
+def steps_per_frame(mean: float, dt: float) -> str:
+    """'a 10 ms step every 1.2 frames' below one step a frame, else '3.4 steps of 10 ms
+    per frame' (real time alternates between counts: the mean)."""
+    step = f"{dt * 1e3:g} ms"
+    if 0 < mean < 0.95:
+        return f"a {step} step every {1.0 / mean:.2g} frames"
+    n = f"{mean:.2g}" if abs(mean - round(mean)) > 0.05 else f"{round(mean)}"
+    return f"{n} step{'' if n == '1' else 's'} of {step} per frame"
 
 
 def live_readout(
@@ -63,18 +80,19 @@ def live_readout(
     *,
     extra: str = "",
     torn: int = 0,
+    largest: float | None = None,
 ) -> Readout:
-    """The interactive window's readout (``torn``: how many springs have torn)."""
+    """The interactive window's readout (``torn``: how many springs have torn;
+    ``largest``: the largest strain now, where springs can tear)."""
     sim, pacer = src.sim, src.pacer
     if src.paused:
         pace = "paused"
     else:
         if pacer.substeps:
-            steps = f"{pacer.substeps} step{'s' if pacer.substeps != 1 else ''}"
+            mean = float(pacer.substeps)
         else:  # real time: the mean, as frames alternate between counts
             mean = sim_rate / (fps * sim.config.dt) if fps > 0 else src.steps_last_frame
-            steps = f"{mean:.2g} steps"
-        per = f"{steps} of {sim.config.dt * 1e3:g} ms per frame"
+        per = steps_per_frame(mean, sim.config.dt)
         if pacer.real_time:
             aim = "" if pacer.time_scale == 1 else f", aiming at {scale_text(pacer.time_scale)}"
             slow = " (the engine cannot keep up)" if pacer.limited else ""
@@ -91,11 +109,16 @@ def live_readout(
     if not src.paused and src.physics_ms > 0:
         speed += f" · physics {src.physics_ms:.2g} ms per frame"
     lines = [engine_line(src), pace, speed, status]
-    return _with_message(src, _with_terms(src, lines, torn), strain)
+    return _with_message(src, _with_terms(src, lines, torn, largest), strain)
 
 
 def video_readout(
-    src: FrameSource, video_seconds: float, strain: StrainScale, *, torn: int = 0
+    src: FrameSource,
+    video_seconds: float,
+    strain: StrainScale,
+    *,
+    torn: int = 0,
+    largest: float | None = None,
 ) -> Readout:
     """A video frame's readout: what ran, how fast, the terms beyond the specification,
     the colours and the caption. ``video_seconds``: how far into the video this frame
@@ -110,11 +133,11 @@ def video_readout(
         else f"t = {sim.time:.2f} s",
         speed_line(src, where),
     ]
-    return _with_message(src, _with_terms(src, lines, torn), strain)
+    return _with_message(src, _with_terms(src, lines, torn, largest), strain)
 
 
-def _with_terms(src: FrameSource, lines: list[str], torn: int) -> list[str]:
-    text = terms.describe(src.sim.config, torn)
+def _with_terms(src: FrameSource, lines: list[str], torn: int, largest: float | None) -> list[str]:
+    text = terms.describe(src.sim.config, torn, largest)
     return [*lines, text] if text else lines
 
 
@@ -140,8 +163,9 @@ def help_lines(src: FrameSource) -> list[str]:
         "  P          next pin mode: corners, top (row held straight), none (falls free)",
         f"  W          random external force on/off (up to {src.wind:.3g} N per point)",
         "  K          shear and bend springs: none -> shear -> both -> bend -> none",
+        "             (shear springs keep cells from folding inside out)",
         "  L          springs drawn: shear -> shear and bend -> neither (they act all the same)",
-        "  X          tearing: off -> past 100% strain -> 50% -> 30% -> 20% -> 10% -> off",
+        "  X          tearing: off -> past 3x the largest strain now -> 2x -> 1.5x -> off",
         "  D          steady wind with drag: off -> blowing -> the other way -> off",
         "  O          obstacles off / on (none given: a ball under the cloth, a floor)",
         "  ] / [      run faster / slower than real time (x2, /2)",
@@ -151,7 +175,8 @@ def help_lines(src: FrameSource) -> list[str]:
         "  C          colour springs by strain / plain",
         "  A          draw every spring, however dense (default: lines 3 px apart at least)",
         "  S          screenshot (PNG)      V   start / stop recording (MP4)",
-        "  F          fit the view to the cloth",
+        "  F          fit the view to the cloth and its obstacles, and follow it",
+        "  E          lab bench panels: energy, strain and sag plots, parameters",
         "  H          this help             Esc / Q   quit",
         "Mouse",
         "  left-drag on a point   pull it toward the cursor:",

@@ -9,17 +9,24 @@ import time
 import numpy as np
 
 from .. import Config, grid
+from . import measures
 from .camera import Bounds, Camera
 from .colours import StrainScale, sample_strains
 from .controller import FrameSource
-from .geometry import bounds, line_stride
+from .geometry import FAMILIES, bounds, line_stride
 from .overlay import TextPainter
 from .readout import Readout, help_lines, live_readout, video_readout
 from .renderer import ClothRenderer
 
 READOUT_REFRESH_S = 0.1  # the live readout's numbers change 10 times a second
 READOUT_GAP_PX = 8  # the readout box sits this far from the top-left corner
-FALLEN_HINT = "the cloth fell out of view: R resets it, P pins it again"
+# Cells inside out after P->top or a release are the specification's model (structural
+# springs only: nothing resists a cell folding over), not a bug: the readout says so.
+BUCKLED_HINT = (
+    "{n} cells turned inside out: the specification's cloth has structural springs only, "
+    "which let a cell fold over; K adds shear springs, which hold cells square"
+)
+FALLEN_HINT = "the cloth is out of view: F follows it again, R resets it, P pins it again"
 # Lines closer than this on screen blur into moiré (and cost the rasteriser as much as
 # any): a denser cloth is drawn with every k-th row and column of springs.
 MIN_LINE_GAP_PX = 3.0
@@ -64,6 +71,9 @@ class Stage:
         self.pinned = source.sim.pinned
         self.broken: np.ndarray | None = None  # torn springs' bits, when tearing is on
         self.torn = 0  # how many springs have torn
+        self.largest: float | None = None  # the largest strain, where springs can tear
+        self._step_seen = 0  # the step count last synced (fewer now: the run restarted)
+        self.inverted = 0  # cells inside out, where no shear springs are on
 
     def initialize_gl(self) -> None:
         cfg = self.source.sim.config
@@ -84,23 +94,28 @@ class Stage:
         self.auto_fit = True
 
     def fit_to_cloth(self) -> None:
-        self.camera.fit(bounds(self.positions))
+        """F: the cloth where it is now, its obstacles with it; the view then follows it
+        again, falling or not."""
+        self.camera.fit(with_obstacles(bounds(self.positions), self.source.sim.config))
         self.auto_fit = True
 
     def _follow(self, pinned_any: bool) -> Bounds:
-        """Keep a hanging cloth in view; a cloth falling free is let go, with a hint."""
-        b = bounds(self.positions)
+        """Keep the cloth and its obstacles in view: zooming out for a hanging cloth,
+        sliding with one that falls free. Once the user pans or zooms the view is theirs;
+        a hint says how to find the cloth again."""
+        cloth = bounds(self.positions)
+        b = with_obstacles(cloth, self.source.sim.config)
         grab = self.source.grab
         if grab is not None:  # a scripted grab: keep its target in view too
             x, y = grab.target
             b = (min(b[0], x), max(b[1], x), min(b[2], y), max(b[3], y))
-        if pinned_any:
-            self.hint = ""
-            if self.auto_fit and not self.hold_view:
+        if self.auto_fit and not self.hold_view:
+            if pinned_any:
                 self.camera.follow(b)
-        else:
-            self.hint = "" if self.camera.overlaps(b) else FALLEN_HINT
-        return b
+            else:
+                self.camera.track(b)
+        self.hint = "" if self.camera.overlaps(cloth) else FALLEN_HINT
+        return cloth
 
     def spring_kinds(self) -> frozenset[str]:
         """The spring families drawn: structural always; shear and bend where they are
@@ -145,9 +160,18 @@ class Stage:
         self._choose_strides(b)
         now = time.perf_counter()
         if refresh or now - self._readout_at >= self.readout_interval_s:
-            if src.colour_by_strain:
+            if sim.step_count < self._step_seen:  # R: the scale follows the new run
+                self.strain.restart()
+            self._step_seen = sim.step_count
+            if src.colour_by_strain and not src.diverged:  # a diverging frame sets nothing
                 strains = sample_strains(self.positions, sim.config.rest_length, self.broken)
-                self.strain.update(strains)
+                self.strain.update(strains, settled=measures.settled(sim))
+            cfg = sim.config
+            self.inverted = 0 if cfg.shear_coeff else measures.inverted_cells(self.positions)
+            self.largest = None
+            if sim.config.tear_strain is not None:  # the threshold is read against it
+                s = measures.strains(self.positions, sim.config, self.broken)
+                self.largest = float(s.max()) if len(s) else 0.0
             self._readout = None  # rebuilt at the next paint
             self._readout_at = now
 
@@ -167,10 +191,18 @@ class Stage:
             src = self.source
             if self.video_fps:
                 seconds = self.video_frames / self.video_fps
-                self._readout = video_readout(src, seconds, self.strain, torn=self.torn)
+                self._readout = video_readout(
+                    src, seconds, self.strain, torn=self.torn, largest=self.largest
+                )
             else:
                 self._readout = live_readout(
-                    src, fps, sim_rate, self.strain, extra=extra, torn=self.torn
+                    src,
+                    fps,
+                    sim_rate,
+                    self.strain,
+                    extra=extra,
+                    torn=self.torn,
+                    largest=self.largest,
                 )
             if self.title:
                 self._readout.lines.insert(0, self.title)
@@ -182,30 +214,46 @@ class Stage:
                     f"springs of {_nth(kr)} row and {_nth(kc)} column drawn{hidden}"
                     + ("" if self.video_fps else " (A: all)")
                 )
+            if self.inverted and not self.video_fps:
+                self._readout.lines.append(BUCKLED_HINT.format(n=f"{self.inverted:,}"))
             if self.hint:
                 self._readout.lines.append(self.hint)
         return self._readout
 
-    def paint(
-        self, width: int, height: int, dpr: float = 1.0, origin=(0, 0), **readout_args
-    ) -> None:
-        """Draw the frame into the bound framebuffer: width x height logical pixels,
-        the viewport's bottom-left corner at ``origin`` (device pixels)."""
+    def grab_marker(self):
+        """The grab to mark, or None: none once its point has torn out of the cloth (the
+        mouse may keep it, but a marker on a lone point reads as holding the cloth)."""
+        g = self.source.grab
+        if g is None or self.broken is None:
+            return g
+        return None if torn_out(self.broken, g.row, g.col, self.source.sim.config) else g
+
+    def overlays(self, width: int, height: int, dpr: float = 1.0, **readout_args) -> list:
+        """The text boxes as (image, x, y), device pixels from the top-left: the readout,
+        and the help centred below it (never over it, however small the window)."""
         img = self._readout_image(width, height, dpr, **readout_args)
         gap = int(READOUT_GAP_PX * dpr)
         overlays = [(img, gap, gap)]
         if self.source.show_help and not self.video_fps:
             help_img = self.text.help(help_lines(self.source), width, height, dpr)
             x = max(gap, (int(width * dpr) - help_img.width()) // 2)
-            y = max(gap, (int(height * dpr) - help_img.height()) // 2)
+            y = max(2 * gap + img.height(), (int(height * dpr) - help_img.height()) // 2)
             overlays.append((help_img, x, y))
+        return overlays
+
+    def paint(
+        self, width: int, height: int, dpr: float = 1.0, origin=(0, 0), **readout_args
+    ) -> None:
+        """Draw the frame into the bound framebuffer: width x height logical pixels,
+        the viewport's bottom-left corner at ``origin`` (device pixels)."""
+        overlays = self.overlays(width, height, dpr, **readout_args)
         r = self.renderer
         cfg = self.source.sim.config
         r.set_springs(self.spring_kinds(), *self.strides, self.broken)
         r.set_obstacles(cfg.circles, cfg.floor)
         r.set_positions(self.positions)
         r.set_pins(self.pinned)
-        g = self.source.grab
+        g = self.grab_marker()
         r.set_grab(None if g is None else tuple(self.positions[g.row, g.col]), g and g.target)
         r.draw(
             self.camera.matrix(),
@@ -219,10 +267,31 @@ class Stage:
         )
 
 
+def torn_out(broken: np.ndarray, row: int, col: int, cfg: Config) -> bool:
+    """Whether every spring of point (row, col), its own and its neighbours' to it, has
+    torn (Simulation.broken_springs' bits; the families that are on)."""
+    rows, cols = broken.shape
+    on = {"structural": True, "shear": cfg.shear_coeff > 0, "bend": cfg.bend_coeff > 0}
+    for f in FAMILIES:
+        if not on[f.kind]:
+            continue
+        for r, c, owner in ((row + f.dr, col + f.dc, (row, col)), (row - f.dr, col - f.dc, None)):
+            if 0 <= r < rows and 0 <= c < cols:
+                r0, c0 = owner or (r, c)
+                if not broken[r0, c0] & f.bit:
+                    return False
+    return True
+
+
 def scene_bounds(cfg: Config) -> Bounds:
-    """What the view at rest frames: the cloth at rest, its circles whole, and a floor
-    that lies within FLOOR_FRAMED_WITHIN cloth heights below them."""
-    xmin, xmax, ymin, ymax = bounds(grid.rest_positions(cfg))
+    """What the view at rest frames: the cloth at rest and its obstacles."""
+    return with_obstacles(bounds(grid.rest_positions(cfg)), cfg)
+
+
+def with_obstacles(b: Bounds, cfg: Config) -> Bounds:
+    """The rectangle grown to take in the circles whole and a floor that lies within
+    FLOOR_FRAMED_WITHIN cloth heights below them."""
+    xmin, xmax, ymin, ymax = b
     for x, y, r in cfg.circles:
         xmin, xmax = min(xmin, x - r), max(xmax, x + r)
         ymin, ymax = min(ymin, y - r), max(ymax, y + r)
