@@ -761,3 +761,11 @@ def test_egl_renderer_draws_springs_where_the_cloth_is():
     assert got["spring"] > 0.02 and got["background"] > 0.3
     # The cloth spans the fitted frame: lines reach both the left and right edges' columns.
     assert got["left"] < 30 and got["right"] > 170
+
+
+def test_the_harness_stays_within_its_line_budget():
+    # The harness (python/softbody/bench/ and benches/*.py) is kept at most 1,800 lines.
+    root = Path(__file__).resolve().parents[1]
+    files = [*(root / "python/softbody/bench").glob("*.py"), *(root / "benches").glob("*.py")]
+    lines = sum(len(f.read_text(encoding="utf-8").splitlines()) for f in files)
+    assert 0 < lines <= 1800, lines

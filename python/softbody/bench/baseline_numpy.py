@@ -1,7 +1,6 @@
 """The benchmark baseline: the cloth step as plain vectorised NumPy, the way a user would
 write it (whole-array float32 operations, a temporary per operation, no Python loop over
-points). It shows how far ahead of that the engines are; it agrees with them to rounding.
-"""
+points). It shows how far ahead of that the engines are; it agrees with them to rounding."""
 
 from __future__ import annotations
 

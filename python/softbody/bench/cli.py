@@ -145,12 +145,8 @@ def _sweep(sub, name: str, text: str, sweep, sizes, unit: str = "steps"):
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add ``bench`` and its sub-commands to the package CLI's subparsers."""
-    bench = subparsers.add_parser(
-        "bench",
-        help="benchmark sweeps and figures",
-        description="Benchmark sweeps (results as JSON + CSV) and the figures made from them.",
-        **_HELP,
-    )
+    text = "Benchmark sweeps (results as JSON + CSV) and the figures made from them."
+    bench = subparsers.add_parser("bench", help="sweeps and figures", description=text, **_HELP)
     sub = bench.add_subparsers(dest="bench_command", metavar="SWEEP", required=True)
     no_copy = {"action": "store_false", "dest": "bandwidth", "help": "skip the copy bandwidth"}
 

@@ -1,6 +1,5 @@
 """Native timings from ``cargo bench --bench step`` (criterion) as a ``criterion`` document;
-import them on the machine that ran the bench: the document names this machine.
-"""
+import them on the machine that ran the bench: the document names this machine."""
 
 from __future__ import annotations
 

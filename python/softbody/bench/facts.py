@@ -8,13 +8,8 @@ from collections.abc import Iterable
 from . import results as R
 from .gpu import GPU_BACKENDS
 
-BACKEND_NAMES = {
-    "cpu": "CPU (Rust)",
-    "cuda": "CUDA bit-exact",
-    "cuda-fast": "CUDA fast mode",
-    "numpy": "NumPy baseline",
-    "cpu-native": "criterion (native Rust)",
-}
+BACKEND_NAMES = {"cpu": "CPU (Rust)", "cuda": "CUDA bit-exact", "cuda-fast": "CUDA fast mode"}
+BACKEND_NAMES |= {"numpy": "NumPy baseline", "cpu-native": "criterion (native Rust)"}
 
 
 def size(rec: dict) -> str:

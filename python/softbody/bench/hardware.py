@@ -1,6 +1,5 @@
 """What a result was measured on (named by a hostname-free label) and the machine's copy
-bandwidths, host and device.
-"""
+bandwidths, host and device."""
 
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
 """Figures (matplotlib, Agg): per machine label ``cpu-``, ``engines-`` and ``graphics-<label>.png``.
-Titles state the finding (facts.py), a second line the machine; one legend below the axes.
-"""
+Titles state the finding (facts.py), a second line the machine; one legend below the axes."""
 
 from __future__ import annotations
 
@@ -92,8 +91,7 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
         _line(ax_r, recs, name, **style)
     native = [r for r in R.records(docs, "criterion", label) if RATE in r]
     for (t,), recs in facts.groups(native, lambda r: (r["threads"],)).items():
-        legend = native_label(recs[0])
-        ax_r.plot(*_xy(recs), "x", ms=7, color=colour.get(t, "k"), label=legend)
+        ax_r.plot(*_xy(recs), "x", ms=7, color=colour.get(t, "k"), label=native_label(recs[0]))
     _bound(ax_r, doc, "CPU", "--")
     _axes(ax_t, doc["records"], "time per step (s)")
     _axes(ax_r, doc["records"], "point-steps per second")
@@ -101,12 +99,8 @@ def plot_cpu(docs: list[dict], label: str, out_dir: Path) -> Path | None:
 
 
 def native_label(rec: dict) -> str:
-    """A cross's legend: criterion's timing with its thread count (a cross far below the
-    lines is usually a one-thread benchmark beside a many-thread sweep, or a grid too
-    small to share among threads)."""
-    if rec.get("threads"):
-        return facts.engine(rec)  # names them
-    return f"{facts.engine(rec)}, thread count not in its id (the engine's default)"
+    """A cross's legend: criterion's timing and its thread count (one thread sits low)."""
+    return facts.engine(rec) + ("" if rec.get("threads") else ", thread count not in its id")
 
 
 def plot_engines(docs: list[dict], label: str, out_dir: Path) -> Path | None:

@@ -1,6 +1,5 @@
 """Markdown blocks for docs/performance.md: :func:`update_document` replaces what lies
-between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` with block NAME of :data:`BLOCKS`.
-"""
+between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` (block NAME of :data:`BLOCKS`)."""
 
 from __future__ import annotations
 
@@ -146,11 +145,8 @@ def _graphics(docs: list[dict], label: str) -> tuple[str, str] | None:
 
 
 def _extra_ms(x: float | None) -> str:
-    """A frame's cost beyond physics alone; one below zero is the two runs' noise (a copy
-    or a draw cannot make the physics faster), said as such."""
-    if x is None:
-        return "–"
-    return f"{x * 1e3:,.3f}" + (" (noise)" if x < 0 else "")
+    """A frame's cost beyond physics alone; below zero it is the two runs' noise, said so."""
+    return "–" if x is None else f"{x * 1e3:,.3f}" + (" (noise)" if x < 0 else "")
 
 
 def _terms(docs: list[dict], label: str) -> tuple[str, str] | None:
@@ -206,10 +202,8 @@ CAPTION = {
     "engines": "Solid: each engine at its default settings; dashed: the fastest steps per "
     "launch at each size (a setting chosen per size, not a mode of its own). " + BOUND,
     "graphics": "Frames of 1 or 10 steps: physics only, then with the positions copied to "
-    "the host, then with one frame drawn. Each mode is a separate timed run, so where the "
-    "copy costs less than the runs' noise a frame with it can come out faster than one "
-    "without (a negative cost in the table, marked noise): the copy is then too cheap to "
-    "measure this way, not a saving.",
+    "the host, then with one frame drawn, each a separate timed run: a negative cost in the "
+    "table (marked noise) is a copy too cheap to measure this way, not a saving.",
 }
 KINDS = {"cpu": ("cpu",), "engines": ("cpu", "gpu", "baseline"), "graphics": ("graphics",)}
 

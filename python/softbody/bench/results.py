@@ -1,6 +1,5 @@
 """Result documents: one JSON file (and a CSV of its records) per sweep and machine;
-benches/results/README.md describes every field.
-"""
+benches/results/README.md describes every field."""
 
 from __future__ import annotations
 
