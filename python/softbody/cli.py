@@ -65,7 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=cmd_demo)
     # The viewer, the harness and studies add their own commands; they import
     # Qt/matplotlib/pandas lazily.
-    for module in ("softbody.viewer.cli", "softbody.bench.cli", "softbody.study.cli"):
+    for module in (
+        "softbody.viewer.cli",
+        "softbody.bench.cli",
+        "softbody.study.cli",
+        "softbody.notebook.cli",
+    ):
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:  # a part that is not installed leaves the rest working
