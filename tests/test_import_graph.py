@@ -28,6 +28,7 @@ OPTIONAL = (
     "pyarrow",
     "distributed",
     "tqdm",
+    "anywidget",
 )
 
 

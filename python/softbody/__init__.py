@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 from .backends import available_backends, steps_per_pass_options
 from .config import PIN_MODES, Config
 from .ensemble import Ensemble
@@ -17,6 +19,14 @@ from .simulation import Simulation
 
 __version__ = "0.1.0"
 
+
+def show(sim: Simulation, **options):
+    """A live notebook widget of ``sim``, stepping in real time while it is shown
+    (``pip install 'softbody[notebook]'``; see :mod:`softbody.notebook`)."""
+    # By name, as cli.py loads the viewer: an optional part, loaded on first use.
+    return importlib.import_module("softbody.notebook").show(sim, **options)
+
+
 __all__ = [
     "PIN_MODES",
     "BackendUnavailableError",
@@ -29,6 +39,7 @@ __all__ = [
     "SoftbodyError",
     "StateError",
     "available_backends",
+    "show",
     "steps_per_pass_options",
     "__version__",
 ]

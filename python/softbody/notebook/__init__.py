@@ -14,7 +14,14 @@ __all__ = ["export_html", "show"]
 
 def show(sim, **options):
     """A live widget of ``sim`` (see :class:`softbody.notebook.widget.ClothWidget`)."""
-    from .widget import ClothWidget
+    try:
+        from .widget import ClothWidget
+    except ImportError as exc:
+        if "anywidget" not in str(exc) and "traitlets" not in str(exc):
+            raise
+        raise ImportError(
+            f"softbody.show needs anywidget ({exc}): pip install 'softbody[notebook]'"
+        ) from exc
 
     return ClothWidget(sim, **options)
 

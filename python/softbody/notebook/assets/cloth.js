@@ -2,7 +2,9 @@
 // Springs are lines coloured by strain as the Qt viewer's shader does (grey at 0, red at
 // +scale, blue at -scale), drawn with WebGL where the page has it, else canvas 2D with
 // the springs binned into a few colours (one path per bin keeps 2D usable at 256x256).
-// Pins, the grabbed point and obstacles go on a 2D overlay canvas above.
+// Pins, the grabbed point and obstacles are drawn by the same context on the same
+// canvas: a second canvas above it costs a software compositor (headless Chromium,
+// a GPU-less server's browser) about as much again per frame.
 "use strict";
 
 const CLOTH_BINS = 33; // colour bins of the 2D fallback (odd: one bin is exactly grey)
@@ -27,16 +29,11 @@ class ClothView {
     this.host = host;
     host.style.position = "relative";
     this.canvas = document.createElement("canvas");
-    this.overlay = document.createElement("canvas");
-    for (const c of [this.canvas, this.overlay]) {
-      c.style.position = "absolute";
-      c.style.left = "0";
-      c.style.top = "0";
-      c.style.width = "100%";
-      c.style.height = "100%";
-      host.appendChild(c);
-    }
-    this.overlay.style.pointerEvents = "none";
+    const c = this.canvas.style;
+    c.position = "absolute";
+    c.left = c.top = "0";
+    c.width = c.height = "100%";
+    host.appendChild(this.canvas);
     this.bounds = opts.bounds || null; // [xmin, xmax, ymin, ymax]; null: follow the cloth
     this.fixedBounds = !!opts.bounds;
     this.gl = opts.force2d ? null : this._initGl();
@@ -47,15 +44,24 @@ class ClothView {
   }
 
   resize() {
-    const r = this.host.getBoundingClientRect();
-    const dpr = window.devicePixelRatio || 1;
-    this.width = Math.max(1, Math.round(r.width * dpr));
-    this.height = Math.max(1, Math.round(r.height * dpr));
-    this.dpr = dpr;
-    for (const c of [this.canvas, this.overlay]) {
-      if (c.width !== this.width) c.width = this.width;
-      if (c.height !== this.height) c.height = this.height;
+    // The host's size comes from a ResizeObserver: measuring it every frame would force
+    // a layout of the whole page (JupyterLab's is large) whenever anything changed.
+    if (!this.sizer) {
+      this.sizer = new ResizeObserver(() => {
+        this.cssSize = null;
+      });
+      this.sizer.observe(this.host);
     }
+    if (!this.cssSize) {
+      const r = this.host.getBoundingClientRect();
+      this.cssSize = [r.width, r.height];
+    }
+    const dpr = window.devicePixelRatio || 1;
+    this.width = Math.max(1, Math.round(this.cssSize[0] * dpr));
+    this.height = Math.max(1, Math.round(this.cssSize[1] * dpr));
+    this.dpr = dpr;
+    if (this.canvas.width !== this.width) this.canvas.width = this.width;
+    if (this.canvas.height !== this.height) this.canvas.height = this.height;
   }
 
   // --- the camera: world (y up) to canvas pixels (y down), one scale for x and y ---
@@ -112,9 +118,9 @@ class ClothView {
     this.resize();
     if (!this.fixedBounds) this._fit(f.positions);
     const lines = this._springs(f);
-    if (this.gl) this._drawGl(lines, f);
-    else this._draw2d(lines, f);
-    this._drawOverlay(f);
+    const marks = this._marks(f);
+    if (this.gl) this._drawGl(lines, marks);
+    else this._draw2d(lines, marks);
   }
 
   _springs(f) {
@@ -147,13 +153,19 @@ class ClothView {
   }
 
   _initGl() {
-    const gl = this.canvas.getContext("webgl", { antialias: true, preserveDrawingBuffer: true });
+    const gl = this.canvas.getContext("webgl", { antialias: false, preserveDrawingBuffer: true });
     if (!gl) return null;
-    const vs = `attribute vec2 pos; attribute float t; uniform vec4 xf; varying float vt;
-      void main() { vt = t; gl_Position = vec4((pos - xf.zw) * xf.xy, 0.0, 1.0); }`;
-    const fs = `precision mediump float; varying float vt;
-      uniform vec3 neutral; uniform vec3 stretch; uniform vec3 compress;
-      void main() { float t = clamp(vt, -1.0, 1.0);
+    // colour.a < 0: the strain colour of t; else colour itself (pins, obstacles, grab)
+    const vs = `attribute vec2 pos; attribute float t; uniform vec4 xf; uniform float size;
+      varying float vt;
+      void main() { vt = t; gl_PointSize = size;
+        gl_Position = vec4((pos - xf.zw) * xf.xy, 0.0, 1.0); }`;
+    const fs = `precision mediump float; varying float vt; uniform vec4 colour;
+      uniform float round; uniform vec3 neutral; uniform vec3 stretch; uniform vec3 compress;
+      void main() {
+        if (round > 0.5 && length(gl_PointCoord - 0.5) > 0.5) discard;
+        if (colour.a >= 0.0) { gl_FragColor = colour; return; }
+        float t = clamp(vt, -1.0, 1.0);
         gl_FragColor = vec4(neutral + max(t, 0.0) * (stretch - neutral)
                                     + max(-t, 0.0) * (compress - neutral), 1.0); }`;
     const compile = (type, src) => {
@@ -174,8 +186,12 @@ class ClothView {
         pos: gl.getAttribLocation(prog, "pos"),
         t: gl.getAttribLocation(prog, "t"),
         xf: gl.getUniformLocation(prog, "xf"),
+        size: gl.getUniformLocation(prog, "size"),
+        colour: gl.getUniformLocation(prog, "colour"),
+        round: gl.getUniformLocation(prog, "round"),
       };
       this.vbo = gl.createBuffer();
+      this.markVbo = gl.createBuffer();
       gl.useProgram(prog);
       for (const name of ["neutral", "stretch", "compress"]) {
         gl.uniform3fv(gl.getUniformLocation(prog, name), this.palette[name].slice(0, 3));
@@ -187,25 +203,43 @@ class ClothView {
     }
   }
 
-  _drawGl(lines, f) {
-    const gl = this.gl;
+  _drawGl(lines, marks) {
+    const gl = this.gl, loc = this.loc;
     const bg = this.palette.background;
     gl.viewport(0, 0, this.width, this.height);
     gl.clearColor(bg[0], bg[1], bg[2], 1);
     gl.clear(gl.COLOR_BUFFER_BIT);
+    gl.enable(gl.BLEND);
+    gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
     const t = this._transform();
     gl.useProgram(this.prog);
-    gl.uniform4f(this.loc.xf, (2 * t.s) / this.width, (2 * t.s) / this.height, t.cx, t.cy);
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.vbo);
-    gl.bufferData(gl.ARRAY_BUFFER, lines.data.subarray(0, lines.count * 6), gl.STREAM_DRAW);
-    gl.enableVertexAttribArray(this.loc.pos);
-    gl.vertexAttribPointer(this.loc.pos, 2, gl.FLOAT, false, 12, 0);
-    gl.enableVertexAttribArray(this.loc.t);
-    gl.vertexAttribPointer(this.loc.t, 1, gl.FLOAT, false, 12, 8);
+    gl.uniform4f(loc.xf, (2 * t.s) / this.width, (2 * t.s) / this.height, t.cx, t.cy);
+    const bind = (vbo, data) => {
+      gl.bindBuffer(gl.ARRAY_BUFFER, vbo);
+      gl.bufferData(gl.ARRAY_BUFFER, data, gl.STREAM_DRAW);
+      gl.enableVertexAttribArray(loc.pos);
+      gl.vertexAttribPointer(loc.pos, 2, gl.FLOAT, false, 12, 0);
+      gl.enableVertexAttribArray(loc.t);
+      gl.vertexAttribPointer(loc.t, 1, gl.FLOAT, false, 12, 8);
+    };
+    gl.uniform1f(loc.round, 0);
+    gl.uniform1f(loc.size, 1);
+    bind(this.vbo, lines.data.subarray(0, lines.count * 6));
+    gl.uniform4f(loc.colour, 0, 0, 0, -1);
     gl.drawArrays(gl.LINES, 0, lines.count * 2);
+    // the marks: [mode, colour, point size, Float32Array of x y 0 triples]
+    for (const [mode, colour, size, data] of marks) {
+      if (!data.length) continue;
+      bind(this.markVbo, data);
+      gl.uniform4f(loc.colour, colour[0], colour[1], colour[2], colour[3] ?? 1);
+      gl.uniform1f(loc.size, size * this.dpr);
+      gl.uniform1f(loc.round, mode === "points" ? 1 : 0);
+      const glMode = { points: gl.POINTS, lines: gl.LINES, strip: gl.LINE_STRIP }[mode];
+      gl.drawArrays(glMode, 0, data.length / 3);
+    }
   }
 
-  _draw2d(lines, f) {
+  _draw2d(lines, marks) {
     const ctx = this.ctx;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.fillStyle = clothRgb(this.palette.background);
@@ -227,61 +261,80 @@ class ClothView {
       ctx.strokeStyle = clothRgb(clothStrainRgb(this.palette, b / half - 1));
       ctx.stroke(paths[b]);
     }
+    const X = (x) => W2 + (x - t.cx) * t.s, Y = (y) => H2 - (y - t.cy) * t.s;
+    for (const [mode, colour, size, d] of marks) {
+      ctx.fillStyle = ctx.strokeStyle = clothRgb(colour);
+      ctx.lineWidth = 1.5 * this.dpr;
+      ctx.beginPath();
+      for (let k = 0; k < d.length; k += 3) {
+        if (mode === "points") {
+          ctx.moveTo(X(d[k]) + (size * this.dpr) / 2, Y(d[k + 1]));
+          ctx.arc(X(d[k]), Y(d[k + 1]), (size * this.dpr) / 2, 0, 2 * Math.PI);
+        } else if (mode === "lines" ? k % 6 === 0 : k === 0) ctx.moveTo(X(d[k]), Y(d[k + 1]));
+        else ctx.lineTo(X(d[k]), Y(d[k + 1]));
+      }
+      if (mode === "points") ctx.fill();
+      else ctx.stroke();
+    }
   }
 
-  _drawOverlay(f) {
-    const ctx = this.overlay.getContext("2d");
-    ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.clearRect(0, 0, this.width, this.height);
-    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
+  _marks(f) {
+    // [mode, colour, point size (CSS px), x y 0 triples] for obstacles, pins and the grab
+    const pal = this.palette, p = f.positions, out = [];
     const ppm = this.pixelsPerMetre();
     const ob = f.obstacles || {};
-    ctx.lineWidth = 2;
-    ctx.strokeStyle = clothRgb(this.palette.obstacle);
-    ctx.fillStyle = "rgba(38, 31, 51, 0.35)"; // OBSTACLE_FILL, translucent over the springs
     for (const [x, y, r] of ob.circles || []) {
-      const [sx, sy] = this.worldToScreen(x, y);
-      ctx.beginPath();
-      ctx.arc(sx, sy, r * ppm, 0, 2 * Math.PI);
-      ctx.fill();
-      ctx.stroke();
+      const n = 64, d = new Float32Array(3 * (n + 1));
+      for (let k = 0; k <= n; k++) {
+        d[3 * k] = x + r * Math.cos((2 * Math.PI * k) / n);
+        d[3 * k + 1] = y + r * Math.sin((2 * Math.PI * k) / n);
+      }
+      out.push(["strip", pal.obstacle, 1, d]);
     }
     if (ob.floor !== null && ob.floor !== undefined) {
-      const [, sy] = this.worldToScreen(0, ob.floor);
-      ctx.fillRect(0, sy, this.width, this.height);
-      ctx.beginPath();
-      ctx.moveTo(0, sy);
-      ctx.lineTo(this.width / this.dpr, sy);
-      ctx.stroke();
+      const b = this.bounds || [-1e3, 1e3];
+      const w = b[1] - b[0];
+      out.push(["strip", pal.obstacle, 1, new Float32Array([b[0] - w, ob.floor, 0, b[1] + w, ob.floor, 0])]);
     }
-    const p = f.positions;
-    const dot = Math.max(2, Math.min(5, 0.3 * f.rest * ppm));
+    const dot = Math.max(3, Math.min(9, 0.6 * f.rest * ppm));
     if (f.pinned) {
-      ctx.fillStyle = clothRgb(this.palette.pin);
-      ctx.beginPath();
-      for (let i = 0; i < f.pinned.length; i++) {
+      let n = 0;
+      for (let i = 0; i < f.pinned.length; i++) n += f.pinned[i] ? 1 : 0;
+      const d = new Float32Array(3 * n);
+      for (let i = 0, k = 0; i < f.pinned.length; i++) {
         if (!f.pinned[i]) continue;
-        const [sx, sy] = this.worldToScreen(p[2 * i], p[2 * i + 1]);
-        ctx.moveTo(sx + dot, sy);
-        ctx.arc(sx, sy, dot, 0, 2 * Math.PI);
+        d[k] = p[2 * i];
+        d[k + 1] = p[2 * i + 1];
+        k += 3;
       }
-      ctx.fill();
+      out.push(["points", pal.pin, dot, d]);
     }
     if (f.grab) {
       const [row, col, x, y] = f.grab;
       const i = row * f.cols + col;
-      const [px, py] = this.worldToScreen(p[2 * i], p[2 * i + 1]);
-      const [tx, ty] = this.worldToScreen(x, y);
-      ctx.strokeStyle = ctx.fillStyle = clothRgb(this.palette.grab);
-      ctx.lineWidth = 1.5;
-      ctx.beginPath();
-      ctx.moveTo(px, py);
-      ctx.lineTo(tx, ty);
-      ctx.stroke();
-      ctx.beginPath();
-      ctx.arc(px, py, dot + 2, 0, 2 * Math.PI);
-      ctx.fill();
+      out.push(["lines", pal.grab, 1, new Float32Array([p[2 * i], p[2 * i + 1], 0, x, y, 0])]);
+      out.push(["points", pal.grab, dot + 4, new Float32Array([p[2 * i], p[2 * i + 1], 0])]);
     }
+    return out;
+  }
+}
+
+// The readout's words: rewritten at most 10 times a second (as the Qt viewer's), each
+// rewrite being a layout and a repaint of the box.
+const READOUT_REFRESH_MS = 100;
+
+class ClothReadout {
+  constructor(el) {
+    this.el = el;
+    this.html = "";
+    this.at = -Infinity;
+  }
+
+  set(html, now = false) {
+    const t = performance.now();
+    if (html === this.html || (!now && t - this.at < READOUT_REFRESH_MS)) return;
+    this.el.innerHTML = this.html = html;
+    this.at = t;
   }
 }
 

@@ -54,8 +54,8 @@ async function softbodyReplay(root, data) {
   const clock = root.querySelector(".clock");
   const frames = await softbodyUnpack(data);
   const view = new ClothView(stage, data.palette, { bounds: data.view });
+  const words = new ClothReadout(readout);
   readout.before(view.canvas);
-  readout.before(view.overlay);
   const per = data.points * 2, cells = data.rows * data.cols;
   let index = 0, playing = true, last = null, carried = 0;
 
@@ -71,9 +71,9 @@ async function softbodyReplay(root, data) {
     });
     slider.value = String(index);
     const caption = m.message ? `<div class="caption">${m.message}</div>` : "";
-    readout.innerHTML = `${data.lines.join("\n")}\nt = ${m.t.toFixed(2)} s · gravity ${
+    words.set(`${data.lines.join("\n")}\nt = ${m.t.toFixed(2)} s · gravity ${
       m.gravity ? "on" : "off"} · random force ${m.wind > 0 ? `${m.wind.toPrecision(3)} N` : "off"
-    } · pins: ${m.pins}\n${clothLegend(data.palette, m.scale_label, true)}${caption}`;
+    } · pins: ${m.pins}\n${clothLegend(data.palette, m.scale_label, true)}${caption}`, !playing);
     clock.textContent = `frame ${index + 1}/${data.frames}`;
     root.dataset.frame = String(index);
   }
