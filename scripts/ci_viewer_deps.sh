@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # System packages the viewer tests need on a headless Debian/Ubuntu machine:
 # a virtual X server (Xvfb), Mesa's software OpenGL (llvmpipe) and the xcb/xkb
-# libraries Qt's xcb platform plugin loads. Idempotent; needs root.
+# libraries Qt's xcb platform plugin loads; and Debian's Chromium with its WebDriver for
+# the notebook widget's and HTML replay's browser tests. Idempotent; needs root.
 # Usage: sudo scripts/ci_viewer_deps.sh
 # Then:  xvfb-run -a -s "-screen 0 1280x1024x24" pytest -m viewer
 set -euo pipefail
@@ -17,6 +18,8 @@ PACKAGES=(
     libxcb-render-util0 libxcb-shape0 libxcb-xinerama0 libxcb-xfixes0
     # fonts, D-Bus and GLib, loaded by QtGui
     libfontconfig1 libdbus-1-3 libglib2.0-0
+    # headless browser for tests/test_notebook_*.py (Selenium drives it; no download)
+    chromium chromium-driver
 )
 
 if [[ ${EUID:-$(id -u)} -ne 0 ]]; then

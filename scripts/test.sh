@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The test command: set-up, lint, Rust tests, CUDA compile check, the CUDA kernels in
-# host emulation, pytest (viewer under Xvfb).
+# host emulation, pytest (viewer under Xvfb; notebook widget and replay in headless Chromium).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "$(id -u)" = 0 ] && [ -x scripts/ci_viewer_deps.sh ]; then
     scripts/ci_viewer_deps.sh
 fi
-scripts/setup.sh "dev,viewer,bench"
+scripts/setup.sh "dev,viewer,bench,notebook"
 . .venv/bin/activate
 
 echo "== lint"

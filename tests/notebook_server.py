@@ -118,7 +118,7 @@ def wait_for(driver, script: str, timeout: float = 60.0, *args):
 
 def open_notebook(driver, url: str, notebook: str) -> None:
     """Open the notebook in JupyterLab and wait for its kernel."""
-    driver.get(f"{url}/lab/tree/{notebook}")
+    driver.get(f"{url}/lab/tree/{notebook}?reset")  # ?reset: no tabs of earlier runs
     wait_for(
         driver,
         "return window.jupyterapp && window.jupyterapp.commands.hasCommand('notebook:run-cell')",

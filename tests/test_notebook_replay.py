@@ -70,6 +70,7 @@ def _wait(driver, script: str, timeout: float = 20.0):
     raise AssertionError(f"timed out waiting for: {script}")
 
 
+@pytest.mark.browser
 def test_replay_draws_the_cloth_and_the_slider_moves_it(trace, tmp_path):
     page = export_html(trace, tmp_path / "run.html")
     driver = chrome()

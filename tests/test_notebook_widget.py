@@ -109,6 +109,8 @@ def lab(tmp_path_factory):
             driver.quit()
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 def test_the_cloth_appears_and_runs_in_real_time(lab):
     driver, el = lab
     stage = el.find_element("css selector", ".stage")
@@ -136,6 +138,8 @@ def _click_far_from_cloth(driver, stage) -> None:
     ).click().perform()
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 def test_a_drag_pulls_the_grabbed_point_towards_the_pointer(lab):
     from selenium.webdriver.common.action_chains import ActionChains
 
@@ -180,6 +184,8 @@ def test_a_drag_pulls_the_grabbed_point_towards_the_pointer(lab):
     wait_for(driver, f"return !{STATE}.grabTarget", 10, el)
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 def test_g_stops_gravity_and_pause_from_another_cell(lab):
     from selenium.webdriver.common.action_chains import ActionChains
 
