@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-import os
+import base64
+import json
 import re
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,7 @@ from softbody.viewer.trace import capture
 @pytest.fixture(scope="module")
 def trace(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("replay") / "t.npz"
-    capture(Config(rows=16, cols=16), out, ViewOptions(seconds=1.0, fps=30.0))
+    capture(Config(rows=32, cols=32), out, ViewOptions(seconds=1.0, fps=30.0))
     return out
 
 
@@ -53,11 +55,25 @@ def test_export_refuses_bad_options(trace, tmp_path):
 def test_page_is_self_contained_and_strides_large_grids(trace, tmp_path):
     page = export_html(trace, tmp_path / "run.html")
     text = page.path.read_text()
-    assert page.frames == 30 and page.grid == (16, 16) and page.stride == 1
+    assert page.frames == 30 and page.grid == (32, 32) and page.stride == 1
     assert not re.search(r"""(src|href)\s*=|https?://|import\s*\(""", text)  # no network
-    strided = export_html(trace, tmp_path / "small.html", max_side=6)
-    assert strided.stride == 3 and strided.grid == (6, 6)
+    strided = export_html(trace, tmp_path / "small.html", max_side=12)
+    assert strided.stride == 3 and strided.grid == (11, 11)
     assert strided.bytes < page.bytes
+
+
+def test_page_carries_torn_springs_and_obstacles(tmp_path):
+    from softbody.viewer.scenes import scene_config
+
+    cfg = scene_config("curtain", {"rows": 12, "cols": 12})
+    trace = tmp_path / "curtain.npz"
+    capture(cfg, trace, ViewOptions(seconds=0.2, fps=30.0, scenario="curtain"))
+    text = export_html(trace, tmp_path / "curtain.html").path.read_text()
+    data = json.loads(text.split('type="application/json">')[1].split("</script>")[0])
+    assert data["broken"] is not None  # the curtain can tear: each frame's torn springs
+    assert len(zlib.decompress(base64.b64decode(data["broken"]))) == data["frames"] * 144
+    assert data["obstacles"]["circles"] == [list(c) for c in cfg.circles] != []
+    assert data["obstacles"]["floor"] == cfg.floor
 
 
 def _wait(driver, script: str, timeout: float = 20.0):
@@ -84,7 +100,7 @@ def test_replay_draws_the_cloth_and_the_slider_moves_it(trace, tmp_path):
         slider.send_keys("\ue011")  # Home: the first frame
         _wait(driver, f"return {root}.dataset.frame === '0'")
         first = driver.execute_script(CANVAS_PIXELS_JS, stage)
-        # the cloth (a 16x16 grid of lines) lights a fair share of the canvas, not all of it
+        # the cloth (a 32x32 grid of lines) lights a fair share of the canvas, not all of it
         assert 0.01 < first["lit"] / first["total"] < 0.6, first["lit"]
         slider.send_keys("\ue010")  # End: the last frame
         _wait(driver, f"return {root}.dataset.frame === '29'")
@@ -93,11 +109,5 @@ def test_replay_draws_the_cloth_and_the_slider_moves_it(trace, tmp_path):
         assert moved > 0.05 * first["lit"], "the cloth did not move between frames 0 and 29"
         logs = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
         assert not logs, logs
-        shots = os.environ.get("SOFTBODY_SCREENSHOTS")
-        if shots:
-            slider.send_keys("\ue011")
-            for _ in range(12):
-                slider.send_keys("\ue014")  # a few frames in: the cloth falling
-            driver.save_screenshot(str(Path(shots) / "replay.png"))
     finally:
         driver.quit()
