@@ -24,7 +24,7 @@ def chrome():
     )
     binary = os.environ.get("SOFTBODY_CHROMIUM") or _find(BROWSERS)
     driver_path = os.environ.get("SOFTBODY_CHROMEDRIVER") or _find(("chromedriver",))
-    if binary is None or driver_path is None:
+    if not (binary and os.path.exists(binary) and driver_path and os.path.exists(driver_path)):
         pytest.skip(
             "no headless browser: install Debian's chromium and chromium-driver "
             "(sudo scripts/ci_viewer_deps.sh), or set SOFTBODY_CHROMIUM/SOFTBODY_CHROMEDRIVER"

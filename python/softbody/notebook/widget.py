@@ -36,6 +36,7 @@ from . import assets, palette
 
 VIEW_TIMEOUT_S = 1.0  # stepping stops when no page has reported for this long
 TICK_S = 1 / 200  # the stepping thread's pause between frames of physics
+IDLE_S = 0.1  # ...and between looks for a page, while none reports
 MAX_FPS = 60.0  # frames sent per second, at most (and the guess before a page reports)
 AHEAD_S = 0.35  # frames sent may run this far ahead of those the page reports received
 AHEAD_MIN = 2
@@ -173,7 +174,7 @@ class ClothWidget(anywidget.AnyWidget):
                     self._send_frame(fps)
                 else:
                     self._loop.call_soon_threadsafe(self._send_frame, fps)
-            self._stop.wait(TICK_S)
+            self._stop.wait(TICK_S if fps > 0 else IDLE_S)
 
     def _fastest_view(self) -> tuple[float, int]:
         """(frames/s the fastest page paints at, frames it received: drawn, or passed
