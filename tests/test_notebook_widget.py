@@ -69,6 +69,16 @@ def test_no_page_no_stepping_and_frames_follow_the_page(widget):
     assert len(bytes(buffers[1])) == 16 * 16  # the pin mask, one byte a point
 
 
+def test_a_still_cloth_is_sent_once_a_second(widget):
+    widget.pause()
+    widget._on_msg(widget, {"type": "view", "id": "a", "fps": 30, "received": 0}, [])
+    time.sleep(0.5)
+    assert len(widget.send) == 1  # paused: the first frame, then nothing new to show
+    widget._on_msg(widget, {"type": "key", "key": "g"}, [])  # ...until something changes
+    time.sleep(0.3)
+    assert len(widget.send) == 2 and widget.send[-1][0]["gravity"] is False
+
+
 def test_keys_and_python_controls(widget):
     widget._on_msg(widget, {"type": "key", "key": "G"}, [])
     assert widget.sim.gravity_enabled is False

@@ -40,6 +40,7 @@ IDLE_S = 0.1  # ...and between looks for a page, while none reports
 MAX_FPS = 60.0  # frames sent per second, at most (and the guess before a page reports)
 AHEAD_S = 0.35  # frames sent may run this far ahead of those the page reports received
 AHEAD_MIN = 2
+STILL_REFRESH_S = 1.0  # a frame that shows nothing new is sent this often (the readout)
 PICK_RADIUS_PX = 18  # a press this close to a point grabs it
 HEIGHT_RANGE = (120, 4000)  # px
 
@@ -113,6 +114,8 @@ class ClothWidget(anywidget.AnyWidget):
         self._views: dict[str, tuple[float, float, int]] = {}  # id: (seen, fps, received)
         self._sent = 0  # frames sent
         self._sent_at = -math.inf
+        self._shown: tuple | None = None  # what the last frame sent showed
+        self._shown_at = -math.inf
         self._stop = threading.Event()
         try:  # the kernel's loop, running this cell (none in a plain script: send here)
             self._loop: asyncio.AbstractEventLoop | None = asyncio.get_running_loop()
@@ -169,7 +172,6 @@ class ClothWidget(anywidget.AnyWidget):
             due = now - self._sent_at >= 0.9 / min(fps or MAX_FPS, MAX_FPS)
             if fps > 0 and due and self._sent - received <= max(AHEAD_MIN, AHEAD_S * fps):
                 self._sent_at = now
-                self._sent += 1
                 if self._loop is None:
                     self._send_frame(fps)
                 else:
@@ -219,16 +221,35 @@ class ClothWidget(anywidget.AnyWidget):
                 ctl.release()
 
     def _send_frame(self, page_fps: float) -> None:
+        """Send a frame, unless it would show what the last one did (a paused cloth:
+        a 256x256 one would otherwise go on costing 512 kB a frame); such a frame goes
+        once a second, for the readout."""
         ctl = self.controller
         sim = ctl.sim
         positions = sim.positions
         broken = sim.broken_springs
+        pinned = sim.pinned
+        grab = ctl.grab
+        shown = (
+            id(sim),
+            sim.step_count,
+            hash(positions.tobytes()),  # set_state from another cell moves no step
+            hash(pinned.tobytes()),
+            None if broken is None else hash(broken.tobytes()),
+            None if grab is None else (grab.row, grab.col, *grab.target),
+            (ctl.paused, ctl.show_help, ctl.colour_by_strain, ctl.message, ctl.pin_label),
+            (sim.gravity_enabled, sim.external_magnitude),
+        )
+        now = time.monotonic()
+        if shown == self._shown and now - self._shown_at < STILL_REFRESH_S:
+            return
+        self._shown, self._shown_at = shown, now
+        self._sent += 1
         plain = not ctl.colour_by_strain
         if not plain:
             self._strain.update(sample_strains(positions, sim.config.rest_length, broken))
         torn = 0 if broken is None else int(np.unpackbits(broken).sum())
         r = readout.live_readout(ctl, page_fps, ctl.sim_rate.rate, self._strain, torn=torn)
-        grab = ctl.grab
         lines = [line.replace(" · H: help", " · H: keys") for line in r.lines]
         meta = {
             "type": "frame",
@@ -249,7 +270,7 @@ class ClothWidget(anywidget.AnyWidget):
             "obstacles": palette.obstacles(sim.config),
             "torn": broken is not None,
         }
-        buffers = [memoryview(positions), memoryview(sim.pinned.view(np.uint8))]
+        buffers = [memoryview(positions), memoryview(pinned.view(np.uint8))]
         if broken is not None:
             buffers.append(memoryview(broken))
         self.send(meta, buffers)
