@@ -53,7 +53,9 @@ async function softbodyReplay(root, data) {
   const speed = root.querySelector(".speed");
   const clock = root.querySelector(".clock");
   const frames = await softbodyUnpack(data);
-  const view = new ClothView(stage, data.palette, { bounds: data.view });
+  // run.html?renderer=2d draws with canvas 2D, as a page without WebGL does
+  const force2d = new URLSearchParams(location.search).get("renderer") === "2d";
+  const view = new ClothView(stage, data.palette, { bounds: data.view, force2d });
   const words = new ClothReadout(readout);
   readout.before(view.canvas);
   const per = data.points * 2, cells = data.rows * data.cols;
