@@ -206,6 +206,12 @@ def test_g_stops_gravity_and_pause_from_another_cell(lab):
     ActionChains(driver).send_keys("g").perform()
     wait_for(driver, f"return {STATE}.gravity === 'off'", 10, el)
     assert "gravity off" in el.find_element("css selector", ".readout").text
+    # B is the viewer's next engine; in JupyterLab's command mode it would insert a cell
+    cells = "return window.jupyterapp.shell.currentWidget.content.widgets.length"
+    before = driver.execute_script(cells)
+    ActionChains(driver).send_keys("b").perform()
+    time.sleep(0.5)
+    assert driver.execute_script(cells) == before, "JupyterLab took the widget's key"
     run_cell(driver, 1)  # w.pause()
     wait_for(driver, f"return {STATE}.paused === '1'", 20, el)
     t = state(el)["t"]
