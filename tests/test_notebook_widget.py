@@ -46,6 +46,17 @@ def widget():
     w.close()
 
 
+def test_sim_show_is_softbody_show():
+    sim = Simulation(Config(rows=4, cols=4))
+    w = sim.show(height=300)
+    try:
+        from softbody.notebook.widget import ClothWidget
+
+        assert isinstance(w, ClothWidget) and w.sim is sim
+    finally:
+        w.close()
+
+
 def test_bad_arguments_name_the_field():
     with pytest.raises(ConfigError, match="sim.*softbody.Simulation"):
         softbody.show("not a simulation")

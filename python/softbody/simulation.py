@@ -19,6 +19,7 @@ Three guarantees hold here for every backend, so the engines need not know of th
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 import os
@@ -418,6 +419,12 @@ class Simulation:
                     _set_handler(SIGINT, previous)
                     if pending:
                         _hand_over(previous, pending)
+
+    def show(self, **options):
+        """A live notebook widget of this simulation (``softbody.show``; needs
+        ``pip install 'softbody[notebook]'``)."""
+        # By name, as softbody.show: the optional notebook part, loaded on first use.
+        return importlib.import_module("softbody.notebook").show(self, **options)
 
     def to_backend(
         self, backend: str, threads: int | None = None, steps_per_pass: int | None = None
