@@ -349,6 +349,26 @@ impl Engine {
     pub(crate) fn band_count(&self) -> usize {
         self.grid.bands().len()
     }
+
+    /// What the lane kernel (lane_pass.rs) reads of an ensemble member: the positions,
+    /// the previous positions or, in velocity mode (true), the explicit velocities, and
+    /// the special points.
+    pub(crate) fn lane_input(&self) -> (&[Vec2], &[Vec2], bool, &[Special]) {
+        let st = &self.grid.state;
+        let (prev, velocity) = match &st.vel {
+            Some(v) => (&v[..], true),
+            None => (&st.prev[..], false),
+        };
+        (&st.cur, prev, velocity, &self.grid.specials)
+    }
+
+    /// The state as (previous positions, positions) to overwrite with a lane kernel's
+    /// result; the explicit velocities are dropped (the state has been stepped).
+    pub(crate) fn positions_pair_mut(&mut self) -> (&mut [Vec2], &mut [Vec2]) {
+        let st = &mut self.grid.state;
+        st.vel = None;
+        (&mut st.prev, &mut st.cur)
+    }
 }
 
 fn check_depth(steps_per_pass: Option<usize>) -> Result<(), CoreError> {

@@ -1,16 +1,23 @@
 //! Many grids of one shape stepped together: one `Engine` per member, one pool.
 //!
-//! With at least as many members as threads, each member is one band stepped on one
+//! Where the CPU has wide vectors and there are enough members to give every thread a
+//! group, groups of L members (one per vector lane) are stepped together by the lane
+//! kernel (ensemble_lanes.rs): a small grid alone leaves most lanes idle. Otherwise,
+//! with at least as many members as threads, each member is one band stepped on one
 //! worker and the pool runs members in parallel; with fewer, members run one after
-//! another, each cut into bands over the whole pool. Either way a member's steps are
+//! another, each cut into bands over the whole pool. Every way, a member's steps are
 //! the same function of its own state as in a lone `Engine` (the step contract holds
-//! for every band cut and depth), so each member is bit-identical to one.
+//! for every band cut, depth and lane), so each member is bit-identical to one.
+
+use std::sync::Mutex;
 
 use rayon::prelude::*;
 
 use crate::engine::{thread_count, thread_pool, Engine, StepControls};
+use crate::ensemble_lanes::{self, GroupScratch};
 use crate::error::CoreError;
 use crate::params::Params;
+use crate::simd::Simd;
 
 /// One grid and what its steps need beside it.
 pub struct Member {
@@ -48,7 +55,62 @@ pub struct Ensemble {
     threads: usize,
     /// Members stepped in parallel (else one after another, each over the pool).
     across: bool,
+    /// Members stepped L at a time by the lane kernel (else by their engines).
+    lanes: Option<Lanes>,
     members: Vec<Member>,
+}
+
+/// The lane path's choices and memory.
+struct Lanes {
+    simd: Simd,
+    /// Members per group, L.
+    width: usize,
+    /// Steps per pass of a group.
+    depth: usize,
+    /// One per worker (indexed by rayon's thread index).
+    scratch: Vec<Mutex<GroupScratch>>,
+}
+
+impl Lanes {
+    fn new(simd: Simd, width: usize, cols: usize, threads: usize) -> Self {
+        Lanes {
+            simd,
+            width,
+            depth: ensemble_lanes::depth_for(cols, width),
+            scratch: (0..threads).map(|_| Mutex::default()).collect(),
+        }
+    }
+
+    /// The lane path where it pays: wide vectors, and a group for every thread.
+    fn chosen(members: usize, cols: usize, threads: usize) -> Option<Self> {
+        let simd = Simd::detect();
+        let width = simd.lanes();
+        let groups = members.div_ceil(width);
+        (simd != Simd::Baseline && groups >= threads)
+            .then(|| Lanes::new(simd, width, cols, threads))
+    }
+
+    /// Up to `n` steps of every member, group by group over the pool's workers.
+    fn step(&self, members: &mut [Member], n: u64) -> Vec<usize> {
+        let width = self.width;
+        members
+            .par_chunks_mut(width)
+            .enumerate()
+            .flat_map_iter(|(g, group)| {
+                let worker = rayon::current_thread_index().unwrap_or(0) % self.scratch.len();
+                // A panic elsewhere leaves only scratch values behind: reuse them.
+                let mut s = self.scratch[worker]
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner());
+                let froze = match width {
+                    8 => ensemble_lanes::step_group::<8>(self.simd, group, n, self.depth, &mut s),
+                    16 => ensemble_lanes::step_group::<16>(self.simd, group, n, self.depth, &mut s),
+                    _ => unreachable!("lane widths are 8 or 16"),
+                };
+                froze.into_iter().map(move |i| g * width + i)
+            })
+            .collect()
+    }
 }
 
 impl Ensemble {
@@ -91,8 +153,32 @@ impl Ensemble {
             pool: thread_pool(threads)?,
             threads,
             across,
+            lanes: Lanes::chosen(params.len(), first.cols, threads),
             members,
         })
+    }
+
+    /// Runs the lane path with this instruction set, group width (8 or 16) and steps per
+    /// pass, or the engines' (None), whatever `new` chose (tests: every path anywhere).
+    #[cfg(test)]
+    pub(crate) fn set_lanes(&mut self, lanes: Option<(Simd, usize, usize)>) {
+        let cols = self.members[0].engine.params().cols;
+        self.lanes = lanes.map(|(simd, width, depth)| {
+            assert!(matches!(width, 8 | 16), "lane widths are 8 or 16");
+            Lanes {
+                depth,
+                ..Lanes::new(simd, width, cols, self.threads)
+            }
+        });
+    }
+
+    /// "lanes" or "engines": how `step` runs the members.
+    pub fn stepping(&self) -> &'static str {
+        if self.lanes.is_some() {
+            "lanes"
+        } else {
+            "engines"
+        }
     }
 
     pub fn threads(&self) -> usize {
@@ -111,6 +197,9 @@ impl Ensemble {
     /// call froze.
     pub fn step(&mut self, n: u64) -> Vec<usize> {
         let members = &mut self.members;
+        if let Some(lanes) = &self.lanes {
+            return self.pool.install(|| lanes.step(members, n));
+        }
         let froze: Vec<bool> = if self.across {
             self.pool
                 .install(|| members.par_iter_mut().map(|m| m.advance(n)).collect())

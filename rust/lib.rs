@@ -8,11 +8,15 @@ pub mod consts;
 pub mod contract;
 pub mod engine;
 pub mod ensemble;
+mod ensemble_lanes;
 pub mod error;
 mod extended;
 pub mod extras;
 #[cfg(feature = "python")]
 mod fair_lock;
+mod float32;
+mod lane_pass;
+mod lane_step;
 pub mod params;
 pub mod rng;
 mod row;
@@ -29,6 +33,8 @@ mod python;
 #[cfg(feature = "python")]
 mod python_ensemble;
 
+#[cfg(test)]
+mod lane_tests;
 #[cfg(test)]
 mod tests;
 

@@ -6,6 +6,7 @@
 //! term in the same order, so every point gets the same bits either way.
 
 use crate::consts::StepConsts;
+use crate::float32::Float32;
 use crate::step::{self, Row};
 
 /// Where a point's last displacement comes from.
@@ -17,9 +18,15 @@ pub fn displacement<const VEL: bool>(
     qx: f32,
     qy: f32,
 ) -> (f32, f32) {
+    displacement_with::<VEL, _>(k.dt, px, py, qx, qy)
+}
+
+/// `displacement` from the one constant it reads (the lane kernel passes its lane's).
+#[inline(always)]
+pub fn displacement_with<const VEL: bool, F: Float32>(dt: F, px: F, py: F, qx: F, qy: F) -> (F, F) {
     if VEL {
         // q is an explicit velocity (first step after a state was set).
-        (qx * k.dt, qy * k.dt)
+        (qx * dt, qy * dt)
     } else {
         // q is the previous position.
         (px - qx, py - qy)

@@ -8,6 +8,7 @@
 use glam::Vec2;
 
 use crate::extended::{self, ExtendedInput};
+use crate::lane_pass::{self, PassIn, PassOut, PassScratch};
 use crate::wavefront::{self, BandOut, PassInput, Scratch};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,6 +122,71 @@ impl Simd {
             },
         }
     }
+}
+
+impl Simd {
+    /// Members per lane group: one float32 per member fills this variant's registers.
+    pub fn lanes(self) -> usize {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => 16,
+            _ => 8,
+        }
+    }
+
+    /// One pass of a lane group (lane_pass.rs), compiled like `band`; `L` must be
+    /// `lanes()` for the speed, any width gives the same bits.
+    pub fn lane_pass<const L: usize>(
+        self,
+        ext: bool,
+        vel: bool,
+        inp: PassIn<'_, L>,
+        out: PassOut<'_>,
+        s: &mut PassScratch,
+    ) -> [usize; L] {
+        match (ext, vel) {
+            (false, false) => self.lane_pass_with::<L, false, false>(inp, out, s),
+            (false, true) => self.lane_pass_with::<L, false, true>(inp, out, s),
+            (true, false) => self.lane_pass_with::<L, true, false>(inp, out, s),
+            (true, true) => self.lane_pass_with::<L, true, true>(inp, out, s),
+        }
+    }
+
+    fn lane_pass_with<const L: usize, const EXT: bool, const VEL: bool>(
+        self,
+        inp: PassIn<'_, L>,
+        out: PassOut<'_>,
+        s: &mut PassScratch,
+    ) -> [usize; L] {
+        match self {
+            Simd::Baseline => lane_pass::pass::<L, EXT, VEL>(inp, out, s),
+            // SAFETY: detect() picks a variant only when the CPU has all its features.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { lane_pass_avx2::<L, EXT, VEL>(inp, out, s) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { lane_pass_avx512::<L, EXT, VEL>(inp, out, s) },
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lane_pass_avx2<const L: usize, const EXT: bool, const VEL: bool>(
+    inp: PassIn<'_, L>,
+    out: PassOut<'_>,
+    s: &mut PassScratch,
+) -> [usize; L] {
+    lane_pass::pass::<L, EXT, VEL>(inp, out, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn lane_pass_avx512<const L: usize, const EXT: bool, const VEL: bool>(
+    inp: PassIn<'_, L>,
+    out: PassOut<'_>,
+    s: &mut PassScratch,
+) -> [usize; L] {
+    lane_pass::pass::<L, EXT, VEL>(inp, out, s)
 }
 
 #[cfg(target_arch = "x86_64")]

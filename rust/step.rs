@@ -5,46 +5,46 @@
 //! division, no square root. The CUDA kernels (cuda/softbody.cu) evaluate the same
 //! operations in the same order, so both engines give the same bits. Change both or
 //! neither.
+//!
+//! The primitives are generic over `Float32`: `f32` here, `Lanes<L>` in the lane kernel
+//! (lane_step.rs), which so runs exactly these operations in every lane.
 
 use crate::consts::StepConsts;
+use crate::float32::Float32;
 // Springs with a squared length at or below MIN_LENGTH2 (length 2^-50 m) exert no force:
 // their direction is lost in float32 rounding, and the 1/sqrt guess needs a normal input.
 pub use crate::contract::{MIN_LENGTH2, RSQRT_MAGIC};
 use crate::rng;
 
 #[inline(always)]
-pub fn fma(a: f32, b: f32, c: f32) -> f32 {
+pub fn fma<F: Float32>(a: F, b: F, c: F) -> F {
     a.mul_add(b, c)
 }
 
 /// 1/sqrt(d2) within 1.3 ulp for normal d2: the bit-pattern guess, two Newton steps and
 /// one residual correction, all in plain float32 operations.
 #[inline(always)]
-pub fn inv_length(d2: f32) -> f32 {
-    let h = 0.5 * d2;
-    let y = f32::from_bits(RSQRT_MAGIC.wrapping_sub(d2.to_bits() >> 1));
-    let y = y * fma(-(h * y), y, 1.5);
-    let y = y * fma(-(h * y), y, 1.5);
-    fma(y, fma(-(h * y), y, 0.5), y)
+pub fn inv_length<F: Float32>(d2: F) -> F {
+    let (half, three_halves) = (F::splat(0.5), F::splat(1.5));
+    let h = half * d2;
+    let y = d2.rsqrt_guess(RSQRT_MAGIC);
+    let y = y * fma(-(h * y), y, three_halves);
+    let y = y * fma(-(h * y), y, three_halves);
+    fma(y, fma(-(h * y), y, half), y)
 }
 
 /// The squared length of (dx, dy). Depends on dx*dx and dy*dy only, so a spring has the
 /// same bits seen from either end.
 #[inline(always)]
-pub fn length2(dx: f32, dy: f32) -> f32 {
+pub fn length2<F: Float32>(dx: F, dy: F) -> F {
     fma(dx, dx, dy * dy)
 }
 
 /// The scale of a spring of one family (gain, -gain*rest_length) whose squared length is
 /// d2: gain * (|d| - rest_length) / |d|, as gain - gain*rest_length/|d|.
 #[inline(always)]
-pub fn scale(gain: f32, neg_gain_rest: f32, d2: f32) -> f32 {
-    let s = fma(neg_gain_rest, inv_length(d2), gain);
-    if d2 > MIN_LENGTH2 {
-        s
-    } else {
-        0.0
-    }
+pub fn scale<F: Float32>(gain: F, neg_gain_rest: F, d2: F) -> F {
+    fma(neg_gain_rest, inv_length(d2), gain).above(d2, MIN_LENGTH2)
 }
 
 /// The scale s of the structural spring whose ends differ by (dx, dy): the displacement
@@ -56,7 +56,7 @@ pub fn spring_scale(k: &StepConsts, dx: f32, dy: f32) -> f32 {
 
 /// Adds one spring's pull toward its other end q (the contract's `e = fma(s, q - p, e)`).
 #[inline(always)]
-pub fn pull(s: f32, qx: f32, qy: f32, px: f32, py: f32, e: (f32, f32)) -> (f32, f32) {
+pub fn pull<F: Float32>(s: F, qx: F, qy: F, px: F, py: F, e: (F, F)) -> (F, F) {
     (fma(s, qx - px, e.0), fma(s, qy - py, e.1))
 }
 
@@ -77,10 +77,7 @@ pub fn body<const EXT: bool>(
     dx: f32,
     dy: f32,
 ) -> (f32, f32) {
-    let e = (
-        k.neg_damp_gain * dx,
-        fma(k.neg_damp_gain, dy, k.gravity_step),
-    );
+    let e = damp_gravity(k.neg_damp_gain, k.gravity_step, dx, dy);
     if EXT {
         random(k, step, index, e)
     } else {
@@ -88,20 +85,33 @@ pub fn body<const EXT: bool>(
     }
 }
 
+/// The damper and gravity terms of `body` from their two constants (the lane kernel
+/// passes each lane's own).
+#[inline(always)]
+pub fn damp_gravity<F: Float32>(neg_damp_gain: F, gravity_step: F, dx: F, dy: F) -> (F, F) {
+    (neg_damp_gain * dx, fma(neg_damp_gain, dy, gravity_step))
+}
+
 /// Adds point `index`'s random force of this step to the increment e.
 #[inline(always)]
 pub fn random(k: &StepConsts, step: u64, index: usize, e: (f32, f32)) -> (f32, f32) {
+    random_with(k.external_gain, k.seed, step, index, e)
+}
+
+/// `random` from the two constants it reads.
+#[inline(always)]
+pub fn random_with(gain: f32, seed: u64, step: u64, index: usize, e: (f32, f32)) -> (f32, f32) {
     let i = index as u64;
     (
-        fma(k.external_gain, rng::uniform(k.seed, step, i, 0), e.0),
-        fma(k.external_gain, rng::uniform(k.seed, step, i, 1), e.1),
+        fma(gain, rng::uniform(seed, step, i, 0), e.0),
+        fma(gain, rng::uniform(seed, step, i, 1), e.1),
     )
 }
 
 /// The new position: `p + (d + e)` (the two small terms first, then one rounding at
 /// the scale of p).
 #[inline(always)]
-pub fn advance(px: f32, py: f32, dx: f32, dy: f32, e: (f32, f32)) -> (f32, f32) {
+pub fn advance<F: Float32>(px: F, py: F, dx: F, dy: F, e: (F, F)) -> (F, F) {
     (px + (dx + e.0), py + (dy + e.1))
 }
 
