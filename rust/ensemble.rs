@@ -60,6 +60,12 @@ pub struct Ensemble {
     members: Vec<Member>,
 }
 
+/// Widest grid the lane path runs. An engine's row kernel vectorises along a row and
+/// runs its two edge points and the row's remainder scalar; lanes vectorise every point
+/// but keep L rows in cache. Measured on a 2-core EPYC (AVX2), lanes over engines per
+/// core: 1.8x at 32 columns, 2.0x at 48, 1.0x at 64, 1.1x at 96, 0.8x at 128.
+const LANE_MAX_COLS: usize = 96;
+
 /// The lane path's choices and memory.
 struct Lanes {
     simd: Simd,
@@ -81,13 +87,13 @@ impl Lanes {
         }
     }
 
-    /// The lane path where it pays: wide vectors, and a group for every thread.
+    /// The lane path where it pays: wide vectors, narrow grids, a group for every thread.
     fn chosen(members: usize, cols: usize, threads: usize) -> Option<Self> {
         let simd = Simd::detect();
         let width = simd.lanes();
         let groups = members.div_ceil(width);
-        (simd != Simd::Baseline && groups >= threads)
-            .then(|| Lanes::new(simd, width, cols, threads))
+        let pays = simd != Simd::Baseline && cols <= LANE_MAX_COLS && groups >= threads;
+        pays.then(|| Lanes::new(simd, width, cols, threads))
     }
 
     /// Up to `n` steps of every member, group by group over the pool's workers.

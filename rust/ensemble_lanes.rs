@@ -22,8 +22,9 @@ use crate::lane_pass::{PassIn, PassOut, PassScratch, Planes, PlanesMut};
 use crate::lane_step::{LaneConsts, LaneSpecial};
 use crate::simd::Simd;
 
-/// Working memory a group's pass may use (a core's L2 cache, with room to spare).
-const LANE_CACHE_BYTES: usize = 1 << 19;
+/// Working memory a group's pass may use: half a 512 KiB L2 cache (the rest holds the
+/// rows streamed in and out).
+const LANE_CACHE_BYTES: usize = 1 << 18;
 
 /// Steps per pass of a group of `lanes` members of `cols` columns: the deepest whose
 /// rings (three rows of positions and one of spring scales per level) fit the cache.

@@ -269,4 +269,14 @@ fn small_members_take_the_lane_path_where_vectors_are_wide() {
     let ens = Ensemble::new(&ps, Some(2)).unwrap();
     let wide = Simd::detect() != Simd::Baseline;
     assert_eq!(ens.stepping(), if wide { "lanes" } else { "engines" });
+    // Wide grids stay with their engines, and so do too few members to feed every thread.
+    let wide_grids: Vec<Params> = (0..64).map(|k| params(k % 5, 8, 128)).collect();
+    assert_eq!(
+        Ensemble::new(&wide_grids, Some(2)).unwrap().stepping(),
+        "engines"
+    );
+    assert_eq!(
+        Ensemble::new(&ps[..8], Some(2)).unwrap().stepping(),
+        "engines"
+    );
 }

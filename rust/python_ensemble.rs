@@ -146,6 +146,12 @@ impl PyEnsemble {
         self.threads
     }
 
+    /// "lanes" or "engines": how `step` runs the members (rust/ensemble.rs).
+    #[getter]
+    fn stepping(&self) -> PyResult<&'static str> {
+        Ok(self.ensemble()?.stepping())
+    }
+
     /// float32 (B, rows, cols, 2): every member's positions.
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray4<f32>>> {
         let ens = self.ensemble()?;

@@ -90,6 +90,40 @@ def test_members_match_independent_simulations(threads):
     assert ens.diverged == {}
 
 
+@pytest.mark.parametrize("threads", [1, 2, 3, 4])
+def test_many_members_in_lane_groups_match_independent_simulations(threads):
+    # Enough members for a lane group per thread (L = 8 or 16; 70 is no multiple of
+    # either), one of them diverging mid-call, the first five driven by every call.
+    cfgs = [c.replace(seed=c.seed + 100 * i) for i, c in enumerate(configs() * 14)]
+    bad, pos = unstable()
+    cfgs[9] = bad
+    ens = Ensemble(cfgs, threads=threads)
+    if softbody._core.simd_level() != "baseline":
+        assert ens._core.stepping == "lanes"
+    ens.set_state(9, pos)
+    drive(ens, None)
+    for b, cfg in enumerate(cfgs):
+        sim = softbody.Simulation(cfg, threads=1)
+        if b == 9:
+            sim.set_state(pos)
+        drive_or_freeze(sim, b)
+        assert_same(ens, b, sim)
+    assert list(ens.diverged) == [9]
+
+
+def drive_or_freeze(sim: softbody.Simulation, b: int) -> None:
+    """``drive`` for member b (only members 0-4 get calls beyond step), stopping at a
+    divergence as a frozen member does."""
+    try:
+        if b < 5:
+            drive(sim, b)
+        else:
+            for n in (23, 40, 7, 65):
+                sim.step(n)
+    except SimulationDiverged:
+        pass
+
+
 @pytest.mark.parametrize("threads", [2, 4])
 def test_large_members_banded_over_the_pool(threads):
     # Fewer members than threads, each large enough to be cut into bands.
