@@ -21,10 +21,10 @@ import numpy as np
 
 from .. import _core, contract
 from ..config import Config
-from ..errors import ConfigError, StateError
+from ..errors import ConfigError
 from . import cuda_loader
 from .cuda_plan import CHUNK_STEPS
-from .cuda_state import CONTROL_DTYPE, PHYS_DTYPE, force_list
+from .cuda_state import CONTROL_DTYPE, PHYS_DTYPE, force_list, host_array
 
 #: Status word of a member frozen before the batch (the kernel skips it).
 FROZEN = -1
@@ -153,12 +153,7 @@ class CudaEnsemble:
         self._velocity_mode[b] = False
 
     def set_pinned(self, b: int, pinned: np.ndarray) -> None:
-        mask = np.asarray(pinned)
-        if mask.dtype != np.bool_ or mask.shape != (self.rows, self.cols):
-            raise StateError(
-                f"member {b}: pinned must be bool of shape {(self.rows, self.cols)}, "
-                f"got {mask.dtype} {mask.shape}"
-            )
+        mask = host_array(f"member {b}: pinned", pinned, (self.rows, self.cols), np.bool_)
         bits = self._mask[b] & ~np.uint8(contract.SPECIAL_PINNED)
         self._upload_mask(b, np.where(mask, bits | contract.SPECIAL_PINNED, bits))
 
@@ -261,10 +256,4 @@ class CudaEnsemble:
             self._stream.synchronize()
 
     def _grid(self, b: int, name: str, value: np.ndarray) -> np.ndarray:
-        arr = np.asarray(value)
-        want = (self.rows, self.cols, 2)
-        if arr.dtype != np.float32 or arr.shape != want:
-            raise StateError(
-                f"member {b}: {name} must be float32 of shape {want}, got {arr.dtype} {arr.shape}"
-            )
-        return np.ascontiguousarray(arr)
+        return host_array(f"member {b}: {name}", value, (self.rows, self.cols, 2), np.float32)

@@ -186,7 +186,7 @@ class DeviceState:
         """Restores the broken-spring state; every bit must name a spring of this grid."""
         if not self.tear:
             raise StateError("broken_springs: this config lets no spring tear (tear_strain=None)")
-        arr = _host_array("broken_springs", bits, self.shape[:2], np.uint8)
+        arr = host_array("broken_springs", bits, self.shape[:2], np.uint8)
         c = self._cfg
         extra = arr & ~_core.possible_broken_bits(
             c.rows, c.cols, c.shear_coeff != 0.0, c.bend_coeff != 0.0
@@ -203,8 +203,8 @@ class DeviceState:
             self.stream.synchronize()
 
     def set_state(self, positions: np.ndarray, velocities: np.ndarray) -> None:
-        pos = _host_array("positions", positions, self.shape, np.float32)
-        vel = _host_array("velocities", velocities, self.shape, np.float32)
+        pos = host_array("positions", positions, self.shape, np.float32)
+        vel = host_array("velocities", velocities, self.shape, np.float32)
         with self.device:
             self.bufs[self.cur].set(pos, stream=self.stream)
             self.bufs[self.prev].set(pos, stream=self.stream)
@@ -213,8 +213,8 @@ class DeviceState:
         self.velocity_mode = True
 
     def set_positions_pair(self, previous: np.ndarray, positions: np.ndarray) -> None:
-        prev = _host_array("previous_positions", previous, self.shape, np.float32)
-        cur = _host_array("positions", positions, self.shape, np.float32)
+        prev = host_array("previous_positions", previous, self.shape, np.float32)
+        cur = host_array("positions", positions, self.shape, np.float32)
         with self.device:
             self.bufs[self.prev].set(prev, stream=self.stream)
             self.bufs[self.cur].set(cur, stream=self.stream)
@@ -222,7 +222,7 @@ class DeviceState:
         self.velocity_mode = False
 
     def set_pinned(self, pinned: np.ndarray) -> None:
-        mask = _host_array("pinned", pinned, self.shape[:2], np.bool_)
+        mask = host_array("pinned", pinned, self.shape[:2], np.bool_)
         self._pinned = mask.reshape(-1).copy()
         self._rebuild_specials()
 
@@ -290,7 +290,7 @@ def force_list(
     return idx, np.ascontiguousarray(val)
 
 
-def _host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:
+def host_array(name: str, value, shape: tuple[int, ...], dtype) -> np.ndarray:
     arr = np.asarray(value)
     if arr.dtype != dtype or arr.shape != shape:
         raise StateError(
