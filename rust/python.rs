@@ -83,6 +83,27 @@ pub(crate) fn force_list(
     ))
 }
 
+/// `mutex` taken without waiting, or `StateError`: busy while another thread is inside
+/// `step` (the facade class waits for it, the bare `_core` class does not), unknown
+/// after a panic inside an earlier call.
+pub(crate) fn locked<'a, T>(
+    mutex: &'a Mutex<T>,
+    noun: &str,
+    facade: &str,
+    bare: &str,
+) -> PyResult<MutexGuard<'a, T>> {
+    mutex.try_lock().map_err(|e| match e {
+        TryLockError::WouldBlock => StateError::new_err(format!(
+            "the {noun} is busy: another thread is inside step() \
+             (softbody.{facade} waits for it; a bare softbody._core.{bare} does not)"
+        )),
+        TryLockError::Poisoned(_) => StateError::new_err(format!(
+            "the {noun} failed inside an earlier call and its state is unknown: \
+             create a new one"
+        )),
+    })
+}
+
 pub(crate) fn check_shape(what: &'static str, got: &[usize], want: &[usize]) -> PyResult<()> {
     if got == want {
         Ok(())
@@ -113,16 +134,7 @@ pub(crate) fn points<'a>(a: &'a PyReadonlyArray<'_, f32, Ix3>) -> PyResult<&'a [
 impl PyEngine {
     /// The engine, or `StateError` while another thread is inside `step`.
     fn engine(&self) -> PyResult<MutexGuard<'_, Engine>> {
-        self.engine.try_lock().map_err(|e| match e {
-            TryLockError::WouldBlock => StateError::new_err(
-                "the engine is busy: another thread is inside step() \
-                 (softbody.Simulation waits for it; a bare softbody._core.Engine does not)",
-            ),
-            TryLockError::Poisoned(_) => StateError::new_err(
-                "the engine failed inside an earlier call and its state is unknown: \
-                 create a new one",
-            ),
-        })
+        locked(&self.engine, "engine", "Simulation", "Engine")
     }
 
     /// A float32 (rows, cols, 2) array argument, checked; `points` views it as `Vec2`s.

@@ -3,7 +3,7 @@
 //! Arguments are validated by `softbody.Ensemble` first and checked again here; an
 //! error names the member (`configs[b].field`, `member b: ...`).
 
-use std::sync::{Mutex, MutexGuard, TryLockError};
+use std::sync::{Mutex, MutexGuard};
 
 use glam::Vec2;
 use numpy::{Ix2, Ix3};
@@ -16,7 +16,7 @@ use crate::ensemble::{Ensemble, Member};
 use crate::error::CoreError;
 use crate::params::Params;
 use crate::py_errors::{ConfigError, StateError};
-use crate::python::{array, check_shape, force_list, params_of, points, scalar};
+use crate::python::{array, check_shape, force_list, locked, params_of, points, scalar};
 
 /// Point-steps one uninterruptible chunk of `step` may take per thread (about a tenth
 /// of a second of one core): Ctrl-C is answered between chunks.
@@ -47,16 +47,7 @@ fn about(b: usize, e: CoreError) -> PyErr {
 
 impl PyEnsemble {
     fn ensemble(&self) -> PyResult<MutexGuard<'_, Ensemble>> {
-        self.ensemble.try_lock().map_err(|e| match e {
-            TryLockError::WouldBlock => StateError::new_err(
-                "the ensemble is busy: another thread is inside step() \
-                 (softbody.Ensemble waits for it; a bare softbody._core.Ensemble does not)",
-            ),
-            TryLockError::Poisoned(_) => StateError::new_err(
-                "the ensemble failed inside an earlier call and its state is unknown: \
-                 create a new one",
-            ),
-        })
+        locked(&self.ensemble, "ensemble", "Ensemble", "Ensemble")
     }
 
     /// The member index `b`, checked.
