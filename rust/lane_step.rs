@@ -15,6 +15,7 @@
 use crate::consts::StepConsts;
 use crate::float32::Lanes;
 use crate::row::displacement_with;
+use crate::special;
 use crate::step::{self, Row};
 
 /// The constants of a group, one value per lane (a dead lane has all zeros: with a
@@ -300,11 +301,7 @@ pub fn apply_specials<const L: usize, const EXT: bool, const VEL: bool>(
 ) {
     let cols = k.cols;
     let start = inp.r * cols;
-    let from = specials.partition_point(|s| s.index < start);
-    for s in specials[from..]
-        .iter()
-        .take_while(|s| s.index < start + cols)
-    {
+    for s in special::between(specials, |s| s.index, start, start + cols) {
         let c = s.index - start;
         for l in 0..L {
             let i = c * L + l;

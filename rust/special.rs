@@ -38,3 +38,12 @@ pub fn specials(pinned: &[bool], forces: &[(usize, (f32, f32))]) -> Vec<Special>
     }
     out
 }
+
+/// The entries of `sorted` (sorted by point index, `index` giving an entry's) whose
+/// points lie in [lo, hi): a row's or a band's special points, by binary search.
+#[inline(always)]
+pub fn between<T>(sorted: &[T], index: impl Fn(&T) -> usize, lo: usize, hi: usize) -> &[T] {
+    let from = sorted.partition_point(|s| index(s) < lo);
+    let to = from + sorted[from..].partition_point(|s| index(s) < hi);
+    &sorted[from..to]
+}

@@ -14,7 +14,7 @@ use glam::Vec2;
 
 use crate::consts::StepConsts;
 use crate::row::{self, RowIn, RowScratch};
-use crate::special::Special;
+use crate::special::{self, Special};
 use crate::step::{self, Row};
 
 /// What a pass reads: the input state and the special points, sorted by index.
@@ -225,11 +225,7 @@ fn apply_specials<const EXT: bool, const VEL: bool>(
 ) {
     let cols = k.cols;
     let start = inp.r * cols;
-    let from = specials.partition_point(|s| s.index < start);
-    for s in specials[from..]
-        .iter()
-        .take_while(|s| s.index < start + cols)
-    {
+    for s in special::between(specials, |s| s.index, start, start + cols) {
         let c = s.index - start;
         (ox[c], oy[c]) = match s.force {
             _ if s.pinned => (inp.mid.x[c], inp.mid.y[c]),

@@ -7,6 +7,7 @@ use glam::Vec2;
 use super::point::point;
 use super::row::{contact_row, row, tears_row};
 use super::{ExtendedInput, Features};
+use crate::special;
 
 /// One band of rows [r0, r1) of one step into `out` (its rows of the next positions)
 /// and `out_broken` (its rows of the next broken bits, when tearing); true when every
@@ -67,11 +68,7 @@ fn band_with<
             contact_row(inp.x, &inp.cur[r * cols..(r + 1) * cols], o);
         }
     }
-    let from = inp.specials.partition_point(|s| s.index < base);
-    for s in inp.specials[from..]
-        .iter()
-        .take_while(|s| s.index < r1 * cols)
-    {
+    for s in special::between(inp.specials, |s| s.index, base, r1 * cols) {
         let (r, c) = (s.index / cols, s.index % cols);
         out[s.index - base] = match s.force {
             _ if s.pinned => inp.cur[s.index],
