@@ -298,6 +298,51 @@ impl Engine {
         Ok(())
     }
 
+    /// Rows [r0, r1) of the state as (positions one step ago, positions now): a
+    /// distributed run's halo, read without copying the grid. Refused right after a state
+    /// was set with velocities (nothing has been stepped yet, there is no pair).
+    pub fn rows_pair(&self, r0: usize, r1: usize) -> Result<(&[Vec2], &[Vec2]), CoreError> {
+        let span = self.row_span(r0, r1)?;
+        let st = &self.grid.state;
+        if st.vel.is_some() {
+            return Err(CoreError::NoPositionsPair);
+        }
+        Ok((&st.prev[span.clone()], &st.cur[span]))
+    }
+
+    /// Overwrites rows [r0, r0 + n) of the state pair (`previous.len() / cols` rows), as
+    /// `set_positions_pair` does for the whole grid; refused in velocity mode.
+    pub fn set_rows_pair(
+        &mut self,
+        r0: usize,
+        previous: &[Vec2],
+        positions: &[Vec2],
+    ) -> Result<(), CoreError> {
+        check_len("positions", previous.len(), positions.len())?;
+        let cols = self.grid.params.cols;
+        let span = self.row_span(r0, r0 + previous.len() / cols.max(1))?;
+        check_len("previous_positions", span.len(), previous.len())?;
+        let st = &mut self.grid.state;
+        if st.vel.is_some() {
+            return Err(CoreError::NoPositionsPair);
+        }
+        st.prev[span.clone()].copy_from_slice(previous);
+        st.cur[span].copy_from_slice(positions);
+        Ok(())
+    }
+
+    fn row_span(&self, r0: usize, r1: usize) -> Result<std::ops::Range<usize>, CoreError> {
+        let (rows, cols) = (self.grid.params.rows, self.grid.params.cols);
+        if r0 > r1 || r1 > rows {
+            return Err(CoreError::InvalidParam {
+                field: "rows",
+                value: format!("[{r0}, {r1})"),
+                allowed: format!("a range of rows within [0, {rows})"),
+            });
+        }
+        Ok(r0 * cols..r1 * cols)
+    }
+
     pub fn set_pinned(&mut self, pinned: &[bool]) -> Result<(), CoreError> {
         check_len("pinned", self.grid.params.points(), pinned.len())?;
         self.grid.pinned.copy_from_slice(pinned);

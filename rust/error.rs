@@ -22,6 +22,8 @@ pub enum CoreError {
     DuplicateIndex { index: usize },
     /// An allocation the operating system refused.
     OutOfMemory { bytes: usize },
+    /// The state holds explicit velocities (set, not yet stepped): no positions pair.
+    NoPositionsPair,
 }
 
 impl fmt::Display for CoreError {
@@ -49,6 +51,11 @@ impl fmt::Display for CoreError {
             CoreError::OutOfMemory { bytes } => {
                 write!(f, "could not allocate {bytes} bytes for the grid")
             }
+            CoreError::NoPositionsPair => write!(
+                f,
+                "the state was set with velocities and not stepped since: it has no \
+                 positions one step ago"
+            ),
         }
     }
 }

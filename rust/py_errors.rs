@@ -22,7 +22,8 @@ impl From<CoreError> for PyErr {
             CoreError::OutOfMemory { bytes } => OutOfMemoryError::new_err((bytes, "the grid")),
             CoreError::ShapeMismatch { .. }
             | CoreError::IndexOutOfRange { .. }
-            | CoreError::DuplicateIndex { .. } => StateError::new_err(e.to_string()),
+            | CoreError::DuplicateIndex { .. }
+            | CoreError::NoPositionsPair => StateError::new_err(e.to_string()),
         }
     }
 }

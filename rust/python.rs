@@ -156,10 +156,20 @@ impl PyEngine {
         py: Python<'py>,
         points: &[Vec2],
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let mut flat = try_with_capacity(points.len() * 2)?;
-        flat.extend(points.iter().flat_map(|p| [p.x, p.y]));
-        PyArray1::from_vec(py, flat).reshape([self.rows, self.cols, 2])
+        rows_array(py, points, self.rows, self.cols)
     }
+}
+
+/// Rows of points as a float32 (rows, cols, 2) array.
+fn rows_array<'py>(
+    py: Python<'py>,
+    points: &[Vec2],
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray3<f32>>> {
+    let mut flat = try_with_capacity(points.len() * 2)?;
+    flat.extend(points.iter().flat_map(|p| [p.x, p.y]));
+    PyArray1::from_vec(py, flat).reshape([rows, cols, 2])
 }
 
 #[pymethods]
@@ -280,6 +290,43 @@ impl PyEngine {
         Ok(self
             .engine()?
             .set_positions_pair(points(&prev)?, points(&cur)?)?)
+    }
+
+    /// Rows [r0, r1) as (previous positions, positions), float32 (r1 - r0, cols, 2)
+    /// copies: a distributed run's halo rows, without copying the grid.
+    #[allow(clippy::type_complexity)]
+    fn rows_pair<'py>(
+        &self,
+        py: Python<'py>,
+        r0: usize,
+        r1: usize,
+    ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<f32>>)> {
+        let engine = self.engine()?;
+        let (prev, cur) = engine.rows_pair(r0, r1)?;
+        let rows = r1 - r0;
+        Ok((
+            rows_array(py, prev, rows, self.cols)?,
+            rows_array(py, cur, rows, self.cols)?,
+        ))
+    }
+
+    /// Overwrites rows [r0, r0 + n) with float32 (n, cols, 2) previous positions and
+    /// positions (the halo a distributed run receives).
+    fn set_rows_pair(
+        &self,
+        r0: usize,
+        previous: &Bound<'_, PyAny>,
+        positions: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        const KIND: &str = "float32 (rows, cols, 2)";
+        let prev = array::<f32, Ix3>("previous_positions", previous, KIND)?;
+        let cur = array::<f32, Ix3>("positions", positions, KIND)?;
+        let n = prev.shape()[0];
+        check_shape("previous_positions", prev.shape(), &[n, self.cols, 2])?;
+        check_shape("positions", cur.shape(), &[n, self.cols, 2])?;
+        Ok(self
+            .engine()?
+            .set_rows_pair(r0, points(&prev)?, points(&cur)?)?)
     }
 
     fn set_state(

@@ -689,3 +689,21 @@ fn a_step_whose_velocity_overflows_diverges() {
         "the kept state has infinite velocities"
     );
 }
+
+#[test]
+fn rows_of_the_state_pair_read_and_write_only_those_rows() {
+    let mut e = Engine::with_rest_grid(params(6, 5), 1.0, Some(1), None).unwrap();
+    // Right after a state is set there are velocities, not a pair.
+    assert!(e.rows_pair(0, 1).is_err());
+    e.step(3, controls(true, 0.0));
+    let before: Vec<Vec2> = e.positions().to_vec();
+    let (prev, cur) = e.rows_pair(2, 4).unwrap();
+    assert_eq!((prev.len(), cur.len()), (10, 10));
+    assert_eq!(bits(cur), bits(&before[10..20]));
+    let marked = vec![Vec2::new(7.0, -7.0); 5];
+    e.set_rows_pair(5, &marked, &marked).unwrap();
+    assert_eq!(bits(&e.positions()[25..]), bits(&marked));
+    assert_eq!(bits(&e.positions()[..25]), bits(&before[..25]));
+    assert!(e.rows_pair(4, 7).is_err());
+    assert!(e.set_rows_pair(6, &marked, &marked).is_err());
+}

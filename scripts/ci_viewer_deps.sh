@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# System packages the viewer tests need on a headless Debian/Ubuntu machine:
+# System packages the tests need on a headless Debian/Ubuntu machine: Open MPI for the
+# distributed tests, and for the viewer tests
 # a virtual X server (Xvfb), Mesa's software OpenGL (llvmpipe) and the xcb/xkb
 # libraries Qt's xcb platform plugin loads; and Debian's Chromium with its WebDriver for
 # the notebook widget's and HTML replay's browser tests. Idempotent; needs root.
@@ -20,6 +21,8 @@ PACKAGES=(
     libfontconfig1 libdbus-1-3 libglib2.0-0
     # headless browser for tests/test_notebook_*.py (Selenium drives it; no download)
     chromium chromium-driver
+    # MPI launcher and library for tests/test_mpi_jobs.py (DistributedSimulation)
+    openmpi-bin
 )
 
 if [[ ${EUID:-$(id -u)} -ne 0 ]]; then

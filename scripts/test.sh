@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 if [ "$(id -u)" = 0 ] && [ -x scripts/ci_viewer_deps.sh ]; then
     scripts/ci_viewer_deps.sh
 fi
-scripts/setup.sh "dev,viewer,bench,notebook"
+scripts/setup.sh "dev,viewer,bench,notebook,mpi"
 . .venv/bin/activate
 
 echo "== lint"

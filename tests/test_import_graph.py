@@ -29,6 +29,7 @@ OPTIONAL = (
     "distributed",
     "tqdm",
     "anywidget",
+    "mpi4py",
 )
 
 

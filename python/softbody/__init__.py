@@ -6,6 +6,7 @@ import importlib
 
 from .backends import available_backends, steps_per_pass_options
 from .config import PIN_MODES, Config
+from .distributed import DistributedSimulation
 from .ensemble import Ensemble
 from .errors import (
     BackendUnavailableError,
@@ -32,6 +33,7 @@ __all__ = [
     "BackendUnavailableError",
     "Config",
     "ConfigError",
+    "DistributedSimulation",
     "Ensemble",
     "OutOfMemoryError",
     "SimulationDiverged",

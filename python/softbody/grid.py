@@ -8,21 +8,29 @@ from .config import PIN_MODES, Config
 from .errors import ConfigError
 
 
-def rest_positions(cfg: Config) -> np.ndarray:
-    """Point (r, c) at x = c*spacing, y = -r*spacing, as float32 (rows, cols, 2)."""
-    pos = np.empty((cfg.rows, cfg.cols, 2), dtype=np.float32)
+def rest_positions(cfg: Config, first: int = 0, stop: int | None = None) -> np.ndarray:
+    """Point (r, c) at x = c*spacing, y = -r*spacing, as float32 (rows, cols, 2); only
+    rows [first, stop) when given (a distributed run's band, the same bits)."""
+    stop = cfg.rows if stop is None else stop
+    pos = np.empty((stop - first, cfg.cols, 2), dtype=np.float32)
     pos[:, :, 0] = (np.arange(cfg.cols, dtype=np.float64) * cfg.spacing)[None, :]
-    pos[:, :, 1] = (-np.arange(cfg.rows, dtype=np.float64) * cfg.spacing)[:, None]
+    pos[:, :, 1] = (-np.arange(first, stop, dtype=np.float64) * cfg.spacing)[:, None]
     return pos
 
 
-def pin_mask(rows: int, cols: int, mode: str) -> np.ndarray:
-    """The pinned points of a pin mode: 'corners', 'top' or 'none'."""
-    mask = np.zeros((rows, cols), dtype=bool)
+def pin_mask(
+    rows: int, cols: int, mode: str, first: int = 0, stop: int | None = None
+) -> np.ndarray:
+    """The pinned points of a pin mode: 'corners', 'top' or 'none'; only rows
+    [first, stop) of the grid when given."""
+    stop = rows if stop is None else stop
+    mask = np.zeros((stop - first, cols), dtype=bool)
+    top = mask[0] if first == 0 and stop > 0 else mask[:0].reshape(-1)
     if mode == "corners":
-        mask[0, 0] = mask[0, cols - 1] = True
+        if top.size:
+            top[0] = top[cols - 1] = True
     elif mode == "top":
-        mask[0, :] = True
+        top[:] = True
     elif mode != "none":
         raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
     return mask

@@ -161,6 +161,34 @@ def write(path: str | os.PathLike, members: Mapping[str, np.ndarray | np.generic
         pass
 
 
+def write_saved(path: str | os.PathLike, state: Saved) -> None:
+    """Writes a whole state in the save format (``write``'s atomicity); what
+    ``Simulation.save`` and ``DistributedSimulation.save`` write and ``read`` reads."""
+    optional = {
+        name: value
+        for name, value in (
+            ("previous_positions", state.previous_positions),
+            ("broken_springs", state.broken_springs),
+        )
+        if value is not None
+    }
+    write(
+        path,
+        {
+            **optional,
+            "format": np.int64(SAVE_FORMAT),
+            "config": np.array(json.dumps(state.config.to_dict())),
+            "positions": state.positions,
+            "velocities": state.velocities,
+            "pinned": state.pinned,
+            "forces": state.forces,
+            "step_count": np.int64(state.step_count),
+            "gravity_enabled": np.bool_(state.gravity_enabled),
+            "external_magnitude": np.float64(state.external_magnitude),
+        },
+    )
+
+
 def _create_temporary(directory: Path, name: str) -> tuple[int, str]:
     """A new file beside the target, created with the usual permissions (umask)."""
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import json
 import math
 import os
 import threading
@@ -469,30 +468,7 @@ class Simulation:
         between two calls, even while another thread steps.
         """
         _check_path(path)
-        state = self._snapshot()
-        optional = {
-            name: value
-            for name, value in (
-                ("previous_positions", state.previous_positions),
-                ("broken_springs", state.broken_springs),
-            )
-            if value is not None
-        }
-        savefile.write(
-            path,
-            {
-                **optional,
-                "format": np.int64(SAVE_FORMAT),
-                "config": np.array(json.dumps(state.config.to_dict())),
-                "positions": state.positions,
-                "velocities": state.velocities,
-                "pinned": state.pinned,
-                "forces": state.forces,
-                "step_count": np.int64(state.step_count),
-                "gravity_enabled": np.bool_(state.gravity_enabled),
-                "external_magnitude": np.float64(state.external_magnitude),
-            },
-        )
+        savefile.write_saved(path, self._snapshot())
 
     @classmethod
     def load(

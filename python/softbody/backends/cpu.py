@@ -74,6 +74,13 @@ class CpuEngine:
     def set_positions_pair(self, previous: np.ndarray, positions: np.ndarray) -> None:
         self._core.set_positions_pair(previous, positions)
 
+    def rows_pair(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows [r0, r1) as (previous positions, positions): a distributed run's halo."""
+        return self._core.rows_pair(r0, r1)
+
+    def set_rows_pair(self, r0: int, previous: np.ndarray, positions: np.ndarray) -> None:
+        self._core.set_rows_pair(r0, previous, positions)
+
     def set_pinned(self, pinned: np.ndarray) -> None:
         self._core.set_pinned(pinned)
 

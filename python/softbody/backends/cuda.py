@@ -264,6 +264,13 @@ class CudaEngine:
     def set_positions_pair(self, previous: np.ndarray, positions: np.ndarray) -> None:
         self._state.set_positions_pair(previous, positions)
 
+    def rows_pair(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows [r0, r1) as host (previous positions, positions): a distributed run's halo."""
+        return self._state.rows_pair(r0, r1)
+
+    def set_rows_pair(self, r0: int, previous: np.ndarray, positions: np.ndarray) -> None:
+        self._state.set_rows_pair(r0, previous, positions)
+
     def set_pinned(self, pinned: np.ndarray) -> None:
         self._state.set_pinned(pinned)
 

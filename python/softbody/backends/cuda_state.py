@@ -221,6 +221,33 @@ class DeviceState:
             self.stream.synchronize()
         self.velocity_mode = False
 
+    def rows_pair(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows [r0, r1) of (previous positions, positions), copied to the host."""
+        self._check_rows(r0, r1)
+        with self.device:
+            prev = self.bufs[self.prev][r0:r1].get(stream=self.stream)
+            return prev, self.bufs[self.cur][r0:r1].get(stream=self.stream)
+
+    def set_rows_pair(self, r0: int, previous: np.ndarray, positions: np.ndarray) -> None:
+        """Overwrites rows [r0, r0 + n) of the pair from host (n, cols, 2) arrays."""
+        n = len(previous)
+        self._check_rows(r0, r0 + n)
+        prev = host_array("previous_positions", previous, (n, *self.shape[1:]), np.float32)
+        cur = host_array("positions", positions, (n, *self.shape[1:]), np.float32)
+        with self.device:
+            self.bufs[self.prev][r0 : r0 + n].set(prev, stream=self.stream)
+            self.bufs[self.cur][r0 : r0 + n].set(cur, stream=self.stream)
+            self.stream.synchronize()
+
+    def _check_rows(self, r0: int, r1: int) -> None:
+        if self.velocity_mode:
+            raise StateError(
+                "the state was set with velocities and not stepped since: "
+                "it has no positions one step ago"
+            )
+        if not 0 <= r0 <= r1 <= self.rows:
+            raise ConfigError("rows", f"[{r0}, {r1})", f"a range of rows within [0, {self.rows})")
+
     def set_pinned(self, pinned: np.ndarray) -> None:
         mask = host_array("pinned", pinned, self.shape[:2], np.bool_)
         self._pinned = mask.reshape(-1).copy()

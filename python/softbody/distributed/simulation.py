@@ -1,0 +1,534 @@
+"""DistributedSimulation: one grid stepped by many MPI ranks, bit-identical to one
+``Simulation`` of the same config for every rank count, band cut, K and backend.
+
+Every method is collective: each rank of the communicator calls it with the same
+arguments, in the same order (SPMD, as with mpi4py and PETSc). Pins and user forces are
+kept by the ranks whose windows hold the point; whole-grid arrays are gathered only
+when asked for (``positions``, ``gather``, ``save``)."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from .. import grid, savefile, stability
+from ..backends import check_backend
+from ..config import PIN_MODES, Config, check_flag, check_int, check_real
+from ..contract import MAX_FORCE
+from ..errors import BackendUnavailableError, ConfigError, SimulationDiverged, StateError
+from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS
+from . import bands as cutting
+from .exchange import Halo
+from .window import Window
+
+#: Steps between two in-memory checkpoints of a window, the point a chunk that reported a
+#: divergence is replayed from (a copy of the state every this many steps: about 1% of
+#: the stepping's time).
+CHECKPOINT_STEPS = 256
+
+
+def mpi():
+    """mpi4py's MPI module, or a clear error saying how to get it."""
+    try:
+        from mpi4py import MPI
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise BackendUnavailableError(
+            f"DistributedSimulation needs mpi4py and an MPI library ({exc}): "
+            "pip install 'softbody[mpi]' and install Open MPI or MPICH "
+            "(Debian: apt install openmpi-bin)"
+        ) from None
+    return MPI
+
+
+class DistributedSimulation:
+    """A mass-spring grid cut into bands of rows, one per rank of ``comm`` (default
+    ``MPI.COMM_WORLD``), each stepped by the ``backend`` engine on its rank.
+
+    ``bands`` gives the rows of each rank (default: as even as possible);
+    ``steps_per_exchange`` is K, the steps between halo exchanges (default: chosen from
+    the bands); neither changes a bit of the result. ``threads`` is each CPU rank's pool
+    (default: the cores this rank may run on, shared with the other ranks of its node).
+    Launch with ``mpirun -n N python -m mpi4py script.py``, so that an error on one rank
+    ends the whole job rather than leaving the others waiting.
+    """
+
+    def __init__(
+        self,
+        config: Config | None = None,
+        backend: str = "cpu",
+        comm=None,
+        threads: int | None = None,
+        steps_per_exchange: int | None = None,
+        bands: Sequence[int] | None = None,
+    ) -> None:
+        cfg = Config() if config is None else config
+        if not isinstance(cfg, Config):
+            raise ConfigError("config", cfg, "a softbody.Config")
+        check_backend(backend)
+        if threads is not None:
+            check_int(
+                "threads", threads, 1, MAX_THREADS, f"None or an integer in [1, {MAX_THREADS}]"
+            )
+        MPI = mpi()
+        self._MPI = MPI
+        self._comm = MPI.COMM_WORLD if comm is None else comm
+        self._rank, size = self._comm.Get_rank(), self._comm.Get_size()
+        self._config = cfg
+        counts = cutting.band_rows(cfg.rows, size, bands)
+        self._k = cutting.steps_per_exchange(cfg, counts, steps_per_exchange)
+        self._bands = cutting.cut(cfg, counts, self._k)
+        band = self._bands[self._rank]
+        positions = grid.rest_positions(cfg, band.window_first, band.window_stop)
+        pinned = grid.pin_mask(cfg.rows, cfg.cols, cfg.pin, band.window_first, band.window_stop)
+        self._window = Window(
+            cfg,
+            band,
+            backend,
+            _threads(self._comm, MPI) if threads is None and backend == "cpu" else threads,
+            positions,
+            np.zeros_like(positions),
+            pinned,
+        )
+        self._halo = Halo(
+            self._comm, self._bands, self._rank, cfg.cols, cfg.tear_strain is not None
+        )
+        self._backend = backend
+        self._step_count = 0
+        self._gravity_enabled = cfg.gravity_enabled
+        self._external_magnitude = cfg.external_magnitude
+        #: Seconds this rank spent stepping its window and exchanging (with waiting for
+        #: the others): the communication share of docs/performance.md.
+        self.timings = {"step": 0.0, "exchange": 0.0}
+
+    # --- what it is -------------------------------------------------------------------
+    @property
+    def config(self) -> Config:
+        return self._config
+
+    @property
+    def backend(self) -> str:
+        return self._window.engine.name
+
+    @property
+    def comm(self):
+        return self._comm
+
+    @property
+    def rank(self) -> int:
+        return self._rank
+
+    @property
+    def size(self) -> int:
+        return len(self._bands)
+
+    @property
+    def band(self) -> cutting.Band:
+        """This rank's rows and window."""
+        return self._bands[self._rank]
+
+    @property
+    def bands(self) -> list[cutting.Band]:
+        return list(self._bands)
+
+    @property
+    def steps_per_exchange(self) -> int:
+        return self._k
+
+    @property
+    def threads(self) -> int | None:
+        return self._window.engine.threads
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._config.shape
+
+    @property
+    def step_count(self) -> int:
+        return self._step_count
+
+    @property
+    def time(self) -> float:
+        return self._step_count * self._config.dt
+
+    @property
+    def gravity_enabled(self) -> bool:
+        return self._gravity_enabled
+
+    @gravity_enabled.setter
+    def gravity_enabled(self, value: bool) -> None:
+        self._gravity_enabled = check_flag("gravity_enabled", value)
+
+    @property
+    def external_magnitude(self) -> float:
+        return self._external_magnitude
+
+    @external_magnitude.setter
+    def external_magnitude(self, value: float) -> None:
+        self._external_magnitude = check_real("external_magnitude", value, 0.0, 1e9)
+
+    # --- whole-grid arrays, gathered -----------------------------------------------------
+    @property
+    def positions(self) -> np.ndarray:
+        """The whole grid's positions on every rank (a gather; see ``gather``)."""
+        return self.gather("positions")
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.gather("velocities")
+
+    @property
+    def previous_positions(self) -> np.ndarray | None:
+        return self.gather("previous_positions")
+
+    @property
+    def pinned(self) -> np.ndarray:
+        return self.gather("pinned")
+
+    @property
+    def forces(self) -> np.ndarray:
+        return self.gather("forces")
+
+    @property
+    def broken_springs(self) -> np.ndarray | None:
+        return self.gather("broken_springs")
+
+    def local(self, name: str) -> np.ndarray | None:
+        """This rank's own rows of ``name`` (positions, velocities, previous_positions,
+        pinned, forces, broken_springs): no communication."""
+        w, owned = self._window, self.band.owned
+        e = w.engine
+        if name == "positions":
+            full = e.positions()
+        elif name == "velocities":
+            full = e.velocities()
+        elif name == "previous_positions":
+            full = e.previous_positions()
+        elif name == "pinned":
+            full = w.pinned
+        elif name == "forces":
+            full = w.forces
+        elif name == "broken_springs":
+            full = e.broken_springs()
+        else:
+            raise ConfigError(
+                "name",
+                name,
+                "positions, velocities, previous_positions, pinned, forces or broken_springs",
+            )
+        return None if full is None else np.ascontiguousarray(full[owned])
+
+    def gather(self, name: str, root: int | None = None) -> np.ndarray | None:
+        """The whole grid's ``name`` (see ``local``): on every rank, or on ``root`` only
+        (None on the others)."""
+        part = self.local(name)
+        if part is None:
+            return None
+        wire = part.view(np.uint8) if part.dtype == np.bool_ else part
+        per_row = int(np.prod(wire.shape[1:]))
+        counts = [b.rows * per_row for b in self._bands]
+        displs = np.concatenate([[0], np.cumsum(counts)[:-1]]).tolist()
+        whole = None
+        if root is None or self._rank == root:
+            whole = np.empty((self._config.rows, *wire.shape[1:]), dtype=wire.dtype)
+        spec = [whole, (counts, displs)] if whole is not None else None
+        if root is None:
+            self._comm.Allgatherv(wire, spec)
+        else:
+            self._comm.Gatherv(wire, spec, root=root)
+        if whole is None:
+            return None
+        return whole.view(np.bool_) if part.dtype == np.bool_ else whole
+
+    # --- changing it ------------------------------------------------------------------------
+    def set_state(self, positions, velocities=None) -> None:
+        """Replace positions (and velocities, default zero): whole-grid float32 arrays,
+        the same on every rank."""
+        pos = self._state_array("positions", positions)
+        vel = (
+            np.zeros_like(pos)
+            if velocities is None
+            else self._state_array("velocities", velocities)
+        )
+        rows = slice(self.band.window_first, self.band.window_stop)
+        self._window.engine.set_state(
+            np.ascontiguousarray(pos[rows]), np.ascontiguousarray(vel[rows])
+        )
+
+    def set_pinned(self, pinned) -> None:
+        """Replace the pin mask with a whole-grid bool (rows, cols) array."""
+        mask = np.asarray(pinned)
+        if mask.dtype != np.bool_ or mask.shape != self.shape:
+            raise StateError(
+                f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
+            )
+        b = self.band
+        self._window.set_pinned(np.array(mask[b.window_first : b.window_stop], order="C"))
+
+    def pin(self, row: int, col: int, pinned: bool = True) -> None:
+        """Pin (or unpin) one point."""
+        self._check_point(row, col)
+        flag = check_flag("pinned", pinned)
+        w = self._window
+        if w.holds(row):
+            mask = w.pinned.copy()
+            mask[w.local(row), col] = flag
+            w.set_pinned(mask)
+
+    def set_pin_mode(self, mode: str) -> None:
+        """Pin by mode: 'corners', 'top' or 'none' (replaces the whole mask)."""
+        if not isinstance(mode, str) or mode not in PIN_MODES:
+            raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
+        b = self.band
+        self._window.set_pinned(grid.pin_mask(*self.shape, mode, b.window_first, b.window_stop))
+
+    def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
+        """Add a force (N) on one point, kept by the ranks whose windows hold it."""
+        self._check_point(row, col)
+        allowed = f"a finite number within ±{MAX_FORCE:g}"
+        add = (
+            check_real("fx", fx, -MAX_FORCE, MAX_FORCE, allowed),
+            check_real("fy", fy, -MAX_FORCE, MAX_FORCE, allowed),
+        )
+        w = self._window
+        owner = self._owner(row)
+        now = w.forces[w.local(row), col].astype(np.float64) if self._rank == owner else None
+        total = self._comm.bcast(None if now is None else now + add, root=owner)
+        if np.any(np.abs(total) > MAX_FORCE):
+            raise ConfigError("fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N")
+        self._set_force(row, col, np.asarray(total, dtype=np.float32))
+
+    def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
+        """Remove the user force on one point, or on every point when none is named."""
+        w = self._window
+        if row is None and col is None:
+            w.set_forces(np.zeros_like(w.forces))
+            return
+        if row is None or col is None:
+            raise ConfigError("row/col", (row, col), "both given, or neither")
+        self._check_point(row, col)
+        self._set_force(row, col, np.zeros(2, np.float32))
+
+    def reset(self) -> None:
+        """Back to the configured start: rest grid, no velocity, configured pins."""
+        cfg, b, w = self._config, self.band, self._window
+        w.set_forces(np.zeros_like(w.forces))
+        w.set_pinned(grid.pin_mask(cfg.rows, cfg.cols, cfg.pin, b.window_first, b.window_stop))
+        positions = grid.rest_positions(cfg, b.window_first, b.window_stop)
+        w.engine.set_state(positions, np.zeros_like(positions))
+        if w.possible is not None:
+            w.engine.set_broken_springs(np.zeros_like(w.possible))
+        self._step_count = 0
+        self._gravity_enabled = cfg.gravity_enabled
+        self._external_magnitude = cfg.external_magnitude
+
+    # --- running ----------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance n steps of dt on every rank.
+
+        Ranks step K steps, then exchange halos. A window that stops early may have hit
+        a real divergence, or one in its halo's rows that go wrong by design near a cut;
+        the chunk is then replayed from the last checkpoint one step at a time with an
+        exchange after each, when only rows the grid also has can diverge. A real one
+        raises :class:`SimulationDiverged` on every rank, naming the same step, with the
+        state kept from before it.
+        """
+        n = check_int("n", n, 0, MAX_STEPS_PER_CALL)
+        gravity, external = self._gravity_enabled, self._external_magnitude
+        w = self._window
+        checkpoint, checkpoint_step = w.snapshot(), self._step_count
+        while n:
+            m = min(self._k, n)
+            if self._chunk(m, gravity, external):
+                n -= m
+                if n and self._step_count - checkpoint_step >= CHECKPOINT_STEPS:
+                    checkpoint, checkpoint_step = w.snapshot(), self._step_count
+                continue
+            # Some window stopped early: back to the checkpoint, the same chunks again
+            # (they passed), then this chunk one step at a time.
+            w.restore(checkpoint)
+            failed_at, self._step_count = self._step_count, checkpoint_step
+            while self._step_count < failed_at:
+                ok = self._chunk(min(self._k, failed_at - self._step_count), gravity, external)
+                assert ok, "a replayed chunk is the same computation as before"
+            for _ in range(m):
+                before = w.snapshot()
+                if not self._chunk(1, gravity, external, undo=before):
+                    raise SimulationDiverged(self._step_count, self._divergence_message())
+            n -= m
+            checkpoint, checkpoint_step = w.snapshot(), self._step_count
+
+    def _chunk(self, m: int, gravity: bool, external: float, undo=None) -> bool:
+        """m steps on every window, then the halo exchange; False (nothing committed
+        where ``undo`` is given, else this rank's steps kept) when any window stopped."""
+        start = time.perf_counter()
+        done = self._window.step(m, self._step_count, gravity, external)
+        middle = time.perf_counter()
+        every = self._comm.allreduce(done, op=self._MPI.MIN)
+        if every == m:
+            self._halo.exchange(self._window)
+            self._step_count += m
+        elif undo is not None and done:
+            self._window.restore(undo)
+        self.timings["step"] += middle - start
+        self.timings["exchange"] += time.perf_counter() - middle
+        return every == m
+
+    # --- persistence ------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the whole grid to one file in ``Simulation.save``'s format (gathered on
+        rank 0, written atomically): ``Simulation.load`` and ``DistributedSimulation.load``
+        on any number of ranks both read it."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise ConfigError("path", path, "a file path (str or os.PathLike)")
+        arrays = {name: self.gather(name, root=0) for name in _SAVED}
+        error = None
+        if self._rank == 0:
+            try:
+                savefile.write_saved(
+                    path,
+                    savefile.Saved(
+                        config=self._config,
+                        step_count=self._step_count,
+                        gravity_enabled=self._gravity_enabled,
+                        external_magnitude=self._external_magnitude,
+                        **arrays,
+                    ),
+                )
+            except OSError as exc:
+                error = str(exc)
+        error = self._comm.bcast(error, root=0)
+        if error is not None:
+            raise OSError(f"rank 0 could not save: {error}")
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike,
+        backend: str = "cpu",
+        comm=None,
+        threads: int | None = None,
+        steps_per_exchange: int | None = None,
+        bands: Sequence[int] | None = None,
+    ) -> DistributedSimulation:
+        """Restore a file written by ``save`` (or by ``Simulation.save``) on this
+        communicator's ranks; rank 0 reads it and sends each rank its window."""
+        MPI = mpi()
+        comm = MPI.COMM_WORLD if comm is None else comm
+        state, error = None, None
+        if comm.Get_rank() == 0:
+            try:
+                state = savefile.read(path)
+            except (OSError, StateError, ConfigError) as exc:
+                error = (isinstance(exc, OSError), str(exc))
+        error = comm.bcast(error, root=0)
+        if error is not None:  # the same error on every rank
+            raise (OSError if error[0] else StateError)(error[1])
+        cfg = comm.bcast(state.config if state else None, root=0)
+        sim = cls(cfg, backend, comm, threads, steps_per_exchange, bands)
+        sim._restore(state)
+        return sim
+
+    def _restore(self, state: savefile.Saved | None) -> None:
+        """Rank 0 holds ``state``; every rank takes its window of it."""
+        comm, b = self._comm, self.band
+        mine = None
+        for rank, other in enumerate(self._bands):
+            rows = slice(other.window_first, other.window_stop)
+            part = None
+            if self._rank == 0:
+                part = {
+                    name: None if getattr(state, name) is None else getattr(state, name)[rows]
+                    for name in _SAVED
+                }
+                part["scalars"] = (
+                    state.step_count,
+                    state.gravity_enabled,
+                    state.external_magnitude,
+                )
+            if rank == 0:
+                if self._rank == 0:
+                    mine = part
+            elif self._rank == 0:
+                comm.send(part, dest=rank, tag=3)
+            elif self._rank == rank:
+                mine = comm.recv(source=0, tag=3)
+        assert mine is not None and len(mine["positions"]) == b.window_rows
+        w = self._window
+        if mine["previous_positions"] is None:
+            w.engine.set_state(mine["positions"], mine["velocities"])
+        else:
+            w.engine.set_positions_pair(mine["previous_positions"], mine["positions"])
+        w.set_pinned(np.ascontiguousarray(mine["pinned"]))
+        w.set_forces(np.ascontiguousarray(mine["forces"], dtype=np.float32))
+        if mine["broken_springs"] is not None:
+            w.engine.set_broken_springs(np.ascontiguousarray(mine["broken_springs"] & w.possible))
+        steps, gravity, external = mine["scalars"]
+        self._step_count = int(steps)
+        self._gravity_enabled = bool(gravity)
+        self._external_magnitude = float(external)
+
+    # --- internals --------------------------------------------------------------------------
+    def _owner(self, row: int) -> int:
+        return next(b.rank for b in self._bands if b.first <= row < b.stop)
+
+    def _set_force(self, row: int, col: int, value: np.ndarray) -> None:
+        w = self._window
+        if w.holds(row):
+            forces = w.forces.copy()
+            forces[w.local(row), col] = value
+            w.set_forces(forces)
+
+    def _check_point(self, row: int, col: int) -> None:
+        rows, cols = self.shape
+        check_int("row", row, 0, rows - 1)
+        check_int("col", col, 0, cols - 1)
+
+    def _state_array(self, name: str, value) -> np.ndarray:
+        arr = np.asarray(value)
+        want = (*self.shape, 2)
+        if arr.dtype != np.float32 or arr.shape != want:
+            raise StateError(f"{name} must be float32 of shape {want}, got {arr.dtype} {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise StateError(f"{name} must be finite everywhere")
+        return arr
+
+    def _divergence_message(self) -> str:
+        return (
+            f"step {self._step_count} (counted from 0) produced a non-finite position or "
+            f"velocity on the grid cut over {self.size} ranks; the state is kept as it was "
+            f"after {self._step_count} steps. {stability.divergence_advice(self._config)}."
+        )
+
+    def __repr__(self) -> str:
+        c, b = self._config, self.band
+        return (
+            f"DistributedSimulation({c.rows}x{c.cols}, backend={self.backend!r}, "
+            f"rank {self._rank} of {self.size}: rows [{b.first}, {b.stop}), "
+            f"steps_per_exchange={self._k}, step_count={self._step_count})"
+        )
+
+
+_SAVED = (
+    "positions",
+    "velocities",
+    "previous_positions",
+    "pinned",
+    "forces",
+    "broken_springs",
+)
+
+
+def _threads(comm, MPI) -> int:
+    """This rank's share of the cores it may run on: all of them where mpirun bound it
+    to some, else the node's cores over the ranks on the node."""
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    try:
+        on_node = node.Get_size()
+    finally:
+        node.Free()
+    allowed = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    total = os.cpu_count() or 1
+    return max(1, min(allowed or 1, total // on_node))

@@ -1,0 +1,124 @@
+"""One rank's window: an engine of the existing backends stepping the rank's band and
+halo as a grid of its own, with the grid's pins and forces on the window's rows.
+
+Rows on a window edge that is a cut (not the grid's own edge) are pinned, ``reach`` of
+them: a pinned point's step is p' = p, always finite, so the only rows that can go
+wrong in one step from an exact state (those rows) can never report a divergence that
+the whole grid would not have (docs/distributed.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _core
+from ..backends import create_engine
+from ..config import Config
+from .bands import Band, reach, window_seed
+
+
+@dataclass
+class Snapshot:
+    """A window's state between two steps: positions and the step before (or, right
+    after a state was set, explicit velocities), and torn springs."""
+
+    previous: np.ndarray | None
+    velocities: np.ndarray | None
+    positions: np.ndarray
+    broken: np.ndarray | None
+
+
+class Window:
+    def __init__(
+        self,
+        cfg: Config,
+        band: Band,
+        backend: str,
+        threads: int | None,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        pinned: np.ndarray,
+    ) -> None:
+        self.band = band
+        self.first = band.window_first
+        self.cfg = cfg.replace(
+            rows=band.window_rows, seed=window_seed(cfg.seed, band.window_first, cfg.cols)
+        )
+        self.edge_pins = np.zeros((band.window_rows, cfg.cols), dtype=bool)
+        depth = reach(cfg)
+        if band.window_first > 0:
+            self.edge_pins[:depth] = True
+        if band.window_stop < cfg.rows:
+            self.edge_pins[-depth:] = True
+        self.pinned = pinned  # the grid's pins on the window's rows
+        self.forces = np.zeros((band.window_rows, cfg.cols, 2), dtype=np.float32)
+        self.engine = create_engine(
+            backend, self.cfg, threads, None, positions, velocities, pinned | self.edge_pins
+        )
+        # Torn-spring bits a window can hold: none for springs that leave it at a cut.
+        self.possible = (
+            _core.possible_broken_bits(
+                band.window_rows, cfg.cols, cfg.shear_coeff != 0.0, cfg.bend_coeff != 0.0
+            )
+            if cfg.tear_strain is not None
+            else None
+        )
+
+    # --- rows in grid numbering ----------------------------------------------------
+    def local(self, row: int) -> int:
+        return row - self.first
+
+    def holds(self, row: int) -> bool:
+        return self.band.window_first <= row < self.band.window_stop
+
+    def rows_pair(self, first: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.engine.rows_pair(self.local(first), self.local(stop))
+
+    def set_rows_pair(self, first: int, previous: np.ndarray, positions: np.ndarray) -> None:
+        self.engine.set_rows_pair(self.local(first), previous, positions)
+
+    def broken_rows(self, first: int, stop: int) -> np.ndarray:
+        bits = self.engine.broken_springs()
+        return np.ascontiguousarray(bits[self.local(first) : self.local(stop)])
+
+    def set_broken_rows(self, updates: list[tuple[int, np.ndarray]]) -> None:
+        """Writes torn-spring bits of some rows (one read and write of the window's)."""
+        bits = self.engine.broken_springs()
+        for first, rows in updates:
+            bits[self.local(first) : self.local(first) + len(rows)] = rows
+        self.engine.set_broken_springs(np.ascontiguousarray(bits & self.possible))
+
+    # --- pins and forces -------------------------------------------------------------
+    def set_pinned(self, pinned: np.ndarray) -> None:
+        self.engine.set_pinned(pinned | self.edge_pins)
+        self.pinned = pinned
+
+    def set_forces(self, forces: np.ndarray) -> None:
+        flat = forces.reshape(-1, 2)
+        indices = np.flatnonzero(np.any(flat != 0, axis=1)).astype(np.int64)
+        self.engine.set_forces(indices, np.ascontiguousarray(flat[indices]))
+        self.forces = forces
+
+    # --- whole state ---------------------------------------------------------------------
+    def snapshot(self) -> Snapshot:
+        e = self.engine
+        previous = e.previous_positions()
+        return Snapshot(
+            previous=previous,
+            velocities=e.velocities() if previous is None else None,
+            positions=e.positions(),
+            broken=e.broken_springs(),
+        )
+
+    def restore(self, snap: Snapshot) -> None:
+        e = self.engine
+        if snap.previous is None:
+            e.set_state(snap.positions, snap.velocities)
+        else:
+            e.set_positions_pair(snap.previous, snap.positions)
+        if snap.broken is not None:
+            e.set_broken_springs(snap.broken)
+
+    def step(self, n: int, first_step: int, gravity: bool, external: float) -> int:
+        return self.engine.step(n, first_step, gravity, external)

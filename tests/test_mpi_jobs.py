@@ -1,0 +1,67 @@
+"""The distributed tests under ``mpirun -n 2`` and ``-n 3`` (more ranks than cores:
+oversubscribed), and a job whose rank dies: it must end, failing, and leave the last
+save loadable. Needs an MPI launcher (Debian: openmpi-bin) and mpi4py."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import softbody
+
+pytest.importorskip("mpi4py", reason="mpi4py is not installed (softbody[mpi])")
+MPIRUN = shutil.which("mpirun")
+pytestmark = pytest.mark.skipif(
+    MPIRUN is None, reason="no mpirun (Debian: apt install openmpi-bin)"
+)
+HERE = Path(__file__).parent
+
+
+def mpirun(ranks: int, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    # Open MPI refuses root unless told (CI runs as root), and may not share memory
+    # between processes with CMA inside a container.
+    env.update(
+        OMPI_ALLOW_RUN_AS_ROOT="1",
+        OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+        OMPI_MCA_btl_vader_single_copy_mechanism="none",
+        OMPI_MCA_rmaps_base_oversubscribe="1",
+    )
+    cmd = [MPIRUN, "-n", str(ranks), "--bind-to", "none", sys.executable, "-m", "mpi4py", *args]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_the_distributed_tests_pass_under_mpirun(ranks):
+    run = mpirun(
+        ranks,
+        "-m",
+        "pytest",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        str(HERE / "test_distributed.py"),
+        timeout=900,
+    )
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out[-6000:]
+    assert out.count(" passed") >= ranks and " skipped" not in out, out[-3000:]
+
+
+def test_a_killed_rank_ends_the_job_and_the_last_save_loads(tmp_path):
+    path = tmp_path / "run.npz"
+    run = mpirun(3, str(HERE / "mpi" / "killed_rank.py"), str(path), timeout=300)
+    assert run.returncode != 0, run.stdout + run.stderr
+    assert "signal 9" in run.stderr or "Killed" in run.stderr, run.stderr[-3000:]
+    saved = softbody.Simulation.load(path)
+    assert saved.step_count == 60
+    ref = softbody.Simulation(softbody.Config(rows=30, cols=12, external_magnitude=0.1))
+    ref.step(60)
+    assert np.array_equal(saved.positions.view(np.uint32), ref.positions.view(np.uint32))
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "run.npz"]
+    assert not leftovers, leftovers
