@@ -13,6 +13,10 @@
 #     ensemble  softbody bench ensemble on cuda and cuda-fast (ENSEMBLE_ARGS; default
 #             4096 cloths of 64^2, issue target >= 100 G point-steps/s) and on this
 #             host's CPU cores against the loop
+#     mpi     DistributedSimulation on this host: bit parity for 2-16 CPU ranks and for
+#             1-4 CUDA ranks sharing the card (scripts/mpi_parity.py), then strong scaling
+#             at MPI_SIZE^2 (default 16384) over 1-16 ranks (1 thread each, and ranks x
+#             threads = 16) and weak scaling (MPI_ROWS_PER_RANK rows each), results/mpi/
 #     peers   scripts/peer_taichi.py on CUDA and on this host's CPU cores, from the Taichi
 #             and dill wheels in .whl/ (carry it too; PEERS_CUDA_SIZES, PEERS_CPU_SIZES)
 #     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line; default:
@@ -112,6 +116,33 @@ if stage ensemble; then
     timeout "${ENSEMBLE_TIMEOUT:-120}" python3 -m softbody.bench ensemble --backend "$b" --out "$R" ${ENSEMBLE_ARGS:---sizes 4096x64,1024x128,256x32} 2>&1 | tail -n 10 | tee -a "$LOG/ensemble.log"
   done
   timeout "${ENSEMBLE_TIMEOUT:-120}" python3 -m softbody.bench ensemble --threads "$(nproc)" --out "$R/ensemble-cpu" 2>&1 | tail -n 10 | tee -a "$LOG/ensemble.log"
+fi
+if stage mpi; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl_vader_single_copy_mechanism=none
+  M=$R/mpi; mkdir -p "$M"
+  host=$(nproc); n=${MPI_SIZE:-16384}; steps=${MPI_STEPS:-16}
+  mpi() { timeout "${MPI_TIMEOUT:-240}" mpirun --oversubscribe "$@" python3 -m mpi4py; }
+  part() { case ",${MPI_PARTS:-parity,scaling}," in *",$1,"*) return 0 ;; esac; return 1; }
+  part parity && for p in 2 3 16; do mpi -n $p --bind-to none scripts/mpi_parity.py --out "$M/parity.jsonl"; done 2>&1 | tee -a "$LOG/mpi.log"
+  part parity && for p in 1 2 4; do
+    mpi -n $p --bind-to none scripts/mpi_parity.py --backend cuda --references cuda,cpu --out "$M/parity.jsonl"
+    mpi -n $p --bind-to none scripts/mpi_parity.py --backend cuda-fast --references cuda-fast --out "$M/parity.jsonl"
+  done 2>&1 | tee -a "$LOG/mpi.log"
+  part scaling && {
+    python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
+    python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads $host --steps $steps --series all --out "$M/scaling.jsonl"
+    for p in 1 2 4 8 16; do
+      mpi -n $p --bind-to core --map-by slot:PE=1 scripts/mpi_scaling.py --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
+      t=$((host / p))
+      mpi -n $p --bind-to core --map-by slot:PE=$t scripts/mpi_scaling.py --rows $n --cols $n --threads $t --steps $steps --series all --out "$M/scaling.jsonl"
+      mpi -n $p --bind-to core --map-by slot:PE=1 scripts/mpi_scaling.py --rows $((p * ${MPI_ROWS_PER_RANK:-1024})) --cols $n --threads 1 --steps $steps --series weak1 --out "$M/scaling.jsonl"
+    done
+  } 2>&1 | tee -a "$LOG/mpi.log"
+  part parity && {
+    for p in 1 2 4; do
+      mpi -n $p --bind-to none scripts/mpi_scaling.py --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
+    done
+  } 2>&1 | tee -a "$LOG/mpi.log"
 fi
 if stage peers; then
   if ls .whl/taichi-*.whl >/dev/null 2>&1; then

@@ -102,6 +102,9 @@ class DistributedSimulation:
         #: Seconds this rank spent stepping its window and exchanging (with waiting for
         #: the others): the communication share of docs/performance.md.
         self.timings = {"step": 0.0, "exchange": 0.0}
+        #: (window snapshot, step count): where a chunk that stopped early is replayed
+        #: from; dropped by anything that changes what the steps compute.
+        self._checkpoint: tuple | None = None
 
     # --- what it is -------------------------------------------------------------------
     @property
@@ -160,6 +163,7 @@ class DistributedSimulation:
     @gravity_enabled.setter
     def gravity_enabled(self, value: bool) -> None:
         self._gravity_enabled = check_flag("gravity_enabled", value)
+        self._checkpoint = None
 
     @property
     def external_magnitude(self) -> float:
@@ -168,6 +172,7 @@ class DistributedSimulation:
     @external_magnitude.setter
     def external_magnitude(self, value: float) -> None:
         self._external_magnitude = check_real("external_magnitude", value, 0.0, 1e9)
+        self._checkpoint = None
 
     # --- whole-grid arrays, gathered -----------------------------------------------------
     @property
@@ -253,6 +258,7 @@ class DistributedSimulation:
             else self._state_array("velocities", velocities)
         )
         rows = slice(self.band.window_first, self.band.window_stop)
+        self._checkpoint = None
         self._window.engine.set_state(
             np.ascontiguousarray(pos[rows]), np.ascontiguousarray(vel[rows])
         )
@@ -265,6 +271,7 @@ class DistributedSimulation:
                 f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
             )
         b = self.band
+        self._checkpoint = None
         self._window.set_pinned(np.array(mask[b.window_first : b.window_stop], order="C"))
 
     def pin(self, row: int, col: int, pinned: bool = True) -> None:
@@ -272,6 +279,7 @@ class DistributedSimulation:
         self._check_point(row, col)
         flag = check_flag("pinned", pinned)
         w = self._window
+        self._checkpoint = None
         if w.holds(row):
             mask = w.pinned.copy()
             mask[w.local(row), col] = flag
@@ -282,6 +290,7 @@ class DistributedSimulation:
         if not isinstance(mode, str) or mode not in PIN_MODES:
             raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
         b = self.band
+        self._checkpoint = None
         self._window.set_pinned(grid.pin_mask(*self.shape, mode, b.window_first, b.window_stop))
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
@@ -303,6 +312,7 @@ class DistributedSimulation:
     def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
         """Remove the user force on one point, or on every point when none is named."""
         w = self._window
+        self._checkpoint = None
         if row is None and col is None:
             w.set_forces(np.zeros_like(w.forces))
             return
@@ -314,6 +324,7 @@ class DistributedSimulation:
     def reset(self) -> None:
         """Back to the configured start: rest grid, no velocity, configured pins."""
         cfg, b, w = self._config, self.band, self._window
+        self._checkpoint = None
         w.set_forces(np.zeros_like(w.forces))
         w.set_pinned(grid.pin_mask(cfg.rows, cfg.cols, cfg.pin, b.window_first, b.window_stop))
         positions = grid.rest_positions(cfg, b.window_first, b.window_stop)
@@ -338,27 +349,29 @@ class DistributedSimulation:
         n = check_int("n", n, 0, MAX_STEPS_PER_CALL)
         gravity, external = self._gravity_enabled, self._external_magnitude
         w = self._window
-        checkpoint, checkpoint_step = w.snapshot(), self._step_count
         while n:
+            if (
+                self._checkpoint is None
+                or self._step_count - self._checkpoint[1] >= CHECKPOINT_STEPS
+            ):
+                self._checkpoint = (w.snapshot(), self._step_count)
             m = min(self._k, n)
             if self._chunk(m, gravity, external):
                 n -= m
-                if n and self._step_count - checkpoint_step >= CHECKPOINT_STEPS:
-                    checkpoint, checkpoint_step = w.snapshot(), self._step_count
                 continue
             # Some window stopped early: back to the checkpoint, the same chunks again
             # (they passed), then this chunk one step at a time.
-            w.restore(checkpoint)
-            failed_at, self._step_count = self._step_count, checkpoint_step
+            snap, self._step_count, failed_at = *self._checkpoint, self._step_count
+            w.restore(snap)
             while self._step_count < failed_at:
                 ok = self._chunk(min(self._k, failed_at - self._step_count), gravity, external)
                 assert ok, "a replayed chunk is the same computation as before"
             for _ in range(m):
                 before = w.snapshot()
                 if not self._chunk(1, gravity, external, undo=before):
+                    self._checkpoint = (before, self._step_count)
                     raise SimulationDiverged(self._step_count, self._divergence_message())
             n -= m
-            checkpoint, checkpoint_step = w.snapshot(), self._step_count
 
     def _chunk(self, m: int, gravity: bool, external: float, undo=None) -> bool:
         """m steps on every window, then the halo exchange; False (nothing committed
@@ -434,6 +447,7 @@ class DistributedSimulation:
     def _restore(self, state: savefile.Saved | None) -> None:
         """Rank 0 holds ``state``; every rank takes its window of it."""
         comm, b = self._comm, self.band
+        self._checkpoint = None
         mine = None
         for rank, other in enumerate(self._bands):
             rows = slice(other.window_first, other.window_stop)
@@ -476,6 +490,7 @@ class DistributedSimulation:
 
     def _set_force(self, row: int, col: int, value: np.ndarray) -> None:
         w = self._window
+        self._checkpoint = None
         if w.holds(row):
             forces = w.forces.copy()
             forces[w.local(row), col] = value
