@@ -121,26 +121,30 @@ if stage mpi; then
   export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl_vader_single_copy_mechanism=none
   M=$R/mpi; mkdir -p "$M"
   host=$(nproc); n=${MPI_SIZE:-16384}; steps=${MPI_STEPS:-16}
-  mpi() { timeout "${MPI_TIMEOUT:-240}" mpirun --oversubscribe "$@" python3 -m mpi4py; }
+  # mpi MPIRUN-OPTIONS -- SCRIPT ARGS
+  mpi() {
+    local opts=(); while [ "$1" != "--" ]; do opts+=("$1"); shift; done; shift
+    timeout "${MPI_TIMEOUT:-240}" mpirun --oversubscribe "${opts[@]}" python3 -m mpi4py "$@"
+  }
   part() { case ",${MPI_PARTS:-parity,scaling}," in *",$1,"*) return 0 ;; esac; return 1; }
-  part parity && for p in 2 3 16; do mpi -n $p --bind-to none scripts/mpi_parity.py --out "$M/parity.jsonl"; done 2>&1 | tee -a "$LOG/mpi.log"
+  part parity && for p in 2 3 16; do mpi -n $p --bind-to none -- scripts/mpi_parity.py --out "$M/parity.jsonl"; done 2>&1 | tee -a "$LOG/mpi.log"
   part parity && for p in 1 2 4; do
-    mpi -n $p --bind-to none scripts/mpi_parity.py --backend cuda --references cuda,cpu --out "$M/parity.jsonl"
-    mpi -n $p --bind-to none scripts/mpi_parity.py --backend cuda-fast --references cuda-fast --out "$M/parity.jsonl"
+    mpi -n $p --bind-to none -- scripts/mpi_parity.py --backend cuda --references cuda,cpu --out "$M/parity.jsonl"
+    mpi -n $p --bind-to none -- scripts/mpi_parity.py --backend cuda-fast --references cuda-fast --out "$M/parity.jsonl"
   done 2>&1 | tee -a "$LOG/mpi.log"
   part scaling && {
     python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
     python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads $host --steps $steps --series all --out "$M/scaling.jsonl"
     for p in 1 2 4 8 16; do
-      mpi -n $p --bind-to core --map-by slot:PE=1 scripts/mpi_scaling.py --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
+      mpi -n $p --bind-to core --map-by slot:PE=1 -- scripts/mpi_scaling.py --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
       t=$((host / p))
-      mpi -n $p --bind-to core --map-by slot:PE=$t scripts/mpi_scaling.py --rows $n --cols $n --threads $t --steps $steps --series all --out "$M/scaling.jsonl"
-      mpi -n $p --bind-to core --map-by slot:PE=1 scripts/mpi_scaling.py --rows $((p * ${MPI_ROWS_PER_RANK:-1024})) --cols $n --threads 1 --steps $steps --series weak1 --out "$M/scaling.jsonl"
+      mpi -n $p --bind-to core --map-by slot:PE=$t -- scripts/mpi_scaling.py --rows $n --cols $n --threads $t --steps $steps --series all --out "$M/scaling.jsonl"
+      mpi -n $p --bind-to core --map-by slot:PE=1 -- scripts/mpi_scaling.py --rows $((p * ${MPI_ROWS_PER_RANK:-1024})) --cols $n --threads 1 --steps $steps --series weak1 --out "$M/scaling.jsonl"
     done
   } 2>&1 | tee -a "$LOG/mpi.log"
   part parity && {
     for p in 1 2 4; do
-      mpi -n $p --bind-to none scripts/mpi_scaling.py --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
+      mpi -n $p --bind-to none -- scripts/mpi_scaling.py --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
     done
   } 2>&1 | tee -a "$LOG/mpi.log"
 fi

@@ -24,10 +24,10 @@ CASES = {
 
 def calls(sim, bands) -> None:
     sim.step(40)
-    sim.apply_force(bands[1].first, 5, 0.2, -0.1)  # on a band border
+    sim.apply_force(bands[min(1, len(bands) - 1)].first, 5, 0.2, -0.1)  # on a band border
     sim.step(33)
     sim.gravity_enabled = False
-    sim.pin(bands[-1].first - 1, 3)
+    sim.pin(max(0, bands[-1].first - 1), 3)
     sim.step(27)
 
 

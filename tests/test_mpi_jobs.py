@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +24,7 @@ pytestmark = pytest.mark.skipif(
 HERE = Path(__file__).parent
 
 
-def mpirun(ranks: int, *args: str, timeout: float) -> subprocess.CompletedProcess:
+def mpirun_command(ranks: int, *args: str) -> tuple[list[str], dict]:
     env = dict(os.environ)
     # Open MPI refuses root unless told (CI runs as root), and may not share memory
     # between processes with CMA inside a container.
@@ -33,7 +35,22 @@ def mpirun(ranks: int, *args: str, timeout: float) -> subprocess.CompletedProces
         OMPI_MCA_rmaps_base_oversubscribe="1",
     )
     cmd = [MPIRUN, "-n", str(ranks), "--bind-to", "none", sys.executable, "-m", "mpi4py", *args]
+    return cmd, env
+
+
+def mpirun(ranks: int, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    cmd, env = mpirun_command(ranks, *args)
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def assert_last_save_loads(path: Path) -> None:
+    saved = softbody.Simulation.load(path)
+    assert saved.step_count == 60
+    ref = softbody.Simulation(softbody.Config(rows=30, cols=12, external_magnitude=0.1))
+    ref.step(60)
+    assert np.array_equal(saved.positions.view(np.uint32), ref.positions.view(np.uint32))
+    leftovers = [p.name for p in path.parent.iterdir() if p.name != path.name]
+    assert not leftovers, leftovers
 
 
 @pytest.mark.parametrize("ranks", [2, 3])
@@ -55,13 +72,26 @@ def test_the_distributed_tests_pass_under_mpirun(ranks):
 
 def test_a_killed_rank_ends_the_job_and_the_last_save_loads(tmp_path):
     path = tmp_path / "run.npz"
-    run = mpirun(3, str(HERE / "mpi" / "killed_rank.py"), str(path), timeout=300)
+    run = mpirun(3, str(HERE / "mpi" / "killed_rank.py"), str(path), "kill", timeout=300)
     assert run.returncode != 0, run.stdout + run.stderr
-    assert "signal 9" in run.stderr or "Killed" in run.stderr, run.stderr[-3000:]
-    saved = softbody.Simulation.load(path)
-    assert saved.step_count == 60
-    ref = softbody.Simulation(softbody.Config(rows=30, cols=12, external_magnitude=0.1))
-    ref.step(60)
-    assert np.array_equal(saved.positions.view(np.uint32), ref.positions.view(np.uint32))
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "run.npz"]
-    assert not leftovers, leftovers
+    assert "rank 1" in run.stderr and "signal 9" in run.stderr, run.stderr[-3000:]
+    assert_last_save_loads(path)
+
+
+def test_ctrl_c_to_mpirun_ends_every_rank_and_the_last_save_loads(tmp_path):
+    path = tmp_path / "run.npz"
+    cmd, env = mpirun_command(2, str(HERE / "mpi" / "killed_rank.py"), str(path), "wait")
+    job = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert job.stdout is not None
+        for line in job.stdout:  # both ranks saved their third time and step on
+            if line.startswith("saved"):
+                break
+        time.sleep(1.0)
+        job.send_signal(signal.SIGINT)
+        out, err = job.communicate(timeout=120)
+    finally:
+        job.kill()
+    assert job.returncode != 0, err[-3000:]
+    assert "was ended by SIGTERM" in err, err[-3000:]
+    assert_last_save_loads(path)

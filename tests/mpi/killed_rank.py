@@ -1,5 +1,6 @@
-"""An MPI job whose rank 1 is killed (SIGKILL) mid-run, after some saves: run by
-tests/test_mpi_jobs.py. Usage: killed_rank.py SAVE_PATH"""
+"""An MPI job that is ended mid-run, after some saves: run by tests/test_mpi_jobs.py.
+Usage: killed_rank.py SAVE_PATH kill|wait (kill: rank 1 kills itself with SIGKILL; wait:
+every rank steps on until the test sends Ctrl-C to mpirun)."""
 
 import os
 import signal
@@ -17,8 +18,9 @@ sim = DistributedSimulation(cfg, comm=MPI.COMM_WORLD, threads=1)
 for _ in range(SAVES):
     sim.step(SAVE_EVERY)
     sim.save(path)
+print("saved", flush=True)
 sim.step(7)
-if sim.rank == 1:
+if sys.argv[2] == "kill" and sim.rank == 1:
     os.kill(os.getpid(), signal.SIGKILL)  # dies without a word, mid-run
-sim.step(10_000)  # the others wait on rank 1 until mpirun ends the job
-sim.save(path)  # never reached
+while True:  # kill: the others wait on rank 1 until mpirun ends the job; wait: Ctrl-C
+    sim.step(1000)

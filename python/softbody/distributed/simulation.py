@@ -21,6 +21,7 @@ from ..contract import MAX_FORCE
 from ..errors import BackendUnavailableError, ConfigError, SimulationDiverged, StateError
 from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS
 from . import bands as cutting
+from .ending import say_how_it_ended
 from .exchange import Halo
 from .window import Window
 
@@ -105,6 +106,7 @@ class DistributedSimulation:
         #: (window snapshot, step count): where a chunk that stopped early is replayed
         #: from; dropped by anything that changes what the steps compute.
         self._checkpoint: tuple | None = None
+        say_how_it_ended(self)
 
     # --- what it is -------------------------------------------------------------------
     @property
