@@ -126,7 +126,7 @@ if stage mpi; then
     local opts=(); while [ "$1" != "--" ]; do opts+=("$1"); shift; done; shift
     timeout "${MPI_TIMEOUT:-240}" mpirun --oversubscribe "${opts[@]}" python3 -m mpi4py "$@"
   }
-  part() { case ",${MPI_PARTS:-parity,scaling}," in *",$1,"*) return 0 ;; esac; return 1; }
+  part() { case ",${MPI_PARTS:-parity,scaling,cuda-timing}," in *",$1,"*) return 0 ;; esac; return 1; }
   part parity && for p in 2 3 16; do mpi -n $p --bind-to none -- scripts/mpi_parity.py --out "$M/parity.jsonl"; done 2>&1 | tee -a "$LOG/mpi.log"
   part parity && for p in 1 2 4; do
     mpi -n $p --bind-to none -- scripts/mpi_parity.py --backend cuda --references cuda,cpu --out "$M/parity.jsonl"
@@ -142,7 +142,8 @@ if stage mpi; then
       mpi -n $p --bind-to core --map-by slot:PE=1 -- scripts/mpi_scaling.py --rows $((p * ${MPI_ROWS_PER_RANK:-1024})) --cols $n --threads 1 --steps $steps --series weak1 --out "$M/scaling.jsonl"
     done
   } 2>&1 | tee -a "$LOG/mpi.log"
-  part parity && {
+  part cuda-timing && {
+    python3 scripts/mpi_scaling.py --single --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
     for p in 1 2 4; do
       mpi -n $p --bind-to none -- scripts/mpi_scaling.py --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
     done

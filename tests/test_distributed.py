@@ -7,6 +7,8 @@ together instead of leaving the others waiting in a collective call."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import softbody
@@ -19,6 +21,19 @@ COMM = MPI.COMM_WORLD
 pytestmark = pytest.mark.skipif(
     COMM.Get_size() < 2, reason="needs MPI ranks: run by tests/test_mpi_jobs.py under mpirun"
 )
+#: The ranks' backend (tests/host_emulation/run_parity.sh runs these on "cuda" too); the
+#: references are CPU Simulations, or cuda-fast ones for cuda-fast (not bit-exact to cpu).
+BACKEND = os.environ.get("SOFTBODY_DIST_BACKEND", "cpu")
+THREADS = 1 if BACKEND == "cpu" else None
+
+
+def dist_sim(cfg, **options) -> DistributedSimulation:
+    return DistributedSimulation(cfg, backend=BACKEND, comm=COMM, threads=THREADS, **options)
+
+
+def ref_sim(cfg) -> softbody.Simulation:
+    backend = "cuda-fast" if BACKEND == "cuda-fast" else "cpu"
+    return softbody.Simulation(cfg, backend=backend, threads=1 if backend == "cpu" else None)
 
 
 def agree(ok: bool, what: str) -> None:
@@ -54,8 +69,8 @@ CONFIGS = {
 @pytest.mark.parametrize("name", list(CONFIGS))
 def test_bit_identical_to_one_process_after_a_call_sequence(name, k):
     cfg = softbody.Config(rows=41, cols=19, **CONFIGS[name])
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1, steps_per_exchange=k)
-    ref = softbody.Simulation(cfg, threads=1)
+    dist = dist_sim(cfg, steps_per_exchange=k)
+    ref = ref_sim(cfg)
     agree_same(dist, ref, "at the start")
     calls = [
         lambda s: s.step(23),
@@ -86,8 +101,8 @@ def test_any_band_cut_gives_the_same_bits(bands):
         bands = [1] * (size - 1) + [41 - (size - 1)]
     elif len(bands) != size:
         bands = [bands[0]] + [1] * (size - 2) + [41 - bands[0] - (size - 2)]
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1, bands=bands)
-    ref = softbody.Simulation(cfg, threads=1)
+    dist = dist_sim(cfg, bands=bands)
+    ref = ref_sim(cfg)
     dist.step(40)
     ref.step(40)
     agree_same(dist, ref, f"with bands {bands}")
@@ -96,10 +111,10 @@ def test_any_band_cut_gives_the_same_bits(bands):
 def test_a_state_set_with_velocities_continues_exactly():
     cfg = softbody.Config(rows=30, cols=11)
     rng = np.random.default_rng(5)
-    ref = softbody.Simulation(cfg)
+    ref = ref_sim(cfg)
     pos = (ref.positions + rng.normal(0, 0.05, ref.positions.shape)).astype(np.float32)
     vel = rng.normal(0, 0.3, pos.shape).astype(np.float32)
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1, steps_per_exchange=3)
+    dist = dist_sim(cfg, steps_per_exchange=3)
     dist.set_state(pos, vel)
     ref.set_state(pos, vel)
     agree_same(dist, ref, "after set_state")
@@ -115,10 +130,10 @@ def test_a_state_set_with_velocities_continues_exactly():
 
 def test_divergence_is_named_at_the_same_step_on_every_rank():
     cfg = softbody.Config(rows=33, cols=9, spring_coeff=60.0, dt=0.025)
-    ref = softbody.Simulation(cfg)
+    ref = ref_sim(cfg)
     with pytest.raises(softbody.SimulationDiverged) as expected:
         ref.step(2000)
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1, steps_per_exchange=4)
+    dist = dist_sim(cfg, steps_per_exchange=4)
     with pytest.raises(softbody.SimulationDiverged) as got:
         dist.step(2000)
     agree(
@@ -134,8 +149,8 @@ def test_a_window_that_stops_early_in_its_halo_is_replayed_not_reported(monkeypa
     """Rows near a cut go wrong by design within K steps; a stop there (made here by one
     rank's window reporting one step fewer once) must be replayed, not reported."""
     cfg = softbody.Config(rows=40, cols=10, external_magnitude=0.02)
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1, steps_per_exchange=4)
-    ref = softbody.Simulation(cfg)
+    dist = dist_sim(cfg, steps_per_exchange=4)
+    ref = ref_sim(cfg)
     real = dist._window.step
     calls = {"n": 0}
 
@@ -156,7 +171,7 @@ def test_save_loads_in_one_process_and_on_other_cuts(tmp_path_factory):
     cfg = softbody.Config(rows=29, cols=12, tear_strain=0.05, external_magnitude=0.3)
     root = COMM.bcast(str(tmp_path_factory.mktemp("save")) if COMM.Get_rank() == 0 else None)
     path = f"{root}/grid.npz"
-    dist = DistributedSimulation(cfg, comm=COMM, threads=1)
+    dist = dist_sim(cfg)
     dist.apply_force(10, 3, 0.5, 0.0)
     dist.step(37)
     dist.save(path)

@@ -29,3 +29,13 @@ EMU_PORTABLE_CLUSTERS=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_
 # Graph captures depend on the host code alone: the recapture test in smoke mode.
 SOFTBODY_HOST_SMOKE=1 python -m pytest -q -p no:cacheprovider tests/test_cuda_parity.py -k recaptures
 python "$here/fuzz_parity.py"
+# DistributedSimulation on the CUDA engines (rows_pair, device checkpoints): two MPI ranks
+# against one-process Simulations, where an MPI launcher is installed.
+if command -v mpirun >/dev/null && python -c "import mpi4py" 2>/dev/null; then
+    for backend in cuda cuda-fast; do
+        SOFTBODY_DIST_BACKEND=$backend OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 \
+            OMPI_MCA_btl_vader_single_copy_mechanism=none \
+            mpirun -n 2 --oversubscribe --bind-to none python -m mpi4py -m pytest -q -p no:cacheprovider \
+            tests/test_distributed.py -k "call_sequence and (random or tearing or bend) or velocities or divergence or replayed or band_cut"
+    done
+fi

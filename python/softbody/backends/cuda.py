@@ -271,6 +271,13 @@ class CudaEngine:
     def set_rows_pair(self, r0: int, previous: np.ndarray, positions: np.ndarray) -> None:
         self._state.set_rows_pair(r0, previous, positions)
 
+    def snapshot(self) -> tuple:
+        """The state kept on the card (DistributedSimulation's checkpoint)."""
+        return self._state.snapshot()
+
+    def restore(self, snap: tuple) -> None:
+        self._state.restore(snap)
+
     def set_pinned(self, pinned: np.ndarray) -> None:
         self._state.set_pinned(pinned)
 

@@ -239,6 +239,30 @@ class DeviceState:
             self.bufs[self.cur][r0 : r0 + n].set(cur, stream=self.stream)
             self.stream.synchronize()
 
+    def snapshot(self) -> tuple:
+        """The state as device copies (a distributed run's checkpoint: no host copy)."""
+        with self.device, self.stream:
+            return (
+                self.velocity_mode,
+                self.bufs[self.prev].copy(),
+                self.bufs[self.cur].copy(),
+                self.vel.copy() if self.velocity_mode else None,
+                self.broken[self.broken_slot].copy() if self.tear else None,
+            )
+
+    def restore(self, snap: tuple) -> None:
+        """Puts a ``snapshot`` back, as set_state / set_positions_pair would."""
+        velocity_mode, prev, cur, vel, broken = snap
+        with self.device, self.stream:
+            self.bufs[self.prev][...] = prev
+            self.bufs[self.cur][...] = cur
+            if vel is not None:
+                self.vel[...] = vel
+            if broken is not None:
+                self.broken[self.broken_slot][...] = broken
+            self.stream.synchronize()
+        self.velocity_mode = velocity_mode
+
     def _check_rows(self, r0: int, r1: int) -> None:
         if self.velocity_mode:
             raise StateError(

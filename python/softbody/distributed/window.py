@@ -101,8 +101,12 @@ class Window:
         self.forces = forces
 
     # --- whole state ---------------------------------------------------------------------
-    def snapshot(self) -> Snapshot:
+    def snapshot(self) -> Snapshot | tuple:
+        """The window's state; an engine that can keep it where it is (on the card)
+        does so."""
         e = self.engine
+        if hasattr(e, "snapshot"):
+            return e.snapshot()
         previous = e.previous_positions()
         return Snapshot(
             previous=previous,
@@ -111,8 +115,11 @@ class Window:
             broken=e.broken_springs(),
         )
 
-    def restore(self, snap: Snapshot) -> None:
+    def restore(self, snap: Snapshot | tuple) -> None:
         e = self.engine
+        if not isinstance(snap, Snapshot):
+            e.restore(snap)
+            return
         if snap.previous is None:
             e.set_state(snap.positions, snap.velocities)
         else:
