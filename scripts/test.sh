@@ -23,7 +23,7 @@ python -m mypy --follow-imports=silent python/softbody/simulation.py python/soft
     python/softbody/backends/base.py python/softbody/backends/cpu.py python/softbody/stability.py \
     python/softbody/machine.py python/softbody/savefile.py python/softbody/config.py \
     python/softbody/errors.py python/softbody/grid.py python/softbody/contract.py \
-    python/softbody/ensemble.py python/softbody/ensemble_file.py \
+    python/softbody/ensemble.py python/softbody/ensemble_file.py python/softbody/distributed/ \
     python/softbody/bench/
 # Parameter studies (pandas, tqdm and Dask are checked as untyped: no stub packages).
 python -m mypy --follow-imports=silent --ignore-missing-imports python/softbody/study/

@@ -81,6 +81,23 @@ class CpuEngine:
     def set_rows_pair(self, r0: int, previous: np.ndarray, positions: np.ndarray) -> None:
         self._core.set_rows_pair(r0, previous, positions)
 
+    def snapshot(self) -> tuple:
+        """Host copies of the state: (previous positions or None, velocities when there
+        is no pair, positions, torn springs or None)."""
+        c = self._core
+        previous = c.previous_positions()
+        velocities = c.velocities() if previous is None else None
+        return previous, velocities, c.positions(), c.broken_springs()
+
+    def restore(self, snap: tuple) -> None:
+        previous, velocities, positions, broken = snap
+        if previous is None:
+            self._core.set_state(positions, velocities)
+        else:
+            self._core.set_positions_pair(previous, positions)
+        if broken is not None:
+            self._core.set_broken_springs(broken)
+
     def set_pinned(self, pinned: np.ndarray) -> None:
         self._core.set_pinned(pinned)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -84,6 +85,8 @@ class DistributedSimulation:
         band = self._bands[self._rank]
         positions = grid.rest_positions(cfg, band.window_first, band.window_stop)
         pinned = grid.pin_mask(cfg.rows, cfg.cols, cfg.pin, band.window_first, band.window_stop)
+        if backend != "cpu":
+            _use_card_of_rank(self._comm, MPI)
         self._window = Window(
             cfg,
             band,
@@ -180,11 +183,11 @@ class DistributedSimulation:
     @property
     def positions(self) -> np.ndarray:
         """The whole grid's positions on every rank (a gather; see ``gather``)."""
-        return self.gather("positions")
+        return self._whole("positions")
 
     @property
     def velocities(self) -> np.ndarray:
-        return self.gather("velocities")
+        return self._whole("velocities")
 
     @property
     def previous_positions(self) -> np.ndarray | None:
@@ -192,21 +195,27 @@ class DistributedSimulation:
 
     @property
     def pinned(self) -> np.ndarray:
-        return self.gather("pinned")
+        return self._whole("pinned")
 
     @property
     def forces(self) -> np.ndarray:
-        return self.gather("forces")
+        return self._whole("forces")
 
     @property
     def broken_springs(self) -> np.ndarray | None:
         return self.gather("broken_springs")
+
+    def _whole(self, name: str) -> np.ndarray:
+        whole = self.gather(name)
+        assert whole is not None, f"{name} is always there"
+        return whole
 
     def local(self, name: str) -> np.ndarray | None:
         """This rank's own rows of ``name`` (positions, velocities, previous_positions,
         pinned, forces, broken_springs): no communication."""
         w, owned = self._window, self.band.owned
         e = w.engine
+        full: np.ndarray | None
         if name == "positions":
             full = e.positions()
         elif name == "velocities":
@@ -398,18 +407,25 @@ class DistributedSimulation:
         on any number of ranks both read it."""
         if not isinstance(path, (str, os.PathLike)):
             raise ConfigError("path", path, "a file path (str or os.PathLike)")
-        arrays = {name: self.gather(name, root=0) for name in _SAVED}
+        a = {name: self.gather(name, root=0) for name in _SAVED}
         error = None
         if self._rank == 0:
             try:
+                assert a["positions"] is not None and a["velocities"] is not None
+                assert a["pinned"] is not None and a["forces"] is not None
                 savefile.write_saved(
                     path,
                     savefile.Saved(
                         config=self._config,
+                        positions=a["positions"],
+                        velocities=a["velocities"],
+                        pinned=a["pinned"],
+                        forces=a["forces"],
                         step_count=self._step_count,
                         gravity_enabled=self._gravity_enabled,
                         external_magnitude=self._external_magnitude,
-                        **arrays,
+                        previous_positions=a["previous_positions"],
+                        broken_springs=a["broken_springs"],
                     ),
                 )
             except OSError as exc:
@@ -441,7 +457,7 @@ class DistributedSimulation:
         error = comm.bcast(error, root=0)
         if error is not None:  # the same error on every rank
             raise (OSError if error[0] else StateError)(error[1])
-        cfg = comm.bcast(state.config if state else None, root=0)
+        cfg: Config = comm.bcast(state.config if state else None, root=0)
         sim = cls(cfg, backend, comm, threads, steps_per_exchange, bands)
         sim._restore(state)
         return sim
@@ -450,11 +466,12 @@ class DistributedSimulation:
         """Rank 0 holds ``state``; every rank takes its window of it."""
         comm, b = self._comm, self.band
         self._checkpoint = None
-        mine = None
+        mine: dict[str, Any] | None = None
         for rank, other in enumerate(self._bands):
             rows = slice(other.window_first, other.window_stop)
-            part = None
+            part: dict[str, Any] | None = None
             if self._rank == 0:
+                assert state is not None
                 part = {
                     name: None if getattr(state, name) is None else getattr(state, name)[rows]
                     for name in _SAVED
@@ -538,14 +555,31 @@ _SAVED = (
 )
 
 
+def _node_rank(comm, MPI) -> tuple[int, int]:
+    """(this rank's number on its node, ranks on the node)."""
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    try:
+        return node.Get_rank(), node.Get_size()
+    finally:
+        node.Free()
+
+
+def _use_card_of_rank(comm, MPI) -> None:
+    """One card per rank of a node, round robin (ranks share cards where there are fewer
+    cards than ranks); a missing CuPy is left to the backend's own clear error."""
+    try:
+        import cupy  # type: ignore[import-not-found]  # optional: the cuda extra
+    except ImportError:
+        return
+    count = cupy.cuda.runtime.getDeviceCount()
+    if count:
+        cupy.cuda.Device(_node_rank(comm, MPI)[0] % count).use()
+
+
 def _threads(comm, MPI) -> int:
     """This rank's share of the cores it may run on: all of them where mpirun bound it
     to some, else the node's cores over the ranks on the node."""
-    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
-    try:
-        on_node = node.Get_size()
-    finally:
-        node.Free()
+    on_node = _node_rank(comm, MPI)[1]
     allowed = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     total = os.cpu_count() or 1
     return max(1, min(allowed or 1, total // on_node))

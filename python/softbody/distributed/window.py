@@ -8,25 +8,12 @@ the whole grid would not have (docs/distributed.md)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .. import _core
 from ..backends import create_engine
 from ..config import Config
 from .bands import Band, reach, window_seed
-
-
-@dataclass
-class Snapshot:
-    """A window's state between two steps: positions and the step before (or, right
-    after a state was set, explicit velocities), and torn springs."""
-
-    previous: np.ndarray | None
-    velocities: np.ndarray | None
-    positions: np.ndarray
-    broken: np.ndarray | None
 
 
 class Window:
@@ -80,11 +67,13 @@ class Window:
 
     def broken_rows(self, first: int, stop: int) -> np.ndarray:
         bits = self.engine.broken_springs()
+        assert bits is not None, "called only where springs can tear"
         return np.ascontiguousarray(bits[self.local(first) : self.local(stop)])
 
     def set_broken_rows(self, updates: list[tuple[int, np.ndarray]]) -> None:
         """Writes torn-spring bits of some rows (one read and write of the window's)."""
         bits = self.engine.broken_springs()
+        assert bits is not None and self.possible is not None
         for first, rows in updates:
             bits[self.local(first) : self.local(first) + len(rows)] = rows
         self.engine.set_broken_springs(np.ascontiguousarray(bits & self.possible))
@@ -101,31 +90,12 @@ class Window:
         self.forces = forces
 
     # --- whole state ---------------------------------------------------------------------
-    def snapshot(self) -> Snapshot | tuple:
-        """The window's state; an engine that can keep it where it is (on the card)
-        does so."""
-        e = self.engine
-        if hasattr(e, "snapshot"):
-            return e.snapshot()
-        previous = e.previous_positions()
-        return Snapshot(
-            previous=previous,
-            velocities=e.velocities() if previous is None else None,
-            positions=e.positions(),
-            broken=e.broken_springs(),
-        )
+    def snapshot(self) -> object:
+        """The window's state, kept where its engine keeps it (on the card for CUDA)."""
+        return self.engine.snapshot()
 
-    def restore(self, snap: Snapshot | tuple) -> None:
-        e = self.engine
-        if not isinstance(snap, Snapshot):
-            e.restore(snap)
-            return
-        if snap.previous is None:
-            e.set_state(snap.positions, snap.velocities)
-        else:
-            e.set_positions_pair(snap.previous, snap.positions)
-        if snap.broken is not None:
-            e.set_broken_springs(snap.broken)
+    def restore(self, snap: object) -> None:
+        self.engine.restore(snap)
 
     def step(self, n: int, first_step: int, gravity: bool, external: float) -> int:
         return self.engine.step(n, first_step, gravity, external)

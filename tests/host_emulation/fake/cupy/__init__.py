@@ -149,6 +149,9 @@ class Device(_Context):
     def __init__(self, i=0):
         self.id = i
 
+    def use(self):  # one emulated card: nothing to switch
+        pass
+
 
 _streams: list = []  # the streams entered, innermost last
 
