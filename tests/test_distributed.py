@@ -202,3 +202,56 @@ def test_bad_arguments_name_the_field():
     with pytest.raises(softbody.ConfigError, match="fx/fy"):
         for _ in range(3):
             dist.apply_force(5, 1, 0.6 * MAX_FORCE, 0.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_call_sequences_stay_bit_identical(seed, tmp_path_factory):
+    """Random calls (the same on every rank), checked after each: any call sequence."""
+    rng = np.random.default_rng(seed)
+    rows, cols = int(rng.integers(8, 40)), int(rng.integers(3, 20))
+    extra = [dict(), dict(tear_strain=0.05, external_magnitude=0.3), dict(bend_coeff=1.0)][seed]
+    cfg = softbody.Config(rows=rows, cols=cols, pin=("corners", "top", "none")[seed], **extra)
+    size = COMM.Get_size()
+    if rows < 2 * size:
+        rows = 2 * size
+        cfg = cfg.replace(rows=rows)
+    dist = dist_sim(cfg, steps_per_exchange=int(rng.integers(1, 4)))
+    ref = ref_sim(cfg)
+    root = COMM.bcast(str(tmp_path_factory.mktemp("fuzz")) if COMM.Get_rank() == 0 else None)
+    cuts = [b.first for b in dist.bands]
+    for i in range(40):
+        what = int(rng.integers(0, 8))
+        near_cut = rng.random() < 0.5
+        row = (
+            int(rng.choice(cuts)) - int(rng.integers(0, 2))
+            if near_cut
+            else int(rng.integers(0, rows))
+        )
+        row, col = min(max(row, 0), rows - 1), int(rng.integers(0, cols))
+        calls: list[tuple[str, tuple]] = []  # (method or attribute, arguments)
+        if what <= 2:
+            calls = [("step", (int(rng.integers(1, 30)),))]
+        elif what == 3:
+            calls = [
+                ("apply_force", (row, col, float(rng.normal(0, 0.2)), float(rng.normal(0, 0.2))))
+            ]
+        elif what == 4:
+            calls = [("pin", (row, col, bool(rng.random() < 0.7)))]
+        elif what == 5:
+            calls = [("clear_forces", () if rng.random() < 0.3 else (row, col))]
+        elif what == 6:
+            calls = [
+                ("=gravity_enabled", (bool(rng.random() < 0.5),)),
+                ("=external_magnitude", (float(rng.choice([0.0, 0.02, 0.1])),)),
+            ]
+        else:
+            path = f"{root}/state-{i}.npz"
+            dist.save(path)
+            dist = DistributedSimulation.load(path, backend=BACKEND, comm=COMM, threads=THREADS)
+        for name, args in calls:
+            for sim in (dist, ref):
+                if name.startswith("="):
+                    setattr(sim, name[1:], *args)
+                else:
+                    getattr(sim, name)(*args)
+        agree_same(dist, ref, f"after call {i} (kind {what})")
