@@ -195,15 +195,15 @@ def test_e_shows_and_hides_the_panels(make_bench, qtbot):
     assert not bench.panels_shown
 
 
-def test_view_shows_the_panels_unless_told_and_record_has_none():
+def test_view_shows_the_panels_unless_told_and_record_only_when_told():
     from softbody import cli
 
     parser = cli.build_parser()
     assert parser.parse_args(["view"]).panels is True
     assert parser.parse_args(["view", "--no-panels"]).panels is False
-    with pytest.raises(SystemExit):
-        parser.parse_args(["record", "--out", "x.mp4", "--panels"])
-    assert not hasattr(parser.parse_args(["record", "--out", "x.mp4"]), "panels")
+    assert parser.parse_args(["record", "--out", "x.mp4", "--panels"]).panels is True
+    assert parser.parse_args(["record", "--out", "x.mp4"]).panels is False
+    assert not hasattr(parser.parse_args(["trace", "--out", "x.npz"]), "panels")
 
 
 def test_the_history_scrolls_over_its_span_and_refuses_a_bad_one():

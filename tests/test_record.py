@@ -50,6 +50,30 @@ def test_video_writer_round_trip(tmp_path, suffix):
     assert abs(int(video[3, 24, 32, 0]) - 90) <= 6
 
 
+def test_a_gif_stores_only_what_changed(tmp_path):
+    """After the first frame, a GIF frame holds the rectangle that changed: a frame like
+    the one before adds a few bytes, a small change little more (a GIF of full frames,
+    each with its own palette, added the whole noisy frame each time)."""
+    rng = np.random.default_rng(7)
+    frame = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)  # compresses badly
+    changed = frame.copy()
+    changed[100:110, 200:210] = 255 - changed[100:110, 200:210]
+    frames = [frame, frame, frame, changed]
+    sizes = []
+    for n in range(1, 5):
+        path = tmp_path / f"noise{n}.gif"
+        with VideoWriter(path, fps=20) as writer:
+            for f in frames[:n]:
+                writer.add(f)
+        sizes.append(path.stat().st_size)
+    assert sizes[2] - sizes[1] < 64 and sizes[1] - sizes[0] < 64, sizes  # unchanged
+    assert sizes[3] - sizes[2] < 400, sizes  # a 10 x 10 square
+    video = iio.imread(path, index=None)[..., :3]
+    assert video.shape == (4, 240, 320, 3)
+    assert np.array_equal(video[1], video[0]) and not np.array_equal(video[3], video[0])
+    assert np.abs(video[3].astype(int) - frame).mean() < 40  # the palette's nearest colours
+
+
 @pytest.fixture(scope="module")
 def gl_env():
     if "cpu" not in softbody.available_backends():
@@ -102,6 +126,45 @@ def test_a_gif_plays_at_the_rate_its_summary_says(gl_env, tmp_path):
             delays.append(gif.info["duration"])
     assert set(delays) == {30} and len(delays) == result.frames
     assert result.steps == round(result.frames / result.fps * 100)  # still real time
+
+
+@pytest.mark.viewer
+def test_a_gif_of_the_demo_is_small_and_smaller_by_default(gl_env, tmp_path):
+    """A GIF keeps about 0.025 bytes a pixel a frame of the demo (one fixed palette, only
+    the changed pixels; per-frame palettes and whole frames took 0.09-0.10), and where no
+    size or rate is asked for it gets 640x480 at 20 fps, an MP4 960x720 at 30."""
+    from softbody.viewer.app import record
+
+    out = tmp_path / "demo.gif"
+    result = record(Config(rows=24, cols=24), out, seconds=3.0, fps=20, size=(320, 240))
+    per_pixel_frame = out.stat().st_size / (result.frames * 320 * 240)
+    assert per_pixel_frame < 0.05, per_pixel_frame
+    plain = record(Config(rows=6, cols=6), tmp_path / "plain.gif", seconds=0.2)
+    assert (plain.size, plain.fps, plain.frames) == ((640, 480), 20.0, 4)
+    assert iio.imread(plain.path, index=None).shape[:3] == (4, 480, 640)
+    mp4 = record(Config(rows=6, cols=6), tmp_path / "plain.mp4", seconds=0.2)
+    assert (mp4.size, mp4.fps) == ((960, 720), 30.0)
+
+
+@pytest.mark.viewer
+def test_record_draws_the_lab_bench_plots_beside_the_cloth_only_when_asked(gl_env, tmp_path):
+    pytest.importorskip("pyqtgraph")
+    from softbody.viewer.cli import main
+    from softbody.viewer.options import PANEL_WIDTH
+
+    args = "record --seconds 1 --fps 10 --size 320x240 --rows 8 --cols 8 --out".split()
+    assert main([*args, str(tmp_path / "plain.mp4")]) == 0
+    assert main([*args, str(tmp_path / "plots.mp4"), "--panels"]) == 0
+    plain = iio.imread(tmp_path / "plain.mp4", index=None)
+    plots = iio.imread(tmp_path / "plots.mp4", index=None)
+    assert plain.shape == (10, 240, 320, 3)  # the default: the cloth alone
+    assert plots.shape == (10, 240, 320 + PANEL_WIDTH, 3)
+    cloth, panel = plots[-1, :, :320].astype(int), plots[-1, :, 320:].astype(int)
+    assert np.abs(cloth - plain[-1]).mean() < 3  # the same cloth frame (H.264 noise)
+    # the panel has the plots: the strain curve's red, the titles' grey, axes
+    red = (panel[..., 0] > 180) & (panel[..., 1] < 140) & (panel[..., 2] < 130)
+    assert red.sum() > 50, red.sum()
+    assert (panel.max(axis=-1) > 120).mean() > 0.01
 
 
 @pytest.mark.viewer

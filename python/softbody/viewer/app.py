@@ -12,7 +12,7 @@ from . import environment
 from .controller import Controller, VideoClock
 from .environment import ViewerUnavailableError
 from .framerate import FrameSpan
-from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions, with_fields
+from .options import WINDOW_SIZE, ViewOptions, with_fields
 from .pacing import video_steps
 from .recorder import RecordingError, check_video_path, gif_fps
 from .scenes import DEFAULT_SCENARIO, Scenario
@@ -123,7 +123,7 @@ def view(
         all_springs=options.all_springs,
         script=Scenario(options.scenario, ctl, 0, live=True) if options.scenario else None,
     )
-    shown = _lab_bench(win, options.panels, output_dir)
+    shown = _lab_bench(win, options.panels is not False, output_dir)  # default: shown
     if shown is win:
         win.resize(*size)
     else:
@@ -215,7 +215,7 @@ def record(
     """
     options = with_fields(options, fields)
     path = check_video_path(out)
-    fps, note = _video_fps(path, options.fps)
+    fps, note = _video_fps(path, options.video_fps(gif=_is_gif(path)))
     frames = options.frame_count(fps)
     ctl = _controller(cfg, options)
     ctl.clock = clock = VideoClock(fps)  # captions last MESSAGE_SECONDS of the video
@@ -251,7 +251,7 @@ def record_replay(
     if fps != traces[0].fps:
         raise RecordingError(
             f"the trace has {traces[0].fps:g} frames/s, which a GIF cannot play{note}: "
-            "film it as .mp4, or trace it again with --fps 25"
+            "film it as .mp4, or trace it again with --fps 20"
         )
     environment.application()
     if len(traces) == 1:
@@ -268,8 +268,12 @@ def record_replay(
     )
 
 
+def _is_gif(path: Path) -> bool:
+    return path.suffix.lower() == ".gif"
+
+
 def _video_fps(path: Path, fps: float) -> tuple[float, str]:
-    if path.suffix.lower() != ".gif" or gif_fps(fps) == fps:
+    if not _is_gif(path) or gif_fps(fps) == fps:
         return fps, ""
     return gif_fps(fps), f" (a GIF plays 100/n fps: {fps:g} became {gif_fps(fps):.4g})"
 
@@ -282,7 +286,7 @@ def _render(
 
     environment.check_opengl()
     sources = sources if isinstance(sources, list) else [sources]
-    size = options.size or VIDEO_SIZE
+    size = options.video_size(gif=_is_gif(path))
     canvas = OffscreenCanvas(
         sources,
         size,
@@ -292,22 +296,28 @@ def _render(
     )
     for stage in canvas.stages:
         stage.title = title
+    plots = _video_panels(sources, size, options.panels)
+    frame_size = (size[0] + (plots.width if plots else 0), size[1])
     t0 = time.perf_counter()
     try:
-        with VideoWriter(path, fps, size) as writer:
+        with VideoWriter(path, fps, frame_size) as writer:
+            frame = None
             for i in range(frames):
                 step_frame(i)
-                writer.add(canvas.render())
+                frame = plots.beside(canvas.render(), frame) if plots else canvas.render()
+                writer.add(frame)
     except BaseException:
         path.unlink(missing_ok=True)  # no half video, no frozen "diverged" frames
         raise
     finally:
         canvas.close()
+        if plots:
+            plots.close()
     sim = sources[0].sim
     return RecordResult(
         path=path,
         frames=writer.frames,
-        size=size,
+        size=frame_size,
         fps=fps,
         steps=sim.step_count,
         sim_seconds=sim.time,
@@ -315,6 +325,24 @@ def _render(
         engine=" vs ".join(s.engine.label for s in sources),
         note=note,
     )
+
+
+def _video_panels(sources: list, size: tuple[int, int], panels: bool | None):
+    """The lab bench's plots for a video (None: none, the default); of one cloth only."""
+    if not panels:
+        return None
+    if len(sources) > 1:
+        raise RecordingError(
+            f"panels=True with {len(sources)} traces: the plots show one cloth, so film "
+            "one trace (or leave --panels out)"
+        )
+    try:
+        from .video_panels import VideoPanels
+    except ImportError as exc:
+        raise ViewerUnavailableError(
+            f"the plots need pyqtgraph ({exc}): pip install 'softbody[viewer]'"
+        ) from exc
+    return VideoPanels(sources[0], size[1])
 
 
 class FrameRenderer:

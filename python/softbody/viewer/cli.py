@@ -16,7 +16,15 @@ from pathlib import Path
 
 from .. import PIN_MODES, Config, ConfigError, SoftbodyError, machine, stability
 from .controller import GRAB_STIFFNESS_PER_SPRING, WIND_PER_WEIGHT
-from .options import VIDEO_SIZE, WINDOW_SIZE, ViewOptions
+from .options import (
+    GIF_FPS,
+    GIF_SIZE,
+    PANEL_WIDTH,
+    VIDEO_FPS,
+    VIDEO_SIZE,
+    WINDOW_SIZE,
+    ViewOptions,
+)
 from .parameters import describe
 from .recorder import RecordingError, check_video_path, parse_size
 from .scenes import SCENARIOS, SCENES, default_scenario, scene_config
@@ -87,7 +95,15 @@ def register(subparsers) -> None:
         "--size",
         default=None,
         metavar="WxH",
-        help=f"frame size in pixels, even numbers (default {DEFAULT_VIDEO_SIZE})",
+        help=f"the cloth's frame size in pixels, even numbers (default {DEFAULT_VIDEO_SIZE}; "
+        f"a GIF: {GIF_SIZE[0]}x{GIF_SIZE[1]}, to keep it small; --panels adds their width)",
+    )
+    record.add_argument(
+        "--panels",
+        action="store_true",
+        help=f"the lab bench's plots beside the cloth ({PANEL_WIDTH} pixels more width): "
+        "energies, largest strain and sag over simulated time, the strain histogram "
+        "(default: the cloth alone)",
     )
     record.add_argument(
         "--replay",
@@ -132,12 +148,16 @@ def _add_scene_options(parser: argparse.ArgumentParser, *, video: bool) -> None:
         default=ViewOptions.seconds,
         help=f"length of the {what} in seconds of playback (default {ViewOptions.seconds:g})",
     )
-    gif = "; a GIF plays 100/n" if video else "; the video filmed from it plays at this rate"
+    gif = (
+        f"; a GIF: {GIF_FPS:g}, and it plays 100/n fps"
+        if video
+        else "; the video filmed from it plays at this rate"
+    )
     parser.add_argument(
         "--fps",
         type=float,
-        default=ViewOptions.fps,
-        help=f"{what} frames per second (default {ViewOptions.fps:g}{gif})",
+        default=None,
+        help=f"{what} frames per second (default {VIDEO_FPS:g}{gif})",
     )
     parser.add_argument(
         "--time-scale",

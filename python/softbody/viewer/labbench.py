@@ -14,12 +14,13 @@ from pathlib import Path
 from PySide6 import QtCore, QtWidgets
 
 from .history import History
+from .options import PANEL_WIDTH
 from .panels import ParameterPanel, PlotsPanel, spring_strains
 from .window import ViewerWindow
 
 PANEL_REFRESH_S = 0.25  # the plots sample and redraw this often (wall clock): pyqtgraph
 # redrawing four plots and their axes costs about 15 ms on a software rasteriser
-DOCK_WIDTH = 380  # pixels the panels add beside the cloth
+DOCK_WIDTH = PANEL_WIDTH  # pixels the panels add beside the cloth
 
 
 class LabBench(QtWidgets.QMainWindow):

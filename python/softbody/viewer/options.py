@@ -19,6 +19,12 @@ from ..simulation import MAX_THREADS
 
 WINDOW_SIZE = (1024, 800)  # pixels, where no size is given
 VIDEO_SIZE = (960, 720)
+PANEL_WIDTH = 380  # pixels the lab bench's panels add beside the cloth (even: H.264)
+VIDEO_FPS = 30.0  # an MP4's or a trace's frames per second, where none is given
+# A GIF stores every pixel it changes at 8 bits, so it is made smaller and slower by
+# default (20 fps: a GIF's delays are whole hundredths of a second)
+GIF_SIZE = (640, 480)
+GIF_FPS = 20.0
 
 
 @dataclass(frozen=True)
@@ -34,11 +40,13 @@ class ViewOptions:
     all_springs: bool = False  # every spring drawn, however dense
     size: tuple[int, int] | None = None  # pixels (None: WINDOW_SIZE live, VIDEO_SIZE recorded)
     seconds: float = 15.0  # of video or trace
-    fps: float = 30.0  # video or trace frames per second
+    fps: float | None = None  # video or trace frames per second (None: VIDEO_FPS, a GIF GIF_FPS)
     time_scale: float = 1.0  # the video plays at this times real time
     scenario: str | None = None  # the script (None: none live, the demo recorded)
-    panels: bool = True  # live: the lab bench's panels shown at the start (E toggles them;
-    # a recording and a trace have none)
+    # the lab bench's panels (None: the command's default): live, shown at the start (E
+    # toggles them; default shown); in a recording, its plots beside the cloth (default
+    # none); a trace has none
+    panels: bool | None = None
 
     def __post_init__(self) -> None:
         if self.threads is not None:
@@ -52,14 +60,25 @@ class ViewOptions:
                 allowed = f"None (the default) or a finite number >= 0 ({unit})"
                 check_real(name, value, 0.0, math.inf, allowed)
         check_strain_scale(self.strain_scale)
-        if not isinstance(self.panels, bool):
-            raise ConfigError("panels", self.panels, "True or False")
+        if self.panels is not None and not isinstance(self.panels, bool):
+            raise ConfigError("panels", self.panels, "None (the default), True or False")
         for name in ("seconds", "fps", "time_scale"):
-            _check_positive(name, getattr(self, name), "a finite number > 0")
+            if name != "fps" or self.fps is not None:
+                _check_positive(name, getattr(self, name), "a finite number > 0")
+
+    def video_fps(self, gif: bool = False) -> float:
+        """The frame rate asked for, else the default of an MP4 or trace (or a GIF)."""
+        if self.fps is not None:
+            return float(self.fps)
+        return GIF_FPS if gif else VIDEO_FPS
+
+    def video_size(self, gif: bool = False) -> tuple[int, int]:
+        """The frame size asked for, else the default of an MP4 (or a GIF)."""
+        return self.size or (GIF_SIZE if gif else VIDEO_SIZE)
 
     def frame_count(self, fps: float | None = None) -> int:
         """round(seconds * fps) frames, at least one (``fps``: the rate a GIF plays)."""
-        fps = self.fps if fps is None else fps
+        fps = self.video_fps() if fps is None else fps
         frames = round(self.seconds * fps)
         if frames < 1:
             raise ConfigError("seconds*fps", self.seconds * fps, "at least one frame")

@@ -31,7 +31,9 @@ class PlotsPanel(QtWidgets.QWidget):
     """Energies, largest strain and sag against simulated time (scrolling over the
     History's span), the strain histogram, and pause / CSV / PNG buttons."""
 
-    def __init__(self, history: History, output_dir: str | Path = ".") -> None:
+    def __init__(
+        self, history: History, output_dir: str | Path = ".", *, buttons: bool = True
+    ) -> None:
         super().__init__()
         self.history = history
         self.output_dir = Path(output_dir)
@@ -63,12 +65,13 @@ class PlotsPanel(QtWidgets.QWidget):
         csv_button.clicked.connect(self.save_csv)
         png_button = QtWidgets.QPushButton("save PNG")
         png_button.clicked.connect(self.save_png)
-        buttons = QtWidgets.QHBoxLayout()
+        row = QtWidgets.QHBoxLayout()
         for b in (self.pause_button, csv_button, png_button):
-            buttons.addWidget(b)
+            row.addWidget(b)
         layout = QtWidgets.QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addLayout(buttons)
+        if buttons:  # a video's plots (video_panels.py) have none
+            layout.addLayout(row)
         layout.addWidget(self.graphs)
 
     def _pause(self, on: bool) -> None:

@@ -1,4 +1,5 @@
-"""Frames to video files: MP4 (H.264 through imageio-ffmpeg) or GIF, chosen by extension."""
+"""Frames to video files: MP4 (H.264 through imageio-ffmpeg) or GIF (gif.py), chosen by
+extension."""
 
 from __future__ import annotations
 
@@ -57,8 +58,6 @@ class VideoWriter:
     """
 
     def __init__(self, path: str | os.PathLike, fps: float, size: tuple[int, int] | None = None):
-        import imageio.v2 as imageio
-
         self.path = check_video_path(path)
         if not (0 < float(fps) <= 240):
             raise RecordingError(f"fps={fps!r}: expected a frame rate in (0, 240]")
@@ -73,10 +72,13 @@ class VideoWriter:
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if gif:
-            # whole milliseconds: Pillow truncates 29.999 ms to 2/100 s
-            delay_ms = 10 * round(100.0 / self.fps)
-            self._writer = imageio.get_writer(self.path, mode="I", duration=delay_ms, loop=0)
+            from .gif import GifWriter  # Pillow, only when a GIF is written
+
+            # whole milliseconds: a GIF stores hundredths, 29.999 ms would become 2/100 s
+            self._writer = GifWriter(self.path, delay_ms=10 * round(100.0 / self.fps))
         else:
+            import imageio.v2 as imageio
+
             self._writer = imageio.get_writer(
                 self.path,
                 format="FFMPEG",

@@ -83,7 +83,7 @@ def capture(
     ``options`` (or ViewOptions fields as keywords); those of the drawing (size,
     strain_scale, all_springs) play no part."""
     options = with_fields(options, fields)
-    backend, threads, fps = options.backend, options.threads, options.fps
+    backend, threads, fps = options.backend, options.threads, options.video_fps()
     scenario = options.scenario or DEFAULT_SCENARIO
     path = Path(out)
     if path.suffix != ".npz":
