@@ -74,6 +74,38 @@ def test_a_gif_stores_only_what_changed(tmp_path):
     assert np.abs(video[3].astype(int) - frame).mean() < 40  # the palette's nearest colours
 
 
+def test_the_live_recorder_queues_frames_and_keeps_the_time_of_those_it_drops(
+    tmp_path, monkeypatch
+):
+    """V's recorder (live_recorder.py) encodes on its own thread: with the encoder stuck
+    the caller is not held up, frames past the queue are not queued but their time is
+    kept (the next frame queued repeats), and closing encodes every frame handed over."""
+    import threading
+
+    from softbody.viewer.live_recorder import QUEUE_FRAMES, LiveRecorder
+
+    release, threads = threading.Event(), set()
+    add = VideoWriter.add
+
+    def stuck_add(self, frame):
+        threads.add(threading.current_thread())
+        release.wait(timeout=10)
+        add(self, frame)
+
+    monkeypatch.setattr(VideoWriter, "add", stuck_add)
+    rec = LiveRecorder(tmp_path / "live.mp4", fps=10)
+    frames = [np.full((48, 64, 3), 10 * i, np.uint8) for i in range(20)]
+    queued = [rec.add(f, repeats=1 + i % 2) for i, f in enumerate(frames)]  # not held up
+    assert rec.frames == sum(1 + i % 2 for i in range(20)) == 30
+    assert sum(queued) <= QUEUE_FRAMES + 1 and rec.dropped == 20 - sum(queued) > 0
+    with pytest.raises(RecordingError, match="64x48"):
+        rec.add(np.zeros((50, 64, 3), np.uint8))
+    release.set()
+    rec.close()
+    assert threads and threading.main_thread() not in threads
+    assert iio.imread(tmp_path / "live.mp4", index=None).shape == (30, 48, 64, 3)
+
+
 @pytest.fixture(scope="module")
 def gl_env():
     if "cpu" not in softbody.available_backends():

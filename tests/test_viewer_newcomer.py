@@ -332,6 +332,48 @@ def test_recording_reads_back_only_the_frames_the_video_keeps(make_window, qtbot
     assert drawn > len(reads) or drawn <= frames + 2  # at most one read per video frame
 
 
+@pytest.mark.viewer
+def test_v_encodes_off_the_gui_thread_so_a_slow_encoder_does_not_stop_the_window(
+    make_window, qtbot, tmp_path, monkeypatch
+):
+    """V made every recorded frame wait for H.264 on the GUI thread (6 FPS, 0.78x real
+    time): an encoder taking half a second a frame then all but stopped the window."""
+    import threading
+    import time
+
+    import imageio.v3 as iio
+    from PySide6.QtCore import Qt
+    from softbody.viewer.recorder import VideoWriter
+
+    release, threads = threading.Event(), []
+    add = VideoWriter.add
+    slow_until = []  # 6 s after the first frame: longer than the wait below, not forever
+
+    def slow_add(self, frame):
+        threads.append(threading.current_thread())
+        slow_until[:] = slow_until or [time.monotonic() + 6.0]
+        if time.monotonic() < slow_until[0]:
+            release.wait(timeout=0.5)  # half a second a frame until the test is done
+        add(self, frame)
+
+    monkeypatch.setattr(VideoWriter, "add", slow_add)
+    win = make_window(Config(rows=8, cols=8), size=(320, 240), substeps=1)
+    win.start()
+    try:
+        qtbot.keyClick(win, Qt.Key.Key_V)
+        qtbot.waitUntil(lambda: len(threads) >= 1, timeout=5000)  # the encoder has a frame
+        drawn = win.frames_drawn
+        qtbot.waitUntil(lambda: win.frames_drawn >= drawn + 20, timeout=4000)  # drawing on
+        recorder = win.recorder
+    finally:
+        release.set()
+    qtbot.keyClick(win, Qt.Key.Key_V)  # stops: the frames queued are encoded first
+    win.stop()
+    assert win.recorder is None and threading.main_thread() not in threads
+    video = iio.imread(win.last_saved, index=None)
+    assert video.shape[0] == recorder.frames >= 2
+
+
 # --- the buckled cells are the specification's model: the readout says so --------------
 @needs_cpu
 @pytest.mark.parametrize("shear", [0.0, 2.0])

@@ -57,7 +57,14 @@ class VideoWriter:
     recordings do not collect in memory.
     """
 
-    def __init__(self, path: str | os.PathLike, fps: float, size: tuple[int, int] | None = None):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        fps: float,
+        size: tuple[int, int] | None = None,
+        *,
+        mp4_options: list[str] | None = None,
+    ):
         self.path = check_video_path(path)
         if not (0 < float(fps) <= 240):
             raise RecordingError(f"fps={fps!r}: expected a frame rate in (0, 240]")
@@ -86,7 +93,7 @@ class VideoWriter:
                 fps=self.fps,
                 codec="libx264",
                 quality=None,
-                output_params=MP4_OPTIONS,
+                output_params=MP4_OPTIONS if mp4_options is None else mp4_options,
                 pixelformat="yuv420p",
                 macro_block_size=1,
                 ffmpeg_log_level="error",

@@ -20,7 +20,8 @@ from PySide6 import QtCore, QtGui, QtOpenGL
 from .camera import ZOOM_PER_WHEEL_STEP
 from .controller import Controller
 from .framerate import FrameMeter
-from .recorder import RecordingError, VideoWriter
+from .live_recorder import LiveRecorder
+from .recorder import RecordingError
 from .stage import Stage
 
 Qt = QtCore.Qt
@@ -57,7 +58,7 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         self.max_fps = max_fps
         self.setTitle("softbody")
         self.meter = FrameMeter()
-        self.recorder: VideoWriter | None = None
+        self.recorder: LiveRecorder | None = None
         self.last_saved: Path | None = None
         self._running = False
         self._loop_frame = False  # the frame in flight is the loop's (not a repaint)
@@ -189,15 +190,15 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         )
 
     def _record_frame(self) -> None:
-        """Append the frame as often as the video's clock has ticked since the recording
-        began (none at 120 FPS for most frames, two at 20 FPS for some), so the video
-        plays in the wall clock's time, as the window showed it."""
+        """Hand the frame to the recorder's thread, to appear as often as the video's
+        clock has ticked since the recording began (none at 120 FPS for most frames, two
+        at 20 FPS for some), so the video plays in the wall clock's time, as the window
+        showed it. The encoding happens there, not here (live_recorder.py)."""
         rec = self.recorder
         due = int((time.perf_counter() - self._record_start) * rec.fps) + 1 - rec.frames
         try:
-            for _ in range(max(0, due)):
-                rec.add(self._capture)
-        except RecordingError as exc:  # the window was resized: the video keeps its size
+            rec.add(self._capture, max(0, due))
+        except RecordingError as exc:  # resized (the video keeps its size), or it failed
             self.toggle_recording()
             self.controller.notify(f"recording stopped: {exc}")
 
@@ -324,13 +325,17 @@ class ViewerWindow(QtOpenGL.QOpenGLWindow):
         if self.recorder is not None:
             rec, self.recorder = self.recorder, None
             self._want_capture = False
-            rec.close()
+            try:
+                rec.close()  # waits for the frames still queued
+            except RecordingError as exc:
+                self.controller.notify(f"recording stopped: {exc}")
+                return
             self.last_saved = rec.path
             self.controller.notify(f"saved {rec.path} ({rec.frames} frames at {rec.fps:g} fps)")
             return
         if path is None:
             path = self.output_dir / f"softbody-{time.strftime('%Y%m%d-%H%M%S')}.mp4"
-        self.recorder = VideoWriter(path, self.record_fps)
+        self.recorder = LiveRecorder(path, self.record_fps)
         self._record_start = time.perf_counter()
         self._want_capture = True
         self._capture = None
