@@ -66,9 +66,13 @@ def main(sides: list[int]) -> None:
                 values = [r[key] for r in runs]
                 cells.append(", ".join(f"{v:.2f}" for v in values))
                 cells.append(f"{statistics.median(values):.2f}")
-            rows.append(f"| {side}² | {'shown' if panels else 'none'} | " + " | ".join(cells) + " |")
-    print("| grid | panels | imports, runs (s) | median | view() to shown | median "
-          "| shown to first frame | median |")
+            rows.append(
+                f"| {side}² | {'shown' if panels else 'none'} | " + " | ".join(cells) + " |"
+            )
+    print(
+        "| grid | panels | imports, runs (s) | median | view() to shown | median "
+        "| shown to first frame | median |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     print("\n".join(rows))
 
