@@ -24,6 +24,7 @@ OPTIONAL = (
     "matplotlib",
     "cupy",
     "imageio",
+    "PIL",
     "pandas",
     "pyarrow",
     "distributed",
