@@ -199,6 +199,16 @@ def test_record_draws_the_lab_bench_plots_beside_the_cloth_only_when_asked(gl_en
     assert (panel.max(axis=-1) > 120).mean() > 0.01
 
 
+def test_the_plots_show_one_cloth_so_a_race_with_panels_is_refused(tmp_path, capsys):
+    from softbody.viewer.cli import main
+
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"  # refused before they are read
+    code = main(f"record --replay {a} --replay {b} --panels --out {tmp_path / 'r.mp4'}".split())
+    assert code == 2
+    assert "panels=True with 2 traces" in capsys.readouterr().err
+    assert not (tmp_path / "r.mp4").exists()
+
+
 @pytest.mark.viewer
 def test_an_mp4_of_the_demo_has_a_sensible_bit_rate(gl_env, tmp_path):
     from softbody.viewer.app import record

@@ -246,6 +246,11 @@ def record_replay(
     options = with_fields(options, fields)
     path = check_video_path(out)
     paths = trace_paths if isinstance(trace_paths, list) else [trace_paths]
+    if options.panels and len(paths) > 1:
+        raise RecordingError(
+            f"panels=True with {len(paths)} traces: the plots show one cloth, so film "
+            "one trace with them (or leave --panels out)"
+        )
     traces = [Trace(p) for p in paths]
     fps, note = _video_fps(path, traces[0].fps)
     if fps != traces[0].fps:
@@ -331,11 +336,6 @@ def _video_panels(sources: list, size: tuple[int, int], panels: bool | None):
     """The lab bench's plots for a video (None: none, the default); of one cloth only."""
     if not panels:
         return None
-    if len(sources) > 1:
-        raise RecordingError(
-            f"panels=True with {len(sources)} traces: the plots show one cloth, so film "
-            "one trace (or leave --panels out)"
-        )
     try:
         from .video_panels import VideoPanels
     except ImportError as exc:
