@@ -17,6 +17,9 @@
 #             1-4 CUDA ranks sharing the card (scripts/mpi_parity.py), then strong scaling
 #             at MPI_SIZE^2 (default 16384) over 1-16 ranks (1 thread each, and ranks x
 #             threads = 16) and weak scaling (MPI_ROWS_PER_RANK rows each), results/mpi/
+#     widget  the notebook widget's Python side on cuda and cuda-fast
+#             (tests/test_notebook_widget_engines.py), with anywidget and its
+#             dependencies from the wheels in .whl-notebook/ (carry it too)
 #     peers   scripts/peer_taichi.py on CUDA and on this host's CPU cores, from the Taichi
 #             and dill wheels in .whl/ (carry it too; PEERS_CUDA_SIZES, PEERS_CPU_SIZES)
 #     trace   softbody trace of the video scenes (TRACE_COMMANDS, one per line; default:
@@ -148,6 +151,16 @@ if stage mpi; then
       mpi -n $p --bind-to none -- scripts/mpi_scaling.py --backend cuda --rows 8192 --cols 8192 --steps 256 --series cuda-shared --out "$M/scaling.jsonl"
     done
   } 2>&1 | tee -a "$LOG/mpi.log"
+fi
+if stage widget; then
+  if ls .whl-notebook/anywidget-*.whl >/dev/null 2>&1; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --target "$SITE" .whl-notebook/*.whl
+    timeout "${WIDGET_TIMEOUT:-200}" python3 -m pytest -q -rsfE -p no:cacheprovider tests/test_notebook_widget_engines.py \
+      2>&1 | tee "$LOG/widget.log"
+    [ "${PIPESTATUS[0]}" = 0 ] || rc=1
+  else
+    echo "widget: no anywidget wheel in .whl-notebook/" | tee "$LOG/widget.log"
+  fi
 fi
 if stage peers; then
   if ls .whl/taichi-*.whl >/dev/null 2>&1; then
