@@ -95,3 +95,17 @@ def test_ctrl_c_to_mpirun_ends_every_rank_and_the_last_save_loads(tmp_path):
     assert job.returncode != 0, err[-3000:]
     assert "was ended by SIGTERM" in err, err[-3000:]
     assert_last_save_loads(path)
+
+
+def test_ctrl_c_in_one_process_stops_between_chunks_with_the_state_it_counts():
+    run = subprocess.run(
+        [sys.executable, str(HERE / "mpi" / "interrupted.py")],
+        env={**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    words = run.stdout.split()
+    assert words[:2] == ["interrupted", "at"] and int(words[2]) > 0, run.stdout
+    assert words[3] == "same", run.stdout

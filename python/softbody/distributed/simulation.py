@@ -20,7 +20,7 @@ from ..backends import check_backend
 from ..config import PIN_MODES, Config, check_flag, check_int, check_real
 from ..contract import MAX_FORCE
 from ..errors import BackendUnavailableError, ConfigError, SimulationDiverged, StateError
-from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS
+from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS, _DeferredSigint
 from . import bands as cutting
 from .ending import say_how_it_ended
 from .exchange import Halo
@@ -386,7 +386,12 @@ class DistributedSimulation:
 
     def _chunk(self, m: int, gravity: bool, external: float, undo=None) -> bool:
         """m steps on every window, then the halo exchange; False (nothing committed
-        where ``undo`` is given, else this rank's steps kept) when any window stopped."""
+        where ``undo`` is given, else this rank's steps kept) when any window stopped.
+        A Ctrl-C waits for the chunk's end, when the step count matches the state."""
+        with _DeferredSigint():
+            return self._chunk_now(m, gravity, external, undo)
+
+    def _chunk_now(self, m: int, gravity: bool, external: float, undo) -> bool:
         start = time.perf_counter()
         done = self._window.step(m, self._step_count, gravity, external)
         middle = time.perf_counter()
