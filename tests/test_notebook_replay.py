@@ -87,20 +87,20 @@ def _wait(driver, script: str, timeout: float = 20.0):
 
 
 @pytest.mark.browser
-@pytest.mark.parametrize("renderer", ["webgl", "2d"])
+@pytest.mark.parametrize("renderer", ["webgl2", "webgl", "2d", "auto"])
 def test_replay_draws_the_cloth_and_the_slider_moves_it(trace, tmp_path, renderer):
     page = export_html(trace, tmp_path / "run.html")
     driver = chrome()
     try:
-        query = "?renderer=2d" if renderer == "2d" else ""
-        driver.get(page.path.as_uri() + query)
+        driver.get(page.path.as_uri() + ("" if renderer == "auto" else f"?renderer={renderer}"))
         root = "document.getElementById('softbody-replay')"
         _wait(driver, f"return {root}.dataset.ready === '1'")
-        # WebGL: what headless Chromium's SwiftShader gives; 2d: the fallback's drawing
+        # each painter of cloth.js, asked by run.html?renderer=...; auto: whichever it takes
         mode = driver.execute_script(f"return {root}.dataset.mode")
-        if mode != renderer and renderer == "webgl":
-            pytest.skip("this Chromium has no WebGL (the 2d case covers the fallback)")
-        assert mode == renderer
+        has = "return !!document.createElement('canvas').getContext(arguments[0])"
+        if renderer.startswith("webgl") and not driver.execute_script(has, renderer):
+            pytest.skip(f"this Chromium has no {renderer} (the 2d case covers the fallback)")
+        assert mode == renderer or renderer == "auto" and mode in ("webgl2", "webgl", "2d")
         driver.find_element("css selector", ".play").click()  # pause
         stage = driver.find_element("css selector", "#softbody-replay .stage")
         slider = driver.find_element("css selector", "#softbody-replay .slider")

@@ -3,7 +3,7 @@
 ``show(sim)`` returns a widget (anywidget; ``pip install softbody[notebook]``) that
 steps ``sim`` in real time while a page shows it; ``export_html(trace, out)`` writes a
 page that plays a trace recorded with ``softbody trace``. Both draw with the same
-script (``assets/cloth.js``) in the viewer's strain colours. Importing this package
+script (``assets/cloth*.js``) in the viewer's strain colours. Importing this package
 imports neither anywidget nor the engine's replay.
 """
 

@@ -43,3 +43,6 @@ class ScaleFollower:
 
     def label(self) -> str:
         return self.scale.label()
+
+    def compress_label(self) -> str:
+        return self.scale.compress_label()

@@ -112,6 +112,7 @@ def _frames(trace: Trace, max_side: int, threads: int | None) -> tuple[dict, int
                 "message": html.escape(ctl.message),
                 "scale": scale,
                 "scale_label": follower.label(),
+                "compress_label": follower.compress_label(),
                 "grab": grab,
             }
         )
@@ -156,7 +157,7 @@ def _deflated(arrays: list[np.ndarray]) -> str:
 def _page(data: dict, title: str) -> str:
     # "</" inside the JSON would end the script element early
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    script = assets.read("cloth.js") + "\n" + assets.read("replay.js")
+    script = assets.drawing() + "\n" + assets.read("replay.js")
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">

@@ -43,6 +43,7 @@ AHEAD_MIN = 2
 STILL_REFRESH_S = 1.0  # a frame that shows nothing new is sent this often (the readout)
 PICK_RADIUS_PX = 18  # a press this close to a point grabs it
 HEIGHT_RANGE = (120, 4000)  # px
+RENDERERS = ("auto", "webgl2", "webgl", "2d")  # what the page draws with (see cloth.js)
 
 # Keys the page sends, and the Controller's method each one calls (as in the Qt viewer).
 KEYS = {
@@ -80,14 +81,14 @@ class ClothWidget(anywidget.AnyWidget):
 
     ``height``: of the drawing, in CSS pixels; ``grab_stiffness`` (N/m), ``wind`` (N,
     the W key's random force), ``strain_scale`` (None: auto) and ``substeps`` (None:
-    real time) as in the Qt viewer.
+    real time) as in the Qt viewer; ``renderer``: "auto" (WebGL2 on a GPU, else canvas
+    2D), or "webgl2", "webgl", "2d" (each falls back to the next where it cannot draw).
     """
 
-    _esm = traitlets.Unicode(assets.read("cloth.js") + "\n" + assets.read("widget.js")).tag(
-        sync=True
-    )
+    _esm = traitlets.Unicode(assets.drawing() + "\n" + assets.read("widget.js")).tag(sync=True)
     palette = traitlets.Dict().tag(sync=True)
     height = traitlets.Int(480).tag(sync=True)
+    renderer = traitlets.Unicode("auto").tag(sync=True)
     help = traitlets.List().tag(sync=True)
 
     def __init__(
@@ -99,17 +100,20 @@ class ClothWidget(anywidget.AnyWidget):
         wind: float | None = None,
         strain_scale: float | None = None,
         substeps: int | None = None,
+        renderer: str = "auto",
     ) -> None:
         if not isinstance(sim, Simulation):
             raise ConfigError("sim", sim, "a softbody.Simulation")
         lo, hi = HEIGHT_RANGE
         if type(height) is not int or not lo <= height <= hi:
             raise ConfigError("height", height, f"an integer number of pixels in [{lo}, {hi}]")
+        if renderer not in RENDERERS:
+            raise ConfigError("renderer", renderer, f"one of {', '.join(RENDERERS)}")
         self.controller = Controller(
             sim, substeps=substeps, grab_stiffness=grab_stiffness, wind=wind
         )
         self._strain = StrainScale(strain_scale)
-        super().__init__(palette=palette.palette(), height=height, help=HELP)
+        super().__init__(palette=palette.palette(), height=height, help=HELP, renderer=renderer)
         self._control = threading.Lock()  # the Controller's own state: grab, pacer, sim
         self._views: dict[str, tuple[float, float, int]] = {}  # id: (seen, fps, received)
         self._sent = 0  # frames sent
@@ -261,7 +265,9 @@ class ClothWidget(anywidget.AnyWidget):
             "gravity": sim.gravity_enabled,
             "paused": ctl.paused,
             "scale": self._strain.value,
-            "legend": None if r.legend is None else [r.legend.label(), r.legend.auto],
+            "legend": None
+            if r.legend is None
+            else [r.legend.label(), r.legend.auto, r.legend.compress_label()],
             "plain": plain,
             "lines": lines,
             "alert": r.alert,

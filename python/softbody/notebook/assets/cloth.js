@@ -1,26 +1,40 @@
 // The cloth's drawing in a page, shared by the live widget and the HTML replay.
 // Springs are lines coloured by strain as the Qt viewer's shader does (grey at 0, red at
-// +scale, blue at -scale), drawn with WebGL where the page has it, else canvas 2D with
-// the springs binned into a few colours (one path per bin keeps 2D usable at 256x256).
+// +scale, blue at -min(scale, 100%)). ClothView keeps the camera and the marks (pins,
+// the grab, obstacles) and hands each frame to a painter: cloth_gl.js (WebGL2: only the
+// positions go up, each spring's strain is computed in the vertex shader; WebGL1: the
+// lines built here) or cloth_2d.js (canvas 2D, the lines rasterised in JavaScript).
+// "auto" takes WebGL only where it is not a software rasteriser: SwiftShader (headless
+// Chromium, a GPU-less server's browser) spent 0.1-0.3 s on a 256x256 cloth's 130,560
+// lines, where the 2D painter's own rasteriser takes about 15 ms.
 // Pins, the grabbed point and obstacles are drawn by the same context on the same
-// canvas: a second canvas above it costs a software compositor (headless Chromium,
-// a GPU-less server's browser) about as much again per frame.
+// canvas: a second canvas above it costs a software compositor about as much again
+// per frame.
 "use strict";
 
-const CLOTH_BINS = 33; // colour bins of the 2D fallback (odd: one bin is exactly grey)
 const FIT_MARGIN = 0.12; // the view leaves this share of free space around the cloth
 const FIT_NEAR = 0.03; // ...and grows again once the cloth comes this close to an edge
+const CLOTH_RENDERERS = { auto: ["webgl2", "webgl", "2d"], webgl2: ["webgl2", "webgl", "2d"],
+  webgl: ["webgl", "2d"], "2d": ["2d"] };
 
 function clothRgb(c) {
   return `rgb(${Math.round(255 * c[0])},${Math.round(255 * c[1])},${Math.round(255 * c[2])})`;
 }
 
 function clothStrainRgb(palette, t) {
-  // t = strain / scale; what viewer.colours.strain_colours computes.
+  // t = strain / scale (compression: / min(scale, 1)); viewer.colours.strain_colours
   const n = palette.neutral, s = palette.stretch, c = palette.compress;
   t = Math.max(-1, Math.min(1, t));
   const up = Math.max(t, 0), down = Math.max(-t, 0);
   return [0, 1, 2].map((i) => n[i] + up * (s[i] - n[i]) + down * (c[i] - n[i]));
+}
+
+function clothStrainTerms(f) {
+  // strain = length * invRest - restOne (the length itself when rest is 0), then
+  // t = strain * (strain > 0 ? invStretch : invCompress): the viewer's uniforms
+  const rest = f.rest > 0;
+  return { invRest: rest ? 1 / f.rest : 1, restOne: rest ? 1 : 0,
+    invStretch: 1 / f.scale, invCompress: 1 / Math.min(f.scale, 1) };
 }
 
 class ClothView {
@@ -28,19 +42,41 @@ class ClothView {
     this.palette = palette;
     this.host = host;
     host.style.position = "relative";
-    this.canvas = document.createElement("canvas");
-    const c = this.canvas.style;
+    this.bounds = opts.bounds || null; // [xmin, xmax, ymin, ymax]; null: follow the cloth
+    this.fixedBounds = !!opts.bounds;
+    this.painter = this._painter(opts.renderer || (opts.force2d ? "2d" : "auto"));
+    this.mode = this.painter.mode; // "webgl2", "webgl" or "2d": what draws
+    this.gl = this.painter.gl || null;
+    this.ctx = this.painter.ctx || null;
+    this.pinBuffer = new Float32Array(0);
+    this.resize();
+  }
+
+  _painter(asked) {
+    // the first of the renderer's list that works; "auto" refuses software WebGL
+    const strict = !(asked in CLOTH_RENDERERS) || asked === "auto";
+    for (const kind of CLOTH_RENDERERS[asked] || CLOTH_RENDERERS.auto) {
+      this._newCanvas(); // a canvas that held another context cannot give this one
+      try {
+        if (kind === "2d") return new Cloth2d(this.canvas, this.palette);
+        const painter = new ClothGl(this.canvas, this.palette, kind, strict);
+        if (painter.gl) return painter;
+      } catch (err) {
+        console.warn(`softbody: ${kind} unusable:`, err);
+      }
+    }
+    throw new Error("softbody: this page can draw with neither WebGL nor canvas 2D");
+  }
+
+  _newCanvas() {
+    const canvas = document.createElement("canvas");
+    const c = canvas.style;
     c.position = "absolute";
     c.left = c.top = "0";
     c.width = c.height = "100%";
-    host.appendChild(this.canvas);
-    this.bounds = opts.bounds || null; // [xmin, xmax, ymin, ymax]; null: follow the cloth
-    this.fixedBounds = !!opts.bounds;
-    this.gl = opts.force2d ? null : this._initGl();
-    this.ctx = this.gl ? null : this.canvas.getContext("2d");
-    this.mode = this.gl ? "webgl" : "2d";
-    this.strainBuffer = null;
-    this.resize();
+    if (this.canvas) this.canvas.replaceWith(canvas);
+    else this.host.appendChild(canvas);
+    this.canvas = canvas;
   }
 
   resize() {
@@ -117,165 +153,9 @@ class ClothView {
   draw(f) {
     this.resize();
     if (!this.fixedBounds) this._fit(f.positions);
-    const lines = this._springs(f);
-    const marks = this._marks(f);
-    if (this.gl) this._drawGl(lines, marks);
-    else this._draw2d(lines, marks);
-  }
-
-  _springs(f) {
-    // x0 y0 t x1 y1 t per spring: t = strain / scale (0 when coloured plain)
-    const { rows, cols, positions: p, broken } = f;
-    const n = rows * (cols - 1) + (rows - 1) * cols;
-    if (!this.strainBuffer || this.strainBuffer.length < n * 6) {
-      this.strainBuffer = new Float32Array(n * 6);
-    }
-    const out = this.strainBuffer;
-    const inv = f.plain ? 0 : 1 / (f.scale * f.rest);
-    const rest = f.rest;
-    let k = 0;
-    const put = (a, b) => {
-      const ax = p[2 * a], ay = p[2 * a + 1], bx = p[2 * b], by = p[2 * b + 1];
-      const t = (Math.hypot(bx - ax, by - ay) - rest) * inv;
-      out[k] = ax; out[k + 1] = ay; out[k + 2] = t;
-      out[k + 3] = bx; out[k + 4] = by; out[k + 5] = t;
-      k += 6;
-    };
-    for (let r = 0; r < rows; r++) {
-      for (let c = 0; c < cols; c++) {
-        const i = r * cols + c;
-        const bits = broken ? broken[i] : 0;
-        if (c + 1 < cols && !(bits & 1)) put(i, i + 1);
-        if (r + 1 < rows && !(bits & 2)) put(i, i + cols);
-      }
-    }
-    return { data: out, count: k / 6 };
-  }
-
-  _initGl() {
-    const gl = this.canvas.getContext("webgl", { antialias: false, preserveDrawingBuffer: true });
-    if (!gl) return null;
-    // colour.a < 0: the strain colour of t; else colour itself (pins, obstacles, grab)
-    const vs = `attribute vec2 pos; attribute float t; uniform vec4 xf; uniform float size;
-      varying float vt;
-      void main() { vt = t; gl_PointSize = size;
-        gl_Position = vec4((pos - xf.zw) * xf.xy, 0.0, 1.0); }`;
-    const fs = `precision mediump float; varying float vt; uniform vec4 colour;
-      uniform float round; uniform vec3 neutral; uniform vec3 stretch; uniform vec3 compress;
-      void main() {
-        if (round > 0.5 && length(gl_PointCoord - 0.5) > 0.5) discard;
-        if (colour.a >= 0.0) { gl_FragColor = colour; return; }
-        float t = clamp(vt, -1.0, 1.0);
-        gl_FragColor = vec4(neutral + max(t, 0.0) * (stretch - neutral)
-                                    + max(-t, 0.0) * (compress - neutral), 1.0); }`;
-    const compile = (type, src) => {
-      const s = gl.createShader(type);
-      gl.shaderSource(s, src);
-      gl.compileShader(s);
-      if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
-      return s;
-    };
-    try {
-      const prog = gl.createProgram();
-      gl.attachShader(prog, compile(gl.VERTEX_SHADER, vs));
-      gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, fs));
-      gl.linkProgram(prog);
-      if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
-      this.prog = prog;
-      this.loc = {
-        pos: gl.getAttribLocation(prog, "pos"),
-        t: gl.getAttribLocation(prog, "t"),
-        xf: gl.getUniformLocation(prog, "xf"),
-        size: gl.getUniformLocation(prog, "size"),
-        colour: gl.getUniformLocation(prog, "colour"),
-        round: gl.getUniformLocation(prog, "round"),
-      };
-      this.vbo = gl.createBuffer();
-      this.markVbo = gl.createBuffer();
-      gl.useProgram(prog);
-      for (const name of ["neutral", "stretch", "compress"]) {
-        gl.uniform3fv(gl.getUniformLocation(prog, name), this.palette[name].slice(0, 3));
-      }
-      return gl;
-    } catch (err) {
-      console.warn("softbody: WebGL unusable, drawing with canvas 2D:", err);
-      return null;
-    }
-  }
-
-  _drawGl(lines, marks) {
-    const gl = this.gl, loc = this.loc;
-    const bg = this.palette.background;
-    gl.viewport(0, 0, this.width, this.height);
-    gl.clearColor(bg[0], bg[1], bg[2], 1);
-    gl.clear(gl.COLOR_BUFFER_BIT);
-    gl.enable(gl.BLEND);
-    gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
     const t = this._transform();
-    gl.useProgram(this.prog);
-    gl.uniform4f(loc.xf, (2 * t.s) / this.width, (2 * t.s) / this.height, t.cx, t.cy);
-    const bind = (vbo, data) => {
-      gl.bindBuffer(gl.ARRAY_BUFFER, vbo);
-      gl.bufferData(gl.ARRAY_BUFFER, data, gl.STREAM_DRAW);
-      gl.enableVertexAttribArray(loc.pos);
-      gl.vertexAttribPointer(loc.pos, 2, gl.FLOAT, false, 12, 0);
-      gl.enableVertexAttribArray(loc.t);
-      gl.vertexAttribPointer(loc.t, 1, gl.FLOAT, false, 12, 8);
-    };
-    gl.uniform1f(loc.round, 0);
-    gl.uniform1f(loc.size, 1);
-    bind(this.vbo, lines.data.subarray(0, lines.count * 6));
-    gl.uniform4f(loc.colour, 0, 0, 0, -1);
-    gl.drawArrays(gl.LINES, 0, lines.count * 2);
-    // the marks: [mode, colour, point size, Float32Array of x y 0 triples]
-    for (const [mode, colour, size, data] of marks) {
-      if (!data.length) continue;
-      bind(this.markVbo, data);
-      gl.uniform4f(loc.colour, colour[0], colour[1], colour[2], colour[3] ?? 1);
-      gl.uniform1f(loc.size, size * this.dpr);
-      gl.uniform1f(loc.round, mode === "points" ? 1 : 0);
-      const glMode = { points: gl.POINTS, lines: gl.LINES, strip: gl.LINE_STRIP }[mode];
-      gl.drawArrays(glMode, 0, data.length / 3);
-    }
-  }
-
-  _draw2d(lines, marks) {
-    const ctx = this.ctx;
-    ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.fillStyle = clothRgb(this.palette.background);
-    ctx.fillRect(0, 0, this.width, this.height);
-    const t = this._transform();
-    const W2 = this.width / 2, H2 = this.height / 2;
-    const d = lines.data;
-    const paths = [];
-    for (let b = 0; b < CLOTH_BINS; b++) paths.push(new Path2D());
-    const half = (CLOTH_BINS - 1) / 2;
-    for (let k = 0; k < lines.count * 6; k += 6) {
-      const tt = Math.max(-1, Math.min(1, d[k + 2]));
-      const path = paths[Math.round((tt + 1) * half)];
-      path.moveTo(W2 + (d[k] - t.cx) * t.s, H2 - (d[k + 1] - t.cy) * t.s);
-      path.lineTo(W2 + (d[k + 3] - t.cx) * t.s, H2 - (d[k + 4] - t.cy) * t.s);
-    }
-    ctx.lineWidth = Math.max(1, this.dpr);
-    for (let b = 0; b < CLOTH_BINS; b++) {
-      ctx.strokeStyle = clothRgb(clothStrainRgb(this.palette, b / half - 1));
-      ctx.stroke(paths[b]);
-    }
-    const X = (x) => W2 + (x - t.cx) * t.s, Y = (y) => H2 - (y - t.cy) * t.s;
-    for (const [mode, colour, size, d] of marks) {
-      ctx.fillStyle = ctx.strokeStyle = clothRgb(colour);
-      ctx.lineWidth = 1.5 * this.dpr;
-      ctx.beginPath();
-      for (let k = 0; k < d.length; k += 3) {
-        if (mode === "points") {
-          ctx.moveTo(X(d[k]) + (size * this.dpr) / 2, Y(d[k + 1]));
-          ctx.arc(X(d[k]), Y(d[k + 1]), (size * this.dpr) / 2, 0, 2 * Math.PI);
-        } else if (mode === "lines" ? k % 6 === 0 : k === 0) ctx.moveTo(X(d[k]), Y(d[k + 1]));
-        else ctx.lineTo(X(d[k]), Y(d[k + 1]));
-      }
-      if (mode === "points") ctx.fill();
-      else ctx.stroke();
-    }
+    this.painter.draw(f, { ...t, width: this.width, height: this.height, dpr: this.dpr },
+      this._marks(f));
   }
 
   _marks(f) {
@@ -300,14 +180,16 @@ class ClothView {
     if (f.pinned) {
       let n = 0;
       for (let i = 0; i < f.pinned.length; i++) n += f.pinned[i] ? 1 : 0;
-      const d = new Float32Array(3 * n);
+      if (this.pinBuffer.length < 3 * n) this.pinBuffer = new Float32Array(3 * n);
+      const d = this.pinBuffer; // reused: a frame's pins are drawn before the next one's
       for (let i = 0, k = 0; i < f.pinned.length; i++) {
         if (!f.pinned[i]) continue;
         d[k] = p[2 * i];
         d[k + 1] = p[2 * i + 1];
+        d[k + 2] = 0;
         k += 3;
       }
-      out.push(["points", pal.pin, dot, d]);
+      out.push(["points", pal.pin, dot, d.subarray(0, 3 * n)]);
     }
     if (f.grab) {
       const [row, col, x, y] = f.grab;
@@ -338,14 +220,15 @@ class ClothReadout {
   }
 }
 
-// 'strain -5% [blue .. grey .. red] +5% (auto scale)': the spring colours' key, as HTML.
-function clothLegend(palette, label, auto) {
+// 'strain -5% [blue .. grey .. red] +5% (auto scale)': the spring colours' key, as HTML
+// (compressLabel: the blue end, min(scale, 100%)).
+function clothLegend(palette, label, auto, compressLabel = label) {
   const stops = [];
   for (let i = 0; i <= 8; i++) {
     stops.push(`${clothRgb(clothStrainRgb(palette, -1 + i / 4))} ${(100 * i) / 8}%`);
   }
   return (
-    `<span>strain&nbsp;&nbsp;-${label}&nbsp;</span>` +
+    `<span>strain&nbsp;&nbsp;-${compressLabel}&nbsp;</span>` +
     `<span style="display:inline-block;width:8em;height:0.7em;vertical-align:middle;` +
     `background:linear-gradient(to right, ${stops.join(", ")})"></span>` +
     `<span>&nbsp;+${label}&nbsp;&nbsp;(${auto ? "auto" : "fixed"} scale)</span>`

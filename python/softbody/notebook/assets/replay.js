@@ -53,9 +53,9 @@ async function softbodyReplay(root, data) {
   const speed = root.querySelector(".speed");
   const clock = root.querySelector(".clock");
   const frames = await softbodyUnpack(data);
-  // run.html?renderer=2d draws with canvas 2D, as a page without WebGL does
-  const force2d = new URLSearchParams(location.search).get("renderer") === "2d";
-  const view = new ClothView(stage, data.palette, { bounds: data.view, force2d });
+  // run.html?renderer=webgl2|webgl|2d draws with that (default: auto, see cloth.js)
+  const renderer = new URLSearchParams(location.search).get("renderer") || "auto";
+  const view = new ClothView(stage, data.palette, { bounds: data.view, renderer });
   const words = new ClothReadout(readout);
   readout.before(view.canvas);
   const per = data.points * 2, cells = data.rows * data.cols;
@@ -75,7 +75,7 @@ async function softbodyReplay(root, data) {
     const caption = m.message ? `<div class="caption">${m.message}</div>` : "";
     words.set(`${data.lines.join("\n")}\nt = ${m.t.toFixed(2)} s · gravity ${
       m.gravity ? "on" : "off"} · random force ${m.wind > 0 ? `${m.wind.toPrecision(3)} N` : "off"
-    } · pins: ${m.pins}\n${clothLegend(data.palette, m.scale_label, true)}${caption}`, !playing);
+    } · pins: ${m.pins}\n${clothLegend(data.palette, m.scale_label, true, m.compress_label)}${caption}`, !playing);
     clock.textContent = `frame ${index + 1}/${data.frames}`;
     root.dataset.frame = String(index);
   }

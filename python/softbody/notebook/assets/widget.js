@@ -32,7 +32,7 @@ function render({ model, el }) {
   stage.dataset.lmSuppressShortcuts = "true"; // JupyterLab: our keys, not its shortcuts
   stage.style.height = `${model.get("height")}px`;
   el.appendChild(stage);
-  const view = new ClothView(stage, model.get("palette"));
+  const view = new ClothView(stage, model.get("palette"), { renderer: model.get("renderer") });
   const readout = document.createElement("div");
   readout.className = "readout";
   stage.appendChild(readout);
@@ -85,7 +85,7 @@ function render({ model, el }) {
       obstacles: m.obstacles, plain: m.plain });
     const esc = (s) => s.replace(/&/g, "&amp;").replace(/</g, "&lt;");
     let text = m.lines.map(esc).join("\n");
-    if (m.legend) text += "\n" + clothLegend(model.get("palette"), m.legend[0], m.legend[1]);
+    if (m.legend) text += "\n" + clothLegend(model.get("palette"), ...m.legend);
     if (m.alert) text += `<div class="alert">${esc(m.alert)}</div>`;
     if (m.help) text += "\n\n" + model.get("help").map(esc).join("\n");
     words.set(text, m.paused);
