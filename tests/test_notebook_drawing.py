@@ -38,9 +38,13 @@ window.drawCloth = (renderer, plain) => {
   const host = document.getElementById("host");
   host.innerHTML = "";
   const view = new ClothView(host, %(palette)s, {renderer, bounds: %(bounds)s});
-  view.draw({positions: new Float32Array(%(positions)s), rows: 2, cols: 3, rest: 1,
+  const frame = (up) => ({positions: new Float32Array(%(positions)s.map(
+      (v, i) => v + (i %% 2 ? up : 0))), rows: 2, cols: 3, rest: 1,
     scale: 0.1, pinned: null, broken: new Uint8Array(%(broken)s), grab: null,
     obstacles: {floor: null, circles: []}, plain});
+  // a frame before, 0.75 m higher: its stretched spring lay where the torn one is now
+  view.draw(frame(0.75));
+  view.draw(frame(0));
   const c = document.createElement("canvas");
   c.width = view.canvas.width; c.height = view.canvas.height;
   const ctx = c.getContext("2d");
@@ -105,7 +109,8 @@ def test_each_painter_colours_springs_by_strain(page, renderer):
     assert got["mode"] == renderer  # not a fallback: the painter asked for works
     for name in ("stretched", "compressed", "at rest"):
         assert _nearest(got["probes"][name], PROBES[name][1]) < 30, (name, got["probes"][name])
-    assert _farthest(got["probes"]["torn"], colours.BACKGROUND) < 30  # nothing drawn there
+    # nothing drawn there: the torn spring, nor what the frame before drew there
+    assert _farthest(got["probes"]["torn"], colours.BACKGROUND) < 30
     # ...and not merely grey lines everywhere: no stretch colour on the spring at rest
     assert _nearest(got["probes"]["at rest"], colours.STRETCH_COLOUR) > 150
     logs = [e for e in page.get_log("browser") if e["level"] == "SEVERE"]

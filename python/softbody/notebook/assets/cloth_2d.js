@@ -33,14 +33,24 @@ class Cloth2d {
   }
 
   draw(f, xf, marks) {
-    const W = xf.width, H = xf.height;
+    // Only the cloth's bounding box of the image is cleared and put (a 64x64 cloth
+    // covers a fraction of the canvas); a fill clears the rest.
+    const W = xf.width, H = xf.height, ctx = this.ctx;
     if (!this.image || this.image.width !== W || this.image.height !== H) {
-      this.image = this.ctx.createImageData(W, H);
+      this.image = ctx.createImageData(W, H);
       this.pixels = new Uint32Array(this.image.data.buffer);
+      this.pixels.fill(this.background);
+      this.drawn = null;
     }
-    this.pixels.fill(this.background);
-    this._springs(f, xf);
-    this.ctx.putImageData(this.image, 0, 0);
+    const old = this.drawn; // [x0, y0, x1, y1): the image's pixels the last frame drew
+    for (let y = old ? old[1] : 0; old && y < old[3]; y++) {
+      this.pixels.fill(this.background, y * W + old[0], y * W + old[2]);
+    }
+    const box = (this.drawn = this._springs(f, xf));
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.fillStyle = clothRgb(this.palette.background);
+    ctx.fillRect(0, 0, W, H);
+    if (box) ctx.putImageData(this.image, 0, 0, box[0], box[1], box[2] - box[0], box[3] - box[1]);
     this._marks(marks, xf);
   }
 
@@ -49,9 +59,14 @@ class Cloth2d {
     const n = rows * cols;
     if (this.screen.length < 2 * n) this.screen = new Float32Array(2 * n);
     const q = this.screen, W2 = xf.width / 2, H2 = xf.height / 2;
+    let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
     for (let i = 0; i < n; i++) {
-      q[2 * i] = W2 + (p[2 * i] - xf.cx) * xf.s;
-      q[2 * i + 1] = H2 - (p[2 * i + 1] - xf.cy) * xf.s;
+      const x = (q[2 * i] = W2 + (p[2 * i] - xf.cx) * xf.s);
+      const y = (q[2 * i + 1] = H2 - (p[2 * i + 1] - xf.cy) * xf.s);
+      if (x < x0) x0 = x;
+      if (x > x1) x1 = x;
+      if (y < y0) y0 = y;
+      if (y > y1) y1 = y;
     }
     const k = clothStrainTerms(f), table = this.table, half = CLOTH_LEVELS / 2;
     const plain = f.plain ? this.plain : 0;
@@ -73,6 +88,11 @@ class Cloth2d {
         }
       }
     }
+    // the lines' pixels lie in the points' box (NaN points draw nothing), give or take
+    // a pixel (float32 rounding of the screen coordinates), clipped to the canvas
+    const box = [Math.max(0, Math.floor(x0) - 1), Math.max(0, Math.floor(y0) - 1),
+      Math.min(xf.width, Math.floor(x1) + 2), Math.min(xf.height, Math.floor(y1) + 2)];
+    return box[0] < box[2] && box[1] < box[3] ? box : null;
   }
 
   _line(x0, y0, x1, y1, colour, W, H) {
