@@ -1,14 +1,17 @@
 """The live widget's frame rate in headless Chromium, in a real JupyterLab: frames drawn
 per second over SECONDS, per grid size, the median of REPEATS runs.
 
-Usage: python scripts/widget_fps.py [SIDE ...]   (default 64 128 256)
+Usage: python scripts/widget_fps.py [--renderer R] [--repeats N] [SIDE ...]
+(default: auto, 3, 64 128 256; R as softbody.show's renderer: auto, webgl2, webgl, 2d)
 Needs what the browser tests need (softbody[notebook], selenium, jupyterlab, Debian's
 chromium and chromium-driver). Prints one line per run and a Markdown table.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -53,31 +56,34 @@ def shut_down_kernels(url: str) -> None:
         urllib.request.urlopen(req).read()
 
 
-def main(sides: list[int]) -> None:
+def main(sides: list[int], renderer: str, repeats: int) -> None:
     results: dict[int, list[tuple[float, float]]] = {}
     with tempfile.TemporaryDirectory() as tmp, jupyter_lab(Path(tmp)) as url:
         driver = chrome()
         try:
             for side in sides:
-                for i in range(REPEATS):
+                for i in range(repeats):
                     name = f"fps_{side}_{i}.ipynb"
                     write_notebook(
                         Path(tmp) / name,
                         [
                             "import softbody\n"
                             f"sim = softbody.Simulation(softbody.Config(rows={side}, cols={side}))\n"
-                            "w = softbody.show(sim, height=480)\nw"
+                            f"w = softbody.show(sim, height=480, renderer={renderer!r})\nw"
                         ],
                     )
                     fps, pace, mode = measure(driver, url, name)
+                    load = os.getloadavg()[0]
                     print(
-                        f"{side}x{side} run {i + 1}: {fps:.1f} frames/s ({mode}), {pace:.2f}x real time"
+                        f"{side}x{side} run {i + 1}: {fps:.1f} frames/s ({mode}), "
+                        f"{pace:.2f}x real time, load average {load:.1f}",
+                        flush=True,
                     )
                     results.setdefault(side, []).append((fps, pace))
                     shut_down_kernels(url)
         finally:
             driver.quit()
-    print("\n| grid | frames/s (median of 3) | runs | real-time factor (median) |")
+    print(f"\n| grid | frames/s (median of {repeats}) | runs | real-time factor (median) |")
     print("| --- | --- | --- | --- |")
     for side, runs in results.items():
         fps = [f for f, _ in runs]
@@ -87,4 +93,9 @@ def main(sides: list[int]) -> None:
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [64, 128, 256])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sides", nargs="*", type=int, default=[64, 128, 256])
+    ap.add_argument("--renderer", default="auto", choices=["auto", "webgl2", "webgl", "2d"])
+    ap.add_argument("--repeats", type=int, default=REPEATS)
+    a = ap.parse_args()
+    main(a.sides, a.renderer, a.repeats)
