@@ -59,7 +59,7 @@ for (const name of STEPS) {
     return r;
   };
 }
-const opts = RENDERER === "2d" ? {force2d: true} : {renderer: RENDERER};
+const opts = {renderer: RENDERER, force2d: RENDERER === "2d"};  // (force2d: before 2b70af7)
 const view = new ClothView(document.getElementById("host"), %(palette)s, opts);
 const pos = new Float32Array(SIDE * SIDE * 2), pinned = new Uint8Array(SIDE * SIDE);
 pinned[0] = pinned[SIDE - 1] = 1;

@@ -62,6 +62,8 @@ def test_bad_arguments_name_the_field():
         softbody.show("not a simulation")
     with pytest.raises(ConfigError, match=r"height.*\[120, 4000\]"):
         softbody.show(Simulation(Config(rows=4, cols=4)), height=50)
+    with pytest.raises(ConfigError, match="renderer.*auto, webgl2, webgl, 2d"):
+        softbody.show(Simulation(Config(rows=4, cols=4)), renderer="vulkan")
 
 
 def test_no_page_no_stepping_and_frames_follow_the_page(widget):

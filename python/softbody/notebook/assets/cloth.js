@@ -3,7 +3,7 @@
 // +scale, blue at -min(scale, 100%)). ClothView keeps the camera and the marks (pins,
 // the grab, obstacles) and hands each frame to a painter: cloth_gl.js (WebGL2: only the
 // positions go up, each spring's strain is computed in the vertex shader; WebGL1: the
-// lines built here) or cloth_2d.js (canvas 2D, the lines rasterised in JavaScript).
+// lines built in JavaScript) or cloth_2d.js (canvas 2D, the lines rasterised in JavaScript).
 // "auto" takes WebGL only where it is not a software rasteriser: SwiftShader (headless
 // Chromium, a GPU-less server's browser) spent 0.1-0.3 s on a 256x256 cloth's 130,560
 // lines, where the 2D painter's own rasteriser takes about 15 ms.
@@ -44,7 +44,7 @@ class ClothView {
     host.style.position = "relative";
     this.bounds = opts.bounds || null; // [xmin, xmax, ymin, ymax]; null: follow the cloth
     this.fixedBounds = !!opts.bounds;
-    this.painter = this._painter(opts.renderer || (opts.force2d ? "2d" : "auto"));
+    this.painter = this._painter(opts.renderer || "auto"); // auto, webgl2, webgl or 2d
     this.mode = this.painter.mode; // "webgl2", "webgl" or "2d": what draws
     this.gl = this.painter.gl || null;
     this.ctx = this.painter.ctx || null;
