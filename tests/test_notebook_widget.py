@@ -80,6 +80,8 @@ def test_no_page_no_stepping_and_frames_follow_the_page(widget):
     assert positions[0, 15, 0] == pytest.approx(15.0, abs=0.1)  # the pinned top right corner
     assert content["t"] > 0 and content["rows"] == content["cols"] == 16
     assert len(bytes(buffers[1])) == 16 * 16  # the pin mask, one byte a point
+    label, auto, compress = content["legend"]  # the blue end: min(scale, 100%)
+    assert auto and compress in (label, "100%")
 
 
 def test_a_still_cloth_is_sent_once_a_second(widget):
