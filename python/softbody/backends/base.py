@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -79,12 +79,12 @@ class Engine(Protocol):
         """Overwrites rows [r0, r0 + n) of the pair."""
         ...
 
-    def snapshot(self) -> object:
+    def snapshot(self) -> Any:
         """The whole state (pair or velocities, torn springs), kept where the engine
         keeps it; ``restore`` puts it back bit for bit."""
         ...
 
-    def restore(self, snap: object) -> None: ...
+    def restore(self, snap: Any) -> None: ...
 
     def set_pinned(self, pinned: np.ndarray) -> None: ...
 
