@@ -16,7 +16,8 @@
 #     mpi     DistributedSimulation on this host: bit parity for 2-16 CPU ranks and for
 #             1-4 CUDA ranks sharing the card (scripts/mpi_parity.py), then strong scaling
 #             at MPI_SIZE^2 (default 16384) over 1-16 ranks (1 thread each, and ranks x
-#             threads = 16) and weak scaling (MPI_ROWS_PER_RANK rows each), results/mpi/
+#             threads = 16) and weak scaling (MPI_ROWS_PER_RANK rows each), results/mpi/;
+#             MPI_PARTS picks among parity, scaling, cuda-timing and large (parity at 4099x4096)
 #     widget  the notebook widget's Python side on cuda and cuda-fast
 #             (tests/test_notebook_widget_engines.py), with anywidget and its
 #             dependencies from the wheels in .whl-notebook/ (carry it too)
@@ -135,6 +136,11 @@ if stage mpi; then
     mpi -n $p --bind-to none -- scripts/mpi_parity.py --backend cuda --references cuda,cpu --out "$M/parity.jsonl"
     mpi -n $p --bind-to none -- scripts/mpi_parity.py --backend cuda-fast --references cuda-fast --out "$M/parity.jsonl"
   done 2>&1 | tee -a "$LOG/mpi.log"
+  part large && {
+    mpi -n 16 --bind-to none -- scripts/mpi_parity.py --cases large --out "$M/parity-large.jsonl"
+    mpi -n 4 --bind-to none -- scripts/mpi_parity.py --cases large --backend cuda --references cuda,cpu --out "$M/parity-large.jsonl"
+    mpi -n 4 --bind-to none -- scripts/mpi_parity.py --cases large --backend cuda-fast --references cuda-fast --out "$M/parity-large.jsonl"
+  } 2>&1 | tee -a "$LOG/mpi.log"
   part scaling && {
     python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads 1 --steps $steps --series strong1 --out "$M/scaling.jsonl"
     python3 scripts/mpi_scaling.py --single --rows $n --cols $n --threads $host --steps $steps --series all --out "$M/scaling.jsonl"

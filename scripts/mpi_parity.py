@@ -15,8 +15,9 @@ import softbody
 from mpi4py import MPI
 
 CASES = {
-    "random force": dict(rows=515, cols=256, external_magnitude=0.05, seed=9),
-    "tearing, shear, bend": dict(
+    "random-force": dict(rows=515, cols=256, external_magnitude=0.05, seed=9),
+    "large": dict(rows=4099, cols=4096, external_magnitude=0.01, seed=4),
+    "tearing-shear-bend": dict(
         rows=203, cols=64, tear_strain=0.05, shear_coeff=4.0, bend_coeff=1.0, external_magnitude=0.3
     ),
 }
@@ -35,11 +36,13 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--backend", default="cpu")
     ap.add_argument("--references", default="cpu", help="comma-separated one-process backends")
+    ap.add_argument("--cases", default="random-force,tearing-shear-bend", help=", ".join(CASES))
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     comm = MPI.COMM_WORLD
     failed = False
-    for label, fields in CASES.items():
+    for label in a.cases.split(","):
+        fields = CASES[label]
         cfg = softbody.Config(**fields)
         dist = softbody.DistributedSimulation(cfg, backend=a.backend, comm=comm, threads=1)
         calls(dist, dist.bands)
