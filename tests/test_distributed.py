@@ -255,3 +255,49 @@ def test_random_call_sequences_stay_bit_identical(seed, tmp_path_factory):
                 else:
                     getattr(sim, name)(*args)
         agree_same(dist, ref, f"after call {i} (kind {what})")
+
+
+def test_a_save_in_parts_loads_on_any_cut_and_one_cut_short_keeps_the_last(
+    tmp_path_factory, monkeypatch
+):
+    cfg = softbody.Config(rows=31, cols=9, tear_strain=0.05, external_magnitude=0.3)
+    root = COMM.bcast(str(tmp_path_factory.mktemp("parts")) if COMM.Get_rank() == 0 else None)
+    folder = f"{root}/run"
+    dist = dist_sim(cfg)
+    ref = ref_sim(cfg)
+    for sim in (dist, ref):
+        sim.apply_force(dist.bands[1].first, 2, 0.4, 0.0)
+        sim.step(29)
+    dist.save_parts(folder)
+    saved_at = ref.step_count
+    # Every rank alone reads the whole grid back from the parts (another cut: one band).
+    alone = DistributedSimulation.load_parts(
+        folder, backend=BACKEND, comm=MPI.COMM_SELF, threads=THREADS
+    )
+    agree_same(alone, ref, "loaded in parts by one process")
+    # A save that fails before its manifest is written leaves the previous save whole.
+    dist.step(5)
+    from softbody.distributed import parts
+
+    def refuse(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(parts, "write_manifest", refuse)
+    with pytest.raises(OSError, match="manifest"):
+        dist.save_parts(folder)
+    monkeypatch.undo()
+    size = COMM.Get_size()
+    again = DistributedSimulation.load_parts(
+        folder,
+        backend=BACKEND,
+        comm=COMM,
+        threads=THREADS,
+        bands=[3] * (size - 1) + [31 - 3 * (size - 1)],
+    )
+    agree(again.step_count == saved_at, f"loaded step {again.step_count}, saved {saved_at}")
+    again.step(11)
+    ref.step(11)
+    agree_same(again, ref, "loaded in parts on another cut and stepped")
+    again.save_parts(folder)  # a good save then removes every earlier part
+    names = COMM.bcast(sorted(os.listdir(folder)) if COMM.Get_rank() == 0 else None)
+    agree(len(names) == size + 1 and "manifest.json" in names, f"left in the folder: {names}")

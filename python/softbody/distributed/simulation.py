@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from ..contract import MAX_FORCE
 from ..errors import BackendUnavailableError, ConfigError, SimulationDiverged, StateError
 from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS, _DeferredSigint
 from . import bands as cutting
+from . import parts
 from .ending import say_how_it_ended
 from .exchange import Halo
 from .window import Window
@@ -412,7 +414,7 @@ class DistributedSimulation:
         on any number of ranks both read it."""
         if not isinstance(path, (str, os.PathLike)):
             raise ConfigError("path", path, "a file path (str or os.PathLike)")
-        a = {name: self.gather(name, root=0) for name in _SAVED}
+        a = {name: self.gather(name, root=0) for name in parts.FIELDS}
         error = None
         if self._rank == 0:
             try:
@@ -469,7 +471,7 @@ class DistributedSimulation:
 
     def _restore(self, state: savefile.Saved | None) -> None:
         """Rank 0 holds ``state``; every rank takes its window of it."""
-        comm, b = self._comm, self.band
+        comm = self._comm
         self._checkpoint = None
         mine: dict[str, Any] | None = None
         for rank, other in enumerate(self._bands):
@@ -479,7 +481,7 @@ class DistributedSimulation:
                 assert state is not None
                 part = {
                     name: None if getattr(state, name) is None else getattr(state, name)[rows]
-                    for name in _SAVED
+                    for name in parts.FIELDS
                 }
                 part["scalars"] = (
                     state.step_count,
@@ -493,8 +495,16 @@ class DistributedSimulation:
                 comm.send(part, dest=rank, tag=3)
             elif self._rank == rank:
                 mine = comm.recv(source=0, tag=3)
-        assert mine is not None and len(mine["positions"]) == b.window_rows
+        assert mine is not None
+        self._take_window(mine, *mine["scalars"])
+
+    def _take_window(
+        self, mine: dict[str, Any], steps: int, gravity: bool, external: float
+    ) -> None:
+        """This rank's window of a saved state (its rows of every field)."""
+        assert len(mine["positions"]) == self.band.window_rows
         w = self._window
+        self._checkpoint = None
         if mine["previous_positions"] is None:
             w.engine.set_state(mine["positions"], mine["velocities"])
         else:
@@ -502,11 +512,105 @@ class DistributedSimulation:
         w.set_pinned(np.ascontiguousarray(mine["pinned"]))
         w.set_forces(np.ascontiguousarray(mine["forces"], dtype=np.float32))
         if mine["broken_springs"] is not None:
+            if w.possible is None:
+                raise StateError("the save holds broken springs, its config no tearing")
             w.engine.set_broken_springs(np.ascontiguousarray(mine["broken_springs"] & w.possible))
-        steps, gravity, external = mine["scalars"]
         self._step_count = int(steps)
         self._gravity_enabled = bool(gravity)
         self._external_magnitude = float(external)
+
+    # --- persistence in parts -----------------------------------------------------------------
+    def save_parts(self, directory: str | os.PathLike) -> None:
+        """Write the grid as one file per rank of its own rows, plus ``manifest.json``
+        (``docs/distributed.md``): nothing is gathered, so any size saves. The previous
+        save in ``directory`` stays loadable until this one is complete."""
+        if not isinstance(directory, (str, os.PathLike)):
+            raise ConfigError("directory", directory, "a folder path (str or os.PathLike)")
+        folder = Path(directory)
+        generation = None
+        error = None
+        if self._rank == 0:
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                generation = parts.next_generation(folder)
+            except OSError as exc:
+                error = str(exc)
+        generation, error = self._comm.bcast((generation, error), root=0)
+        if error is None:
+            try:
+                parts.write_part(
+                    folder, generation, self._rank, {n: self.local(n) for n in parts.FIELDS}
+                )
+            except OSError as exc:
+                error = f"rank {self._rank}: {exc}"
+        self._raise_any(OSError, error, "could not save the parts; the previous save is whole")
+        if self._rank == 0:
+            try:
+                parts.write_manifest(
+                    folder,
+                    {
+                        "format": parts.PARTS_FORMAT,
+                        "generation": generation,
+                        "config": self._config.to_dict(),
+                        "step_count": self._step_count,
+                        "gravity_enabled": self._gravity_enabled,
+                        "external_magnitude": self._external_magnitude,
+                        "parts": [[b.first, b.stop] for b in self._bands],
+                    },
+                )
+                parts.remove_other_generations(folder, generation)
+            except OSError as exc:
+                error = str(exc)
+        self._raise_any(OSError, self._comm.bcast(error, root=0), "could not write the manifest")
+
+    @classmethod
+    def load_parts(
+        cls,
+        directory: str | os.PathLike,
+        backend: str = "cpu",
+        comm=None,
+        threads: int | None = None,
+        steps_per_exchange: int | None = None,
+        bands: Sequence[int] | None = None,
+    ) -> DistributedSimulation:
+        """Restore a ``save_parts`` folder on this communicator's ranks, cut any way:
+        each rank reads the parts its window overlaps."""
+        MPI = mpi()
+        comm = MPI.COMM_WORLD if comm is None else comm
+        folder = Path(directory)
+        found, error = None, None
+        if comm.Get_rank() == 0:
+            try:
+                found = parts.read_manifest(folder)
+            except (OSError, StateError, ConfigError, KeyError, TypeError) as exc:
+                error = f"{folder}: {exc}"
+        found, error = comm.bcast((found, error), root=0)
+        if error is not None:
+            raise StateError(error)
+        manifest, cfg = found
+        sim = cls(cfg, backend, comm, threads, steps_per_exchange, bands)
+        mine, error = None, None
+        try:
+            mine = parts.read_rows(
+                folder, manifest, cfg, sim.band.window_first, sim.band.window_stop
+            )
+        except (OSError, StateError, ValueError) as exc:
+            error = f"rank {sim.rank}: {exc}"
+        sim._raise_any(StateError, error, "could not load the parts")
+        assert mine is not None
+        sim._take_window(
+            mine,
+            manifest["step_count"],
+            manifest["gravity_enabled"],
+            manifest["external_magnitude"],
+        )
+        return sim
+
+    def _raise_any(self, kind: type[Exception], error: str | None, what: str) -> None:
+        """Raises on every rank when any rank had ``error`` (the first one named)."""
+        errors = [e for e in self._comm.allgather(error) if e is not None]
+        if errors:
+            raise kind(f"{what}: {errors[0]}")
 
     # --- internals --------------------------------------------------------------------------
     def _owner(self, row: int) -> int:
@@ -550,14 +654,6 @@ class DistributedSimulation:
         )
 
 
-_SAVED = (
-    "positions",
-    "velocities",
-    "previous_positions",
-    "pinned",
-    "forces",
-    "broken_springs",
-)
 
 
 def _node_rank(comm, MPI) -> tuple[int, int]:
