@@ -654,8 +654,6 @@ class DistributedSimulation:
         )
 
 
-
-
 def _node_rank(comm, MPI) -> tuple[int, int]:
     """(this rank's number on its node, ranks on the node)."""
     node = comm.Split_type(MPI.COMM_TYPE_SHARED)
