@@ -292,27 +292,22 @@ class Simulation:
 
     def set_state(self, positions, velocities=None) -> None:
         """Replace positions (and velocities, default zero) with float32 arrays."""
-        pos = self._state_array("positions", positions)
+        pos = _state_array("positions", positions, self.shape)
         vel = (
             np.zeros_like(pos)
             if velocities is None
-            else self._state_array("velocities", velocities)
+            else _state_array("velocities", velocities, self.shape)
         )
         with self._lock, _DeferredSigint():
             self._engine.set_state(pos, vel)
 
     def set_pinned(self, pinned) -> None:
         """Replace the pin mask with a bool (rows, cols) array."""
-        mask = _as_array("pinned", pinned)
-        if mask.dtype != np.bool_ or mask.shape != self.shape:
-            raise StateError(
-                f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
-            )
-        self._commit_pinned(np.array(mask, order="C", copy=True))
+        self._commit_pinned(_pin_mask_array(pinned, self.shape))
 
     def pin(self, row: int, col: int, pinned: bool = True) -> None:
         """Pin (or unpin) one point; ``pinned`` is True or False."""
-        self._check_point(row, col)
+        _check_point(self.shape, row, col)
         flag = check_flag("pinned", pinned)
         with self._lock:
             mask = self._pinned.copy()
@@ -327,18 +322,11 @@ class Simulation:
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
         """Add a force (N) on one point; it acts every step until cleared."""
-        self._check_point(row, col)
-        allowed = f"a finite number within ±{MAX_FORCE:g}"
-        add = (
-            check_real("fx", fx, -MAX_FORCE, MAX_FORCE, allowed),
-            check_real("fy", fy, -MAX_FORCE, MAX_FORCE, allowed),
-        )
+        _check_point(self.shape, row, col)
+        add = _force_to_add(fx, fy)
         with self._lock:
             total = self._forces[row, col].astype(np.float64) + add
-            if np.any(np.abs(total) > MAX_FORCE):
-                raise ConfigError(
-                    "fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N"
-                )
+            _check_total_force(total, fx, fy)
             self._commit_force(row, col, total.astype(np.float32))
 
     def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
@@ -350,7 +338,7 @@ class Simulation:
             return
         if row is None or col is None:
             raise ConfigError("row/col", (row, col), "both given, or neither")
-        self._check_point(row, col)
+        _check_point(self.shape, row, col)
         with self._lock:
             self._commit_force(row, col, np.zeros(2, np.float32))
 
@@ -508,14 +496,14 @@ class Simulation:
 
     def _restore(self, state: savefile.Saved) -> None:
         """Takes over a checked state (on a new Simulation of the same config)."""
-        forces = self._state_array("forces", state.forces)
+        forces = _state_array("forces", state.forces, self.shape)
         if not np.all(np.abs(forces) <= MAX_FORCE):
             raise StateError(f"forces must be within ±{MAX_FORCE:g} N per component")
         if state.previous_positions is None:
             self.set_state(state.positions, state.velocities)
         else:
-            prev = self._state_array("previous_positions", state.previous_positions)
-            pos = self._state_array("positions", state.positions)
+            prev = _state_array("previous_positions", state.previous_positions, self.shape)
+            pos = _state_array("positions", state.positions, self.shape)
             with self._lock, _DeferredSigint():
                 self._engine.set_positions_pair(prev, pos)
         self.set_pinned(state.pinned)
@@ -578,22 +566,6 @@ class Simulation:
             f"{stability.divergence_advice(self._config)}."
         )
 
-    def _state_array(self, name: str, value) -> np.ndarray:
-        arr = _as_array(name, value)
-        want = (*self.shape, 2)
-        if arr.dtype != np.float32:
-            raise StateError(f"{name} must have dtype float32, got {arr.dtype}")
-        if arr.shape != want:
-            raise StateError(f"{name} must have shape {want}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise StateError(f"{name} must be finite everywhere")
-        return np.ascontiguousarray(arr)
-
-    def _check_point(self, row: int, col: int) -> None:
-        rows, cols = self.shape
-        check_int("row", row, 0, rows - 1)
-        check_int("col", col, 0, cols - 1)
-
     def __repr__(self) -> str:
         c = self._config
         return (
@@ -620,6 +592,50 @@ def _as_array(name: str, value) -> np.ndarray:
         return np.asarray(value)
     except (ValueError, TypeError) as exc:
         raise StateError(f"{name} is not an array: {exc}") from None
+
+
+def _state_array(name: str, value, shape: tuple[int, int]) -> np.ndarray:
+    """A checked float32 (rows, cols, 2) state array (C-contiguous), or a StateError."""
+    arr = _as_array(name, value)
+    want = (*shape, 2)
+    if arr.dtype != np.float32:
+        raise StateError(f"{name} must have dtype float32, got {arr.dtype}")
+    if arr.shape != want:
+        raise StateError(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise StateError(f"{name} must be finite everywhere")
+    return np.ascontiguousarray(arr)
+
+
+def _pin_mask_array(value, shape: tuple[int, int]) -> np.ndarray:
+    """A checked bool (rows, cols) pin mask, as a C-contiguous copy, or a StateError."""
+    mask = _as_array("pinned", value)
+    if mask.dtype != np.bool_ or mask.shape != shape:
+        raise StateError(
+            f"pinned must be a bool array of shape {shape}, got {mask.dtype} {mask.shape}"
+        )
+    return np.array(mask, order="C", copy=True)
+
+
+def _check_point(shape: tuple[int, int], row: int, col: int) -> None:
+    rows, cols = shape
+    check_int("row", row, 0, rows - 1)
+    check_int("col", col, 0, cols - 1)
+
+
+def _force_to_add(fx: float, fy: float) -> tuple[float, float]:
+    """apply_force's arguments, checked."""
+    allowed = f"a finite number within ±{MAX_FORCE:g}"
+    return (
+        check_real("fx", fx, -MAX_FORCE, MAX_FORCE, allowed),
+        check_real("fy", fy, -MAX_FORCE, MAX_FORCE, allowed),
+    )
+
+
+def _check_total_force(total: np.ndarray, fx: float, fy: float) -> None:
+    """A point's force after apply_force stays within the bound, or a ConfigError."""
+    if np.any(np.abs(total) > MAX_FORCE):
+        raise ConfigError("fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N")
 
 
 def _force_lists(forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

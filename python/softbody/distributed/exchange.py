@@ -35,37 +35,43 @@ class Halo:
 
     def exchange(self, window: Window) -> None:
         """Refreshes the window's halo from its neighbours (collective with them)."""
-        got_below = self._sweep(window, self.send_up, self.up, self.recv_below, self.down)
-        got_above = self._sweep(window, self.send_down, self.down, self.recv_above, self.up)
-        bits = []
+        bits = window.broken_springs() if self.tear else None  # read once for both sweeps
+        got_below = self._sweep(window, bits, self.send_up, self.up, self.recv_below, self.down)
+        got_above = self._sweep(window, bits, self.send_down, self.down, self.recv_above, self.up)
         for (first, _), got in ((self.recv_below, got_below), (self.recv_above, got_above)):
             if got is not None:
                 pair, broken = got
                 window.set_rows_pair(first, pair[0], pair[1])
-                if broken is not None:
-                    bits.append((first, broken))
-        if bits:
-            window.set_broken_rows(bits)
+                if bits is not None:
+                    bits[window.local(first) : window.local(first) + len(broken)] = broken
+        if bits is not None and (got_below or got_above):
+            window.set_broken_springs(bits)
 
-    def _sweep(self, window: Window, send: tuple[int, int], dest, recv: tuple[int, int], source):
+    def _sweep(
+        self, window: Window, bits, send: tuple[int, int], dest, recv: tuple[int, int], source
+    ):
         """Sends rows ``send`` to ``dest`` and receives rows ``recv`` from ``source``."""
-        out = self._pack(window, *send)
+        pair_out, broken_out = self._pack(window, bits, *send)
         n_in = recv[1] - recv[0]
         pair_in = np.empty((2, n_in, self.cols, 2), dtype=np.float32)
-        self.comm.Sendrecv(out[0], dest=dest, sendtag=1, recvbuf=pair_in, source=source, recvtag=1)
+        self.comm.Sendrecv(
+            pair_out, dest=dest, sendtag=1, recvbuf=pair_in, source=source, recvtag=1
+        )
         broken_in = None
-        if self.tear:
+        if bits is not None:
             broken_in = np.empty((n_in, self.cols), dtype=np.uint8)
             self.comm.Sendrecv(
-                out[1], dest=dest, sendtag=2, recvbuf=broken_in, source=source, recvtag=2
+                broken_out, dest=dest, sendtag=2, recvbuf=broken_in, source=source, recvtag=2
             )
         return (pair_in, broken_in) if n_in else None
 
-    def _pack(self, window: Window, first: int, stop: int):
+    def _pack(self, window: Window, bits, first: int, stop: int):
+        """Rows [first, stop) of the pair (and of ``bits``), contiguous for MPI."""
         if stop <= first:
             empty = np.empty((2, 0, self.cols, 2), dtype=np.float32)
             return empty, np.empty((0, self.cols), dtype=np.uint8)
         prev, cur = window.rows_pair(first, stop)
-        pair = np.stack([prev, cur])
-        broken = window.broken_rows(first, stop) if self.tear else None
-        return pair, broken
+        broken = None
+        if bits is not None:
+            broken = np.ascontiguousarray(bits[window.local(first) : window.local(stop)])
+        return np.stack([prev, cur]), broken

@@ -19,9 +19,18 @@ import numpy as np
 from .. import grid, savefile, stability
 from ..backends import check_backend
 from ..config import PIN_MODES, Config, check_flag, check_int, check_real
-from ..contract import MAX_FORCE
 from ..errors import BackendUnavailableError, ConfigError, SimulationDiverged, StateError
-from ..simulation import MAX_STEPS_PER_CALL, MAX_THREADS, _DeferredSigint
+from ..simulation import (
+    MAX_STEPS_PER_CALL,
+    MAX_THREADS,
+    _check_path,
+    _check_point,
+    _check_total_force,
+    _DeferredSigint,
+    _force_to_add,
+    _pin_mask_array,
+    _state_array,
+)
 from . import bands as cutting
 from . import parts
 from .ending import say_how_it_ended
@@ -264,11 +273,11 @@ class DistributedSimulation:
     def set_state(self, positions, velocities=None) -> None:
         """Replace positions (and velocities, default zero): whole-grid float32 arrays,
         the same on every rank."""
-        pos = self._state_array("positions", positions)
+        pos = _state_array("positions", positions, self.shape)
         vel = (
             np.zeros_like(pos)
             if velocities is None
-            else self._state_array("velocities", velocities)
+            else _state_array("velocities", velocities, self.shape)
         )
         rows = slice(self.band.window_first, self.band.window_stop)
         self._checkpoint = None
@@ -278,18 +287,14 @@ class DistributedSimulation:
 
     def set_pinned(self, pinned) -> None:
         """Replace the pin mask with a whole-grid bool (rows, cols) array."""
-        mask = np.asarray(pinned)
-        if mask.dtype != np.bool_ or mask.shape != self.shape:
-            raise StateError(
-                f"pinned must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}"
-            )
+        mask = _pin_mask_array(pinned, self.shape)
         b = self.band
         self._checkpoint = None
         self._window.set_pinned(np.array(mask[b.window_first : b.window_stop], order="C"))
 
     def pin(self, row: int, col: int, pinned: bool = True) -> None:
         """Pin (or unpin) one point."""
-        self._check_point(row, col)
+        _check_point(self.shape, row, col)
         flag = check_flag("pinned", pinned)
         w = self._window
         self._checkpoint = None
@@ -308,18 +313,13 @@ class DistributedSimulation:
 
     def apply_force(self, row: int, col: int, fx: float, fy: float) -> None:
         """Add a force (N) on one point, kept by the ranks whose windows hold it."""
-        self._check_point(row, col)
-        allowed = f"a finite number within ±{MAX_FORCE:g}"
-        add = (
-            check_real("fx", fx, -MAX_FORCE, MAX_FORCE, allowed),
-            check_real("fy", fy, -MAX_FORCE, MAX_FORCE, allowed),
-        )
+        _check_point(self.shape, row, col)
+        add = _force_to_add(fx, fy)
         w = self._window
         owner = self._owner(row)
         now = w.forces[w.local(row), col].astype(np.float64) if self._rank == owner else None
         total = self._comm.bcast(None if now is None else now + add, root=owner)
-        if np.any(np.abs(total) > MAX_FORCE):
-            raise ConfigError("fx/fy", (fx, fy), f"a total force per point within ±{MAX_FORCE:g} N")
+        _check_total_force(total, fx, fy)
         self._set_force(row, col, np.asarray(total, dtype=np.float32))
 
     def clear_forces(self, row: int | None = None, col: int | None = None) -> None:
@@ -331,7 +331,7 @@ class DistributedSimulation:
             return
         if row is None or col is None:
             raise ConfigError("row/col", (row, col), "both given, or neither")
-        self._check_point(row, col)
+        _check_point(self.shape, row, col)
         self._set_force(row, col, np.zeros(2, np.float32))
 
     def reset(self) -> None:
@@ -412,8 +412,7 @@ class DistributedSimulation:
         """Write the whole grid to one file in ``Simulation.save``'s format (gathered on
         rank 0, written atomically): ``Simulation.load`` and ``DistributedSimulation.load``
         on any number of ranks both read it."""
-        if not isinstance(path, (str, os.PathLike)):
-            raise ConfigError("path", path, "a file path (str or os.PathLike)")
+        _check_path(path)
         a = {name: self.gather(name, root=0) for name in parts.FIELDS}
         error = None
         if self._rank == 0:
@@ -437,9 +436,7 @@ class DistributedSimulation:
                 )
             except OSError as exc:
                 error = str(exc)
-        error = self._comm.bcast(error, root=0)
-        if error is not None:
-            raise OSError(f"rank 0 could not save: {error}")
+        self._raise_any(OSError, error, "rank 0 could not save")
 
     @classmethod
     def load(
@@ -514,7 +511,7 @@ class DistributedSimulation:
         if mine["broken_springs"] is not None:
             if w.possible is None:
                 raise StateError("the save holds broken springs, its config no tearing")
-            w.engine.set_broken_springs(np.ascontiguousarray(mine["broken_springs"] & w.possible))
+            w.set_broken_springs(mine["broken_springs"])
         self._step_count = int(steps)
         self._gravity_enabled = bool(gravity)
         self._external_magnitude = float(external)
@@ -623,20 +620,6 @@ class DistributedSimulation:
             forces = w.forces.copy()
             forces[w.local(row), col] = value
             w.set_forces(forces)
-
-    def _check_point(self, row: int, col: int) -> None:
-        rows, cols = self.shape
-        check_int("row", row, 0, rows - 1)
-        check_int("col", col, 0, cols - 1)
-
-    def _state_array(self, name: str, value) -> np.ndarray:
-        arr = np.asarray(value)
-        want = (*self.shape, 2)
-        if arr.dtype != np.float32 or arr.shape != want:
-            raise StateError(f"{name} must be float32 of shape {want}, got {arr.dtype} {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise StateError(f"{name} must be finite everywhere")
-        return arr
 
     def _divergence_message(self) -> str:
         return (

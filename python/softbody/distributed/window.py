@@ -13,6 +13,7 @@ import numpy as np
 from .. import _core
 from ..backends import create_engine
 from ..config import Config
+from ..simulation import _force_lists
 from .bands import Band, reach, window_seed
 
 
@@ -65,17 +66,15 @@ class Window:
     def set_rows_pair(self, first: int, previous: np.ndarray, positions: np.ndarray) -> None:
         self.engine.set_rows_pair(self.local(first), previous, positions)
 
-    def broken_rows(self, first: int, stop: int) -> np.ndarray:
+    def broken_springs(self) -> np.ndarray:
+        """The window's torn-spring bits (only where springs can tear)."""
         bits = self.engine.broken_springs()
         assert bits is not None, "called only where springs can tear"
-        return np.ascontiguousarray(bits[self.local(first) : self.local(stop)])
+        return bits
 
-    def set_broken_rows(self, updates: list[tuple[int, np.ndarray]]) -> None:
-        """Writes torn-spring bits of some rows (one read and write of the window's)."""
-        bits = self.engine.broken_springs()
-        assert bits is not None and self.possible is not None
-        for first, rows in updates:
-            bits[self.local(first) : self.local(first) + len(rows)] = rows
+    def set_broken_springs(self, bits: np.ndarray) -> None:
+        """Writes the window's bits, less those of springs that leave it at a cut."""
+        assert self.possible is not None
         self.engine.set_broken_springs(np.ascontiguousarray(bits & self.possible))
 
     # --- pins and forces -------------------------------------------------------------
@@ -84,9 +83,7 @@ class Window:
         self.pinned = pinned
 
     def set_forces(self, forces: np.ndarray) -> None:
-        flat = forces.reshape(-1, 2)
-        indices = np.flatnonzero(np.any(flat != 0, axis=1)).astype(np.int64)
-        self.engine.set_forces(indices, np.ascontiguousarray(flat[indices]))
+        self.engine.set_forces(*_force_lists(forces))
         self.forces = forces
 
     # --- whole state ---------------------------------------------------------------------
