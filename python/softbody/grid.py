@@ -24,15 +24,14 @@ def pin_mask(
     """The pinned points of a pin mode: 'corners', 'top' or 'none'; only rows
     [first, stop) of the grid when given."""
     stop = rows if stop is None else stop
-    mask = np.zeros((stop - first, cols), dtype=bool)
-    top = mask[0] if first == 0 and stop > 0 else mask[:0].reshape(-1)
-    if mode == "corners":
-        if top.size:
-            top[0] = top[cols - 1] = True
-    elif mode == "top":
-        top[:] = True
-    elif mode != "none":
+    if mode not in PIN_MODES:
         raise ConfigError("pin", mode, f"one of {', '.join(PIN_MODES)}")
+    mask = np.zeros((stop - first, cols), dtype=bool)
+    if first == 0 < stop:  # the grid's top row is among these rows
+        if mode == "corners":
+            mask[0, 0] = mask[0, cols - 1] = True
+        elif mode == "top":
+            mask[0, :] = True
     return mask
 
 
